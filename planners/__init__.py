@@ -1,0 +1,1 @@
+"""Planners: plain numpy code that never imports a physics engine."""

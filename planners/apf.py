@@ -1,0 +1,140 @@
+"""Potential-field planners: classic APF, the improved field, and the paper's tangential method."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.base import Command, Observation, Planner, PlannerEntry, UnicycleParams, unicycle_command
+from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_rep1
+
+
+@dataclass(frozen=True)
+class ApfParams:
+    k: float = 1.0  # attractive gain
+    eta: float = 1.0  # repulsive gain
+    rho_0_m: float = 1.5  # influence distance, measured from the grown obstacle
+    min_rho_m: float = 0.02  # rho_i is clamped here (touching or inside the grown obstacle)
+    heading_gain: float = 2.5
+    slow_radius_m: float = 1.0  # within this distance of the goal the speed ramps down
+
+    def __post_init__(self) -> None:
+        for name in ("k", "eta", "rho_0_m", "min_rho_m", "heading_gain", "slow_radius_m"):
+            if getattr(self, name) < 0 or (name in ("rho_0_m", "min_rho_m") and getattr(self, name) == 0):
+                raise ValueError(f"{name} must be {'positive' if name in ('rho_0_m', 'min_rho_m') else 'non-negative'}")
+
+
+@dataclass(frozen=True)
+class ImprovedParams(ApfParams):
+    n: float = 2.0  # exponent of rho_g in the improved repulsion (n = 0: classic)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.n < 0:
+            raise ValueError("n must be non-negative")
+
+
+@dataclass(frozen=True)
+class TangentialParams(ImprovedParams):
+    turn_when: str = "always"  # 'always' inside rho_0 (paper's definition) or 'opposing' (> 90 deg to F_att)
+    tie_rule: str = "ccw"  # collinear tie: 'ccw', 'cw' (fixed sense, paper Fig. 4) or 'hysteresis'
+    hysteresis: float = 0.17  # with tie_rule=hysteresis: keep a side until cos(angle) < -this
+    safety_distance_m: float = 0.0  # > 0: mix a radial push back in this close to the grown obstacle
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.turn_when not in TURN_RULES:
+            raise ValueError(f"turn_when must be one of {', '.join(TURN_RULES)}")
+        if self.tie_rule not in TIE_RULES:
+            raise ValueError(f"tie_rule must be one of {', '.join(TIE_RULES)}")
+        if self.safety_distance_m < 0 or self.hysteresis < 0:
+            raise ValueError("safety_distance_m and hysteresis must be non-negative")
+
+
+class FieldPlanner(Planner):
+    """Moves along the resultant force; the robot follows it with a unicycle law."""
+
+    exponent_used = False
+    tangential = False
+
+    def __init__(self, params: ApfParams) -> None:
+        super().__init__(params)
+        self._sides: np.ndarray | None = None
+        self._previous_points: np.ndarray | None = None
+
+    def reset(self, task) -> None:  # type: ignore[override]
+        super().reset(task)
+        self._sides = None
+        self._previous_points = None
+
+    def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:
+        assert self.task is not None, "reset() first"
+        p = self.params
+        return field_terms(position, np.asarray(self.task.goal_m), points, k=p.k, eta=p.eta, rho_0_m=p.rho_0_m,
+                           n=p.n if self.exponent_used else 0.0,
+                           robot_radius_m=self.task.robot.footprint_radius_m, min_rho_m=p.min_rho_m)
+
+    def force(self, obs: Observation) -> tuple[np.ndarray, dict]:
+        terms = self.terms(obs.position_m, obs.obstacle_points_m)
+        return terms.total(), {"terms": terms}
+
+    def act(self, obs: Observation) -> Command:
+        assert self.task is not None, "reset() first"
+        force, info = self.force(obs)
+        norm = float(np.linalg.norm(force))
+        direction = force / norm if norm > 1e-12 else np.zeros(2)
+        distance = float(np.linalg.norm(np.asarray(self.task.goal_m) - obs.position_m))
+        limits = self.task.robot
+        speed = limits.max_speed_m_s
+        if self.params.slow_radius_m > 0:
+            speed *= float(np.clip(distance / self.params.slow_radius_m, 0.2, 1.0))
+        linear, angular = unicycle_command(direction, obs.yaw_rad, limits,
+                                           UnicycleParams(heading_gain=self.params.heading_gain), speed)
+        info["force_norm"] = norm
+        return Command(direction, linear, angular, info)
+
+
+class ClassicApf(FieldPlanner):
+    name = "apf"
+    Params = ApfParams
+
+
+class ImprovedApf(FieldPlanner):
+    name = "apf-improved"
+    Params = ImprovedParams
+    exponent_used = True
+
+
+class TangentialApf(FieldPlanner):
+    name = "apf-tangential"
+    Params = TangentialParams
+    exponent_used = True
+
+    def force(self, obs: Observation) -> tuple[np.ndarray, dict]:
+        p = self.params
+        terms = self.terms(obs.position_m, obs.obstacle_points_m)
+        previous = self._match_previous_sides(obs.obstacle_points_m) if p.tie_rule == "hysteresis" else None
+        rep1, sides = tangential_rep1(terms, turn_when=p.turn_when, tie_rule=p.tie_rule, previous_sides=previous,
+                                      hysteresis=p.hysteresis, safety_distance_m=p.safety_distance_m)
+        self._sides, self._previous_points = sides, np.array(obs.obstacle_points_m, dtype=float).reshape(-1, 2)
+        return terms.total(rep1), {"terms": terms, "rep1_tangential": rep1, "sides": sides}
+
+    def _match_previous_sides(self, points: np.ndarray) -> np.ndarray | None:
+        """Carry each obstacle's side over from the last step (nearest previous point within 0.5 m)."""
+        if self._previous_points is None or self._sides is None or len(self._previous_points) == 0:
+            return None
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        d = np.linalg.norm(points[:, None, :] - self._previous_points[None, :, :], axis=2)
+        nearest = np.argmin(d, axis=1)
+        return np.where(d[np.arange(len(points)), nearest] < 0.5, self._sides[nearest], 0.0)
+
+
+def entries() -> list[PlannerEntry]:
+    return [
+        PlannerEntry("apf", "classic artificial potential field (Khatib; paper eq. 4-7)", ApfParams, ClassicApf, False),
+        PlannerEntry("apf-improved", "repulsion times rho_g^n so the goal is the global minimum (eq. 8-11)",
+                     ImprovedParams, ImprovedApf, False),
+        PlannerEntry("apf-tangential", "improved field with F_rep1 turned tangent: the paper's full method",
+                     TangentialParams, TangentialApf, False),
+    ]

@@ -1,0 +1,155 @@
+"""Planar obstacle shapes and exact distances, shared by planners and the testbed.
+
+Every obstacle reduces to a disc or an oriented rectangle in the ground plane. Growing a
+shape by the robot's footprint radius turns the robot into a point (configuration space).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence, Union
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Circle:
+    centre: tuple[float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    centre: tuple[float, float]
+    half_extents: tuple[float, float]
+    yaw: float = 0.0
+
+    def corners(self) -> np.ndarray:
+        hx, hy = self.half_extents
+        local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        return local @ _rot(self.yaw).T + np.asarray(self.centre)
+
+
+Shape = Union[Circle, Rectangle]
+
+
+def _rot(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _rect_local(rect: Rectangle, points: np.ndarray) -> np.ndarray:
+    return (points - np.asarray(rect.centre)) @ _rot(rect.yaw)
+
+
+def signed_distance(shape: Shape, points: np.ndarray) -> np.ndarray:
+    """Distance from each point (..., 2) to the shape's boundary, negative inside."""
+    points = np.asarray(points, dtype=float)
+    if isinstance(shape, Circle):
+        return np.linalg.norm(points - np.asarray(shape.centre), axis=-1) - shape.radius
+    local = np.abs(_rect_local(shape, points)) - np.asarray(shape.half_extents)
+    outside = np.linalg.norm(np.maximum(local, 0.0), axis=-1)
+    inside = np.minimum(np.max(local, axis=-1), 0.0)
+    return outside + inside
+
+
+def nearest_point(shape: Shape, point: np.ndarray) -> np.ndarray:
+    """The point of the shape's boundary nearest to `point` (the paper's P_i)."""
+    point = np.asarray(point, dtype=float)
+    if isinstance(shape, Circle):
+        centre = np.asarray(shape.centre)
+        offset = point - centre
+        norm = float(np.linalg.norm(offset))
+        direction = offset / norm if norm > 1e-12 else np.array([1.0, 0.0])
+        return centre + shape.radius * direction
+    h = np.asarray(shape.half_extents)
+    local = _rect_local(shape, point[None])[0]
+    clamped = np.clip(local, -h, h)
+    if np.any(np.abs(local) > h):
+        boundary = clamped
+    else:  # inside: project to the nearest side
+        axis = int(np.argmin(h - np.abs(local)))
+        boundary = local.copy()
+        boundary[axis] = np.copysign(h[axis], local[axis])
+    return boundary @ _rot(shape.yaw).T + np.asarray(shape.centre)
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    denom = np.einsum("...i,...i->...", ab, ab)
+    t = np.where(denom > 0, np.einsum("...i,...i->...", p - a, ab) / np.where(denom > 0, denom, 1), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(a + t[..., None] * ab - p, axis=-1)
+
+
+def _segment_distance(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if isinstance(shape, Circle):
+        return _point_segment_distance(np.asarray(shape.centre), a, b) - shape.radius
+    la, lb = _rect_local(shape, a), _rect_local(shape, b)
+    h = np.asarray(shape.half_extents)
+    # Endpoints to the rectangle, and the rectangle's corners to the segment.
+    d = np.minimum(_box_distance(la, h), _box_distance(lb, h))
+    for corner in np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]]]):
+        d = np.minimum(d, _point_segment_distance(corner, la, lb))
+    return np.where(_segment_crosses_box(la, lb, h), 0.0, d)
+
+
+def _box_distance(p: np.ndarray, h: np.ndarray) -> np.ndarray:
+    q = np.abs(p) - h
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
+
+
+def _segment_crosses_box(a: np.ndarray, b: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Slab test: does segment a-b meet the axis-aligned box [-h, h]?"""
+    d = b - a
+    t0 = np.zeros(len(a))
+    t1 = np.ones(len(a))
+    for axis in range(2):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d[:, axis]
+            ta = (-h[axis] - a[:, axis]) * inv
+            tb = (h[axis] - a[:, axis]) * inv
+        parallel = np.abs(d[:, axis]) < 1e-15
+        inside_slab = np.abs(a[:, axis]) <= h[axis]
+        lo = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), np.minimum(ta, tb))
+        hi = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), np.maximum(ta, tb))
+        t0 = np.maximum(t0, lo)
+        t1 = np.minimum(t1, hi)
+    return t0 <= t1
+
+
+@dataclass(frozen=True)
+class GrownShape:
+    """A shape grown by a margin (Minkowski sum with a disc): the robot becomes a point."""
+
+    core: Shape
+    margin_m: float
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        return signed_distance(self.core, points) - self.margin_m
+
+    def segment_distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _segment_distance(self.core, np.atleast_2d(a), np.atleast_2d(b)) - self.margin_m
+
+    def corner_discs(self) -> list[Circle]:
+        """Discs whose boundary arcs make up the curved part of the grown boundary."""
+        if isinstance(self.core, Circle):
+            return [Circle(self.core.centre, self.core.radius + self.margin_m)]
+        return [Circle((float(x), float(y)), self.margin_m) for x, y in self.core.corners()]
+
+
+def grown_clearance(grown: Sequence[GrownShape], points: np.ndarray) -> np.ndarray:
+    points = np.asarray(points, dtype=float)
+    best = np.full(points.shape[:-1], np.inf)
+    for g in grown:
+        best = np.minimum(best, g.signed_distance(points))
+    return best
+
+
+def grown_segment_clearance(grown: Sequence[GrownShape], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    best = np.full(len(a), np.inf)
+    for g in grown:
+        best = np.minimum(best, g.segment_distance(a, b))
+    return best

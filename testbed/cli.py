@@ -1,0 +1,134 @@
+"""The `testbed` command. Input problems: one line on stderr, exit status 2, no traceback."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+from testbed.errors import TestbedError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own usage errors: exit 2 as well
+        self.print_usage(sys.stderr)
+        print(f"testbed: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _load(world_arg: str, robot: str):
+    from testbed.robots import get_robot
+    from testbed.shapes import check_placement
+    from testbed.world import load_world, resolve_world
+
+    world = load_world(resolve_world(world_arg))
+    spec = get_robot(robot)
+    check_placement(world, spec.footprint_radius_m, spec.name)
+    return world
+
+
+def cmd_worlds(args: argparse.Namespace) -> int:
+    from testbed.world import bundled_worlds, load_world
+
+    for name, path in bundled_worlds().items():
+        world = load_world(path)
+        print(f"{name:10s} {world.description}")
+    return 0
+
+
+def _format_value(value: object) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from testbed.episode import run_episode
+
+    world = _load(args.world, args.robot)
+    result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
+                         params=args.param)
+    data = result.to_dict(with_trajectory=args.trajectory)
+    if args.json:
+        print(json.dumps(data, sort_keys=False))
+    else:
+        print(f"{result.world} / {result.planner} / {result.robot} / seed {result.seed} / {result.model}: "
+              f"{result.outcome}{' (' + result.message + ')' if result.message else ''}")
+        for key in ("time_s", "path_length_m", "optimal_length_m", "length_ratio", "min_clearance_m", "collisions",
+                    "mean_speed_m_s", "mean_abs_curvature_per_m", "heading_change_rad_per_m", "mean_step_ms",
+                    "max_step_ms", "estimation_error_mean_m", "estimation_error_max_m", "obstacles_seen"):
+            print(f"  {key:26s} {_format_value(data[key])}")
+        print(f"  {'params':26s} {' '.join(f'{k}={v}' for k, v in data['params'].items())}")
+    return 0 if result.outcome != "error" else 1
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from testbed.compare import run_compare
+
+    return run_compare(args)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from testbed.bench import cmd_bench as bench
+
+    return bench(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="testbed", description="Compare reactive potential-field controllers with a global "
+                                                  "planner on wheeled robots in PyBullet.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("worlds", help="list the bundled worlds")
+    p.set_defaults(func=cmd_worlds)
+
+    p = sub.add_parser("run", help="run one episode")
+    p.add_argument("world", help="a bundled world's name or a path to a world file")
+    p.add_argument("--planner", default="apf-tangential")
+    p.add_argument("--robot", default="husky")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a planner parameter (repeatable)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="every planner on every world, with a table")
+    p.add_argument("worlds", nargs="*", help="world names or files (default: every bundled world)")
+    p.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
+    p.add_argument("--robot", default="husky")
+    p.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1")
+    p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
+    p.add_argument("--out", type=Path, default=Path("reports/compare"))
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bench", help="wall time of one episode against simulated time and bare physics")
+    p.add_argument("world")
+    p.add_argument("--planner", default="apf-tangential")
+    p.add_argument("--robot", default="husky")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except TestbedError as exc:
+        print(f"testbed: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        print("testbed: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

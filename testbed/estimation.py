@@ -1,0 +1,169 @@
+"""Online obstacle estimation from lidar scans: the only view of obstacles a controller gets.
+
+Each scan's hits are split into groups where neighbouring points jump apart; every group is
+associated with the tracked obstacles it touches (or starts a new one), and each tracked
+obstacle keeps its surface samples on a 5 cm grid (averaged per cell) in the world frame,
+with a circle fitted to them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from testbed.sim import LidarScan
+
+CELL_M = 0.05
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    split_distance_m: float = 0.2  # neighbouring hits closer than this always stay in one group
+    worst_incidence_rad: float = 0.26  # adaptive breakpoint (Borges & Aldon): surfaces seen at > 15 deg
+    range_noise_m: float = 0.01  # the sensor's range noise; 3 sigma are added to the breakpoint
+    association_m: float = 0.25  # a group joins a tracked obstacle closer than this
+    max_circle_radius_m: float = 3.0  # larger fits (walls) fall back to the enclosing circle
+
+
+def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
+    """Algebraic (Kasa) least-squares circle; the enclosing circle when the fit is degenerate."""
+    centroid = points.mean(axis=0)
+    if len(points) >= 3:
+        local = points - centroid
+        a = np.column_stack([local, np.ones(len(local))])
+        b = np.sum(local**2, axis=1)
+        sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+        centre_local = sol[:2] / 2
+        radius_sq = sol[2] + centre_local @ centre_local
+        if radius_sq > 0 and np.sqrt(radius_sq) <= max_radius_m:
+            return centroid + centre_local, float(np.sqrt(radius_sq))
+    radius = float(np.max(np.linalg.norm(points - centroid, axis=1))) if len(points) else 0.0
+    return centroid, radius
+
+
+def _cell_keys(points: np.ndarray) -> np.ndarray:
+    cells = np.floor(points / CELL_M).astype(np.int64)
+    return (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
+
+
+@dataclass
+class TrackedObstacle:
+    keys: np.ndarray  # (K,) int64 grid-cell keys
+    sums: np.ndarray  # (K, 2) sum of the points that fell in each cell
+    counts: np.ndarray  # (K,)
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    radius: float = 0.0
+    lo: np.ndarray = field(default_factory=lambda: np.full(2, np.inf))  # bounding box of the samples
+    hi: np.ndarray = field(default_factory=lambda: np.full(2, -np.inf))
+
+    @property
+    def points(self) -> np.ndarray:
+        return self.sums / self.counts[:, None]
+
+    @staticmethod
+    def empty() -> "TrackedObstacle":
+        return TrackedObstacle(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0))
+
+    def absorb(self, keys: np.ndarray, sums: np.ndarray, counts: np.ndarray) -> None:
+        """Add per-cell sums and counts; cells already held are averaged together."""
+        unique, inverse = np.unique(np.concatenate([self.keys, keys]), return_inverse=True)
+        all_sums = np.concatenate([self.sums, sums])
+        self.sums = np.column_stack([np.bincount(inverse, weights=all_sums[:, i], minlength=len(unique))
+                                     for i in range(2)])
+        self.counts = np.bincount(inverse, weights=np.concatenate([self.counts, counts]), minlength=len(unique))
+        self.keys = unique
+
+    def add_points(self, points: np.ndarray) -> None:
+        self.absorb(_cell_keys(points), points, np.ones(len(points)))
+        self.lo = np.minimum(self.lo, points.min(axis=0))
+        self.hi = np.maximum(self.hi, points.max(axis=0))
+
+    def merge(self, other: "TrackedObstacle") -> None:
+        self.absorb(other.keys, other.sums, other.counts)
+        self.lo = np.minimum(self.lo, other.lo)
+        self.hi = np.maximum(self.hi, other.hi)
+
+
+class ObstacleMap:
+    """World-frame map of the obstacles seen so far."""
+
+    def __init__(self, params: EstimatorParams = EstimatorParams()) -> None:
+        self.params = params
+        self.tracks: list[TrackedObstacle] = []
+
+    def segment(self, scan: LidarScan) -> list[np.ndarray]:
+        """Groups of world-frame hit points, split where neighbouring hits jump apart."""
+        hit = np.isfinite(scan.ranges_m)
+        if not hit.any():
+            return []
+        points = scan.hit_points()
+        ranges = scan.ranges_m[hit]
+        index = np.flatnonzero(hit)
+        spacing = float(np.mean(np.diff(scan.angles_rad))) if len(scan.angles_rad) > 1 else 0.0
+        gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        limit = self._breakpoint(ranges[:-1], spacing)
+        contiguous = np.diff(index) == 1
+        breaks = np.flatnonzero(~contiguous | (gap > limit)) + 1
+        groups = np.split(points, breaks)
+        full_circle = abs(scan.angles_rad[-1] - scan.angles_rad[0] + spacing - 2 * np.pi) < 1e-6
+        if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
+            wrap_gap = np.linalg.norm(points[0] - points[-1])
+            if wrap_gap <= self._breakpoint(ranges[-1:], spacing)[0]:
+                groups[0] = np.concatenate([groups.pop(), groups[0]])
+        return groups
+
+    def _breakpoint(self, ranges: np.ndarray, spacing_rad: float) -> np.ndarray:
+        p = self.params
+        adaptive = ranges * np.sin(spacing_rad) / np.sin(p.worst_incidence_rad - spacing_rad) + 3 * p.range_noise_m
+        return np.maximum(p.split_distance_m, adaptive)
+
+    def update(self, scan: LidarScan) -> None:
+        for group in self.segment(scan):
+            self._associate(group)
+
+    def _associate(self, group: np.ndarray) -> TrackedObstacle:
+        reach = self.params.association_m
+        lo, hi = group.min(axis=0) - reach, group.max(axis=0) + reach
+        matched = [
+            i for i, t in enumerate(self.tracks)
+            if np.all(t.lo <= hi) and np.all(lo <= t.hi) and (
+                _min_distance(group, t.points) < reach or _on_circle(group, t.centre, t.radius, reach / 2))
+        ]
+        if not matched:
+            self.tracks.append(TrackedObstacle.empty())
+            matched = [len(self.tracks) - 1]
+        keep = self.tracks[matched[0]]
+        for i in matched[1:]:
+            keep.merge(self.tracks[i])
+        keep.add_points(group)
+        keep.centre, keep.radius = fit_circle(keep.points, self.params.max_circle_radius_m)
+        for i in reversed(matched[1:]):
+            del self.tracks[i]
+        return keep
+
+    def nearest_points(self, position: np.ndarray) -> np.ndarray:
+        """Each tracked obstacle's surface sample nearest to `position`, (N, 2): the paper's P_i."""
+        if not self.tracks:
+            return np.zeros((0, 2))
+        out = np.empty((len(self.tracks), 2))
+        for i, t in enumerate(self.tracks):
+            pts = t.points
+            out[i] = pts[np.argmin(np.sum((pts - position) ** 2, axis=1))]
+        return out
+
+    def circles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (N, 2) and radii (N,) of the circle estimates."""
+        if not self.tracks:
+            return np.zeros((0, 2)), np.zeros(0)
+        return np.array([t.centre for t in self.tracks]), np.array([t.radius for t in self.tracks])
+
+
+def _on_circle(points: np.ndarray, centre: np.ndarray, radius: float, tolerance_m: float) -> bool:
+    """Does any point lie on the circle estimate (grazing rays of an already-tracked cylinder)?"""
+    return bool(np.any(np.abs(np.linalg.norm(points - centre, axis=1) - radius) < tolerance_m))
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=2)
+    return float(np.sqrt(d2.min()))

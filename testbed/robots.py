@@ -1,0 +1,104 @@
+"""Robot descriptions: what the physics loads and what planners may know of the robot.
+
+Geometry figures here are taken from each robot's URDF (tests/test_robots.py measures
+them in PyBullet and checks they agree), so no planner carries its own constants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from testbed.errors import UsageError
+from planners.registry import Registry
+
+
+@dataclass(frozen=True)
+class LidarSpec:
+    ray_count: int
+    fov_rad: float
+    range_m: float
+    mount_height_m: float
+    noise_std_m: float
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    description: str
+    urdf: str  # a path inside pybullet_data, or 'package:<file>' for one of ours
+    left_wheel_joints: tuple[str, ...]
+    right_wheel_joints: tuple[str, ...]
+    wheel_radius_m: float
+    track_width_m: float  # distance between left and right wheel centres
+    footprint_radius_m: float  # circumscribed radius of all collision shapes, about the base
+    max_speed_m_s: float
+    max_yaw_rate_rad_s: float
+    wheel_torque_limit_nm: float
+    spawn_height_m: float  # base origin height at which the wheels just touch the ground
+    lidar: LidarSpec
+
+    def urdf_path(self) -> str:
+        if self.urdf.startswith("package:"):
+            return str(Path(__file__).parent / "robots" / self.urdf.removeprefix("package:"))
+        import pybullet_data
+
+        return str(Path(pybullet_data.getDataPath()) / self.urdf)
+
+    @property
+    def max_wheel_speed_rad_s(self) -> float:
+        return self.max_speed_m_s / self.wheel_radius_m
+
+
+def _build_robots() -> Registry[RobotSpec]:
+    robots: Registry[RobotSpec] = Registry("robot")
+    robots.add(
+        "husky",
+        RobotSpec(
+            name="husky",
+            description="Clearpath Husky from pybullet_data: 0.99 m x 0.68 m skid-steer, 1.0 m/s",
+            urdf="husky/husky.urdf",
+            left_wheel_joints=("front_left_wheel", "rear_left_wheel"),
+            right_wheel_joints=("front_right_wheel", "rear_right_wheel"),
+            wheel_radius_m=0.17775,
+            track_width_m=0.5708,
+            footprint_radius_m=0.62,
+            max_speed_m_s=1.0,
+            max_yaw_rate_rad_s=2.0,
+            wheel_torque_limit_nm=40.0,
+            spawn_height_m=0.15,
+            lidar=LidarSpec(ray_count=360, fov_rad=6.283185307179586, range_m=10.0,
+                            mount_height_m=0.5, noise_std_m=0.01),
+        ),
+    )
+    robots.add(
+        "compact",
+        RobotSpec(
+            name="compact",
+            description="Jackal-sized 4-wheel skid-steer base: 0.51 m x 0.43 m, 2.0 m/s (ships with the project)",
+            urdf="package:compact.urdf",
+            left_wheel_joints=("front_left_wheel", "rear_left_wheel"),
+            right_wheel_joints=("front_right_wheel", "rear_right_wheel"),
+            wheel_radius_m=0.098,
+            track_width_m=0.39,
+            footprint_radius_m=0.34,
+            max_speed_m_s=2.0,
+            max_yaw_rate_rad_s=3.0,
+            wheel_torque_limit_nm=12.0,
+            spawn_height_m=0.10,
+            lidar=LidarSpec(ray_count=720, fov_rad=4.71238898038469, range_m=30.0,
+                            mount_height_m=0.35, noise_std_m=0.01),
+        ),
+    )
+    return robots
+
+
+def robot_registry() -> Registry[RobotSpec]:
+    return _build_robots()
+
+
+def get_robot(name: str) -> RobotSpec:
+    try:
+        return robot_registry().get(name)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None

@@ -1,0 +1,277 @@
+"""The physics of one simulation, owned by one object: a private PyBullet DIRECT client.
+
+The robot is placed once, by `loadURDF` at the start pose, and from then on moves only
+because its wheel-joint motors (velocity control, torque-limited) push it over the ground.
+Physics step: 1/240 s. Control (sensing + planner) runs at 20 Hz, every 12 physics steps.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from testbed.bullet import direct_client, quiet_native_output
+from testbed.errors import WorldError
+from testbed.robots import RobotSpec
+from testbed.world import BoxObstacle, CylinderObstacle, Obstacle, UrdfObstacle, World
+
+PHYSICS_DT_S = 1.0 / 240.0
+CONTROL_DT_S = 1.0 / 20.0
+GRAVITY_M_S2 = 9.81
+CLEARANCE_QUERY_M = 2.0  # closest-point queries are exact up to this distance
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    x: float
+    y: float
+    yaw: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+
+@dataclass(frozen=True)
+class LidarScan:
+    """One sweep: angles in the robot frame, ranges (inf where nothing was hit), sensor pose."""
+
+    origin: Pose2D
+    angles_rad: np.ndarray
+    ranges_m: np.ndarray
+    max_range_m: float
+
+    def hit_points(self) -> np.ndarray:
+        """World-frame (x, y) of every ray that hit something, (M, 2)."""
+        hit = np.isfinite(self.ranges_m)
+        world_angles = self.angles_rad[hit] + self.origin.yaw
+        r = self.ranges_m[hit]
+        return np.column_stack([self.origin.x + r * np.cos(world_angles), self.origin.y + r * np.sin(world_angles)])
+
+
+def _primitive_urdf(obstacle: Obstacle) -> str:
+    if isinstance(obstacle, CylinderObstacle):
+        geometry = f'<cylinder radius="{obstacle.radius!r}" length="{obstacle.height!r}"/>'
+    elif isinstance(obstacle, BoxObstacle):
+        geometry = f'<box size="{obstacle.size[0]!r} {obstacle.size[1]!r} {obstacle.height!r}"/>'
+    else:
+        raise TypeError(obstacle)
+    z = obstacle.height / 2
+    return (
+        '<?xml version="1.0"?>\n<robot name="obstacle"><link name="body">'
+        '<inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
+        f'<visual><origin xyz="0 0 {z!r}"/><geometry>{geometry}</geometry>'
+        '<material name="grey"><color rgba="0.55 0.55 0.6 1"/></material></visual>'
+        f'<collision><origin xyz="0 0 {z!r}"/><geometry>{geometry}</geometry></collision>'
+        "</link></robot>\n"
+    )
+
+
+def cached_urdf(text: str) -> Path:
+    """Write URDF text once into a content-addressed cache; safe under parallel workers."""
+    folder = Path(tempfile.gettempdir()) / "testbed-urdf-cache"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / (hashlib.sha256(text.encode()).hexdigest()[:20] + ".urdf")
+    if not path.exists():
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    return path
+
+
+class Simulation:
+    """A world with a wheeled robot in it. Queried through `pose()`, `scan()`, `clearance()`."""
+
+    def __init__(self, world: World, robot: RobotSpec, *, physics_dt_s: float = PHYSICS_DT_S) -> None:
+        self.world = world
+        self.robot = robot
+        self.physics_dt_s = physics_dt_s
+        self._client: Any = direct_client()
+        self.physics_steps = 0
+        try:
+            with quiet_native_output():
+                self._build()
+        except BaseException:
+            self.close()
+            raise
+
+    # --- construction -------------------------------------------------------------------
+
+    def _build(self) -> None:
+        import pybullet_data
+
+        c = self._client
+        c.setGravity(0, 0, -GRAVITY_M_S2)
+        c.setTimeStep(self.physics_dt_s)
+        c.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
+        self._plane = c.loadURDF(str(Path(pybullet_data.getDataPath()) / "plane.urdf"))
+        self._obstacle_ids: list[int] = []
+        self._obstacle_centres: list[tuple[float, float]] = []
+        self._obstacle_radii: list[float] = []  # bounding radius in the plane, for query culling
+        for i, obstacle in enumerate(self.world.obstacles):
+            self._obstacle_ids.append(self._load_obstacle(i, obstacle))
+            lo, hi = c.getAABB(self._obstacle_ids[-1])
+            self._obstacle_centres.append(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2))
+            self._obstacle_radii.append(math.hypot(hi[0] - lo[0], hi[1] - lo[1]) / 2)
+        self._centres = np.array(self._obstacle_centres).reshape(-1, 2)
+        self._radii = np.array(self._obstacle_radii)
+
+        r = self.robot
+        start = [self.world.start[0], self.world.start[1], r.spawn_height_m]
+        orientation = c.getQuaternionFromEuler([0, 0, self.world.start_yaw])
+        self._robot_id = c.loadURDF(r.urdf_path(), start, orientation, flags=c.URDF_USE_IMPLICIT_CYLINDER)
+        joints = {c.getJointInfo(self._robot_id, j)[1].decode(): j for j in range(c.getNumJoints(self._robot_id))}
+        missing = [n for n in (*r.left_wheel_joints, *r.right_wheel_joints) if n not in joints]
+        if missing:
+            raise RuntimeError(f"robot {r.name}: URDF has no joints {missing}")
+        self._left = [joints[n] for n in r.left_wheel_joints]
+        self._right = [joints[n] for n in r.right_wheel_joints]
+        for j in range(c.getNumJoints(self._robot_id)):  # free the default joint motors
+            c.setJointMotorControl2(self._robot_id, j, c.VELOCITY_CONTROL, targetVelocity=0, force=0)
+        self.set_wheel_speeds(0.0, 0.0)
+        for _ in range(int(0.25 / self.physics_dt_s)):  # settle onto the suspension, wheels held still
+            c.stepSimulation()
+
+    def _load_obstacle(self, index: int, obstacle: Obstacle) -> int:
+        c = self._client
+        orientation = c.getQuaternionFromEuler([0, 0, getattr(obstacle, "yaw", 0.0)])
+        position = [obstacle.xy[0], obstacle.xy[1], 0.0]
+        if isinstance(obstacle, UrdfObstacle):
+            path = obstacle.path
+        else:
+            path = cached_urdf(_primitive_urdf(obstacle))
+        try:
+            body = c.loadURDF(str(path), position, orientation, useFixedBase=True,
+                              flags=c.URDF_USE_IMPLICIT_CYLINDER)
+        except Exception:
+            body = -1
+        if body < 0:
+            raise WorldError(self.world.source, f"obstacles[{index}].path", f"PyBullet cannot load {path}")
+        return body
+
+    def close(self) -> None:
+        if self._client is not None:
+            try:
+                self._client.disconnect()
+            finally:
+                self._client = None
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- actuation ----------------------------------------------------------------------
+
+    def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
+        """Velocity targets for the wheel motors, clipped to the robot's limit."""
+        c = self._client
+        limit = self.robot.max_wheel_speed_rad_s
+        for joints, speed in ((self._left, left_rad_s), (self._right, right_rad_s)):
+            target = float(np.clip(speed, -limit, limit))
+            for j in joints:
+                c.setJointMotorControl2(self._robot_id, j, c.VELOCITY_CONTROL, targetVelocity=target,
+                                        force=self.robot.wheel_torque_limit_nm)
+
+    def drive(self, linear_m_s: float, angular_rad_s: float) -> None:
+        """Unicycle command to differential wheel speeds (skid-steer slip is left to physics)."""
+        r = self.robot
+        v = float(np.clip(linear_m_s, -r.max_speed_m_s, r.max_speed_m_s))
+        w = float(np.clip(angular_rad_s, -r.max_yaw_rate_rad_s, r.max_yaw_rate_rad_s))
+        half_track = r.track_width_m / 2
+        self.set_wheel_speeds((v - w * half_track) / r.wheel_radius_m, (v + w * half_track) / r.wheel_radius_m)
+
+    def step(self, n_steps: int) -> bool:
+        """Advance the physics; True if the robot touched an obstacle during any step."""
+        c = self._client
+        touched = False
+        obstacles = set(self._obstacle_ids)
+        for _ in range(n_steps):
+            c.stepSimulation()
+            self.physics_steps += 1
+            if not touched and obstacles:
+                touched = any(p[2] in obstacles for p in c.getContactPoints(bodyA=self._robot_id))
+        return touched
+
+    # --- queries ------------------------------------------------------------------------
+
+    def pose(self) -> Pose2D:
+        position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
+        yaw = self._client.getEulerFromQuaternion(orientation)[2]
+        return Pose2D(float(position[0]), float(position[1]), float(yaw))
+
+    def height_m(self) -> float:
+        return float(self._client.getBasePositionAndOrientation(self._robot_id)[0][2])
+
+    def planar_speed_m_s(self) -> float:
+        linear, _ = self._client.getBaseVelocity(self._robot_id)
+        return math.hypot(linear[0], linear[1])
+
+    def scan(self, rng: np.random.Generator) -> LidarScan:
+        """Cast the lidar's rays from its mount; the robot's own body is never reported as a hit."""
+        lidar = self.robot.lidar
+        pose = self.pose()
+        if lidar.fov_rad >= 2 * math.pi - 1e-9:
+            angles = np.linspace(-math.pi, math.pi, lidar.ray_count, endpoint=False)
+        else:
+            angles = np.linspace(-lidar.fov_rad / 2, lidar.fov_rad / 2, lidar.ray_count)
+        world_angles = angles + pose.yaw
+        z = lidar.mount_height_m
+        starts = np.column_stack([np.full_like(angles, pose.x), np.full_like(angles, pose.y), np.full_like(angles, z)])
+        ends = starts + np.column_stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(angles)]) * lidar.range_m
+        ranges = np.full(len(angles), np.inf)
+        results = []
+        for chunk in range(0, len(angles), 16000):  # rayTestBatch takes at most 16383 rays a call
+            results.extend(self._client.rayTestBatch(starts[chunk:chunk + 16000].tolist(), ends[chunk:chunk + 16000].tolist()))
+        body = np.fromiter((hit[0] for hit in results), dtype=np.int64, count=len(results))
+        fraction = np.fromiter((hit[2] for hit in results), dtype=float, count=len(results))
+        valid = (body >= 0) & (body != self._robot_id)
+        ranges[valid] = fraction[valid] * lidar.range_m
+        if lidar.noise_std_m > 0:
+            hit = np.isfinite(ranges)
+            noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
+            ranges[hit] = np.clip(noisy, 0.0, lidar.range_m)
+        return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m)
+
+    def clearance_m(self) -> float:
+        """True distance from the robot's collision shapes to the nearest obstacle.
+
+        Exact below CLEARANCE_QUERY_M; beyond that a lower bound from bounding circles.
+        """
+        if not self._obstacle_ids:
+            return math.inf
+        pose = self.pose()
+        gaps = np.linalg.norm(self._centres - pose.xy, axis=1) - self._radii - self.robot.footprint_radius_m
+        near = gaps < CLEARANCE_QUERY_M
+        best = float(np.min(gaps[~near])) if np.any(~near) else math.inf
+        for i in np.flatnonzero(near):
+            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[i], CLEARANCE_QUERY_M)
+            best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
+        return best  # negative: penetration
+
+    def collision_footprint(self) -> dict[str, float]:
+        """Measured geometry of the robot as loaded: for checking the robot description."""
+        c = self._client
+        pose = self.pose()
+        corners = []
+        for link in range(-1, c.getNumJoints(self._robot_id)):
+            if c.getCollisionShapeData(self._robot_id, link):
+                lo, hi = c.getAABB(self._robot_id, link)
+                corners += [(lo[0], lo[1]), (lo[0], hi[1]), (hi[0], lo[1]), (hi[0], hi[1])]
+        pts = np.array(corners) - pose.xy
+        return {"footprint_radius_m": float(np.max(np.linalg.norm(pts, axis=1)))}
+
+    def wheel_speeds_rad_s(self) -> tuple[float, float]:
+        c = self._client
+        left = np.mean([c.getJointState(self._robot_id, j)[1] for j in self._left])
+        right = np.mean([c.getJointState(self._robot_id, j)[1] for j in self._right])
+        return float(left), float(right)

@@ -1,0 +1,107 @@
+"""Episodes: the shortest-path baseline, the JSON contract, and exact reproducibility."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planners.geometry import GrownShape, Rectangle
+from testbed.cli import main
+from testbed.episode import run_episode
+from testbed.metrics import path_length_m, smoothness
+from testbed.shortest_path import shortest_path
+from testbed.world import load_world
+
+from conftest import REPO
+
+ONE_CYLINDER = """\
+name: one
+bounds: [-2, -4, 12, 4]
+start: [0, 0]
+goal: [10, 0]
+time_limit_s: 30
+obstacles:
+  - {type: cylinder, xy: [5, 0], radius: 1.0}
+"""
+
+JSON_KEYS = {"world", "planner", "robot", "seed", "model", "outcome", "success", "time_s", "path_length_m",
+             "optimal_length_m", "length_ratio", "min_clearance_m", "collisions", "mean_step_ms", "max_step_ms"}
+
+
+def test_optimal_length_one_cylinder_is_hand_computed(write_world):
+    world = load_world(write_world(ONE_CYLINDER))
+    # Robot radius 0.62 (husky): grown radius R = 1.62 at distance d = 5 from start and goal.
+    # Two tangents of sqrt(d^2 - R^2) and the arc between the tangent points, R (pi - 2 acos(R/d)).
+    R, d = 1.62, 5.0
+    expected = 2 * math.sqrt(d * d - R * R) + R * (math.pi - 2 * math.acos(R / d))
+    result = run_episode(world, "apf", robot="husky", model="pointmass")
+    assert result.optimal_length_m == pytest.approx(expected, rel=1e-9)
+
+
+def test_optimal_path_free_line_and_enclosed_goal():
+    assert shortest_path((0, 0), (3, 4), []).length_m == pytest.approx(5.0)
+    walls = [Rectangle((10, 2), (2, 0.2)), Rectangle((10, -2), (2, 0.2)),
+             Rectangle((8, 0), (0.2, 2)), Rectangle((12, 0), (0.2, 2))]
+    assert math.isinf(shortest_path((0, 0), (10, 0), [GrownShape(w, 0.3) for w in walls]).length_m)
+
+
+def test_optimal_path_around_a_box_is_hand_computed():
+    # Box [4,6] x [-1,1] grown by 0.5: the path rounds the corner discs at (4,1) and (6,1), r = 0.5.
+    grown = [GrownShape(Rectangle((5, 0), (1, 1), 0.0), 0.5)]
+    r, c = 0.5, np.array([4.0, 1.0])
+    d = float(np.linalg.norm(c))  # from the start (0, 0)
+    tangent_angle = (math.atan2(-c[1], -c[0]) % (2 * math.pi)) - math.acos(r / d)  # seen from the centre
+    arc = r * (tangent_angle - math.pi / 2)  # from the tangent point up to the top of the disc
+    expected = 2 * (math.sqrt(d * d - r * r) + arc) + 2.0  # and the 2 m along the top edge
+    assert shortest_path((0, 0), (10, 0), grown).length_m == pytest.approx(expected, rel=1e-9)
+
+
+def test_path_metrics_hand_computed():
+    square = np.array([[0, 0], [1, 0], [1, 1]], dtype=float)
+    assert path_length_m(square) == pytest.approx(2.0)
+    curvature, turn_per_m = smoothness(square)
+    assert turn_per_m == pytest.approx((math.pi / 2) / 2.0, rel=0.05)
+    line = np.column_stack([np.linspace(0, 5, 50), np.zeros(50)])
+    assert smoothness(line) == (0.0, 0.0)
+    t = np.linspace(0, math.pi, 400)
+    arc = np.column_stack([2 * np.cos(t), 2 * np.sin(t)])
+    assert smoothness(arc)[0] == pytest.approx(0.5, rel=0.02)  # a circle of radius 2
+
+
+def test_run_json_is_exactly_one_object_with_the_contract_keys(write_world):
+    path = write_world(ONE_CYLINDER)
+    proc = subprocess.run([sys.executable, "-m", "testbed", "run", str(path), "--planner", "apf", "--json"],
+                          capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)  # the whole of stdout is one JSON object: engine chatter is kept out
+    assert JSON_KEYS <= set(data)
+    assert data["model"] == "pybullet" and data["robot"] == "husky" and data["planner"] == "apf"
+    assert data["outcome"] in ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
+
+
+def test_same_seed_same_result_to_the_last_digit(write_world):
+    world = load_world(write_world(ONE_CYLINDER))
+    a = run_episode(world, "apf-tangential", robot="compact", seed=7)
+    b = run_episode(world, "apf-tangential", robot="compact", seed=7)
+    assert a.steps > 20
+    assert a.reproducible_dict() == b.reproducible_dict()
+    c = run_episode(world, "apf-tangential", robot="compact", seed=8)
+    assert c.reproducible_dict()["trajectory"] != a.reproducible_dict()["trajectory"]  # noise is seeded
+
+
+def test_unknown_planner_robot_and_param_are_usage_errors(write_world, capsys):
+    path = str(write_world(ONE_CYLINDER))
+    assert main(["run", path, "--planner", "apf-tangental"]) == 2
+    assert "did you mean 'apf-tangential'" in capsys.readouterr().err
+    assert main(["run", path, "--planner", "apf", "--robot", "jackal"]) == 2
+    assert "known: compact, husky" in capsys.readouterr().err
+    assert main(["run", path, "--planner", "apf", "--param", "kk=3"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown parameter" in err and "eta" in err
+    assert main(["run", path, "--planner", "apf", "--param", "k=abc"]) == 2
+    assert "expected a finite float" in capsys.readouterr().err
