@@ -38,7 +38,7 @@ class ImprovedParams(ApfParams):
 @dataclass(frozen=True)
 class TangentialParams(ImprovedParams):
     turn_when: str = "always"  # 'always' inside rho_0 (paper's definition) or 'opposing' (> 90 deg to F_att)
-    tie_rule: str = "ccw"  # collinear tie: 'ccw', 'cw' (fixed sense, paper Fig. 4) or 'hysteresis'
+    tie_rule: str = "hysteresis"  # collinear tie: "ccw"/"cw" (a fixed sense, paper Fig. 4) or "hysteresis" (ccw, then held)
     hysteresis: float = 0.17  # with tie_rule=hysteresis: keep a side until cos(angle) < -this
     safety_distance_m: float = 0.0  # > 0: mix a radial push back in this close to the grown obstacle
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from testbed.errors import TestbedError
+from testbed.errors import TestbedError, UsageError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -78,6 +79,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return bench(args)
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from testbed.reproduce import cmd_reproduce as reproduce
+
+    if args.seeds < 1 or args.workers < 1:
+        raise UsageError("--seeds and --workers must be at least 1")
+    return reproduce(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="testbed", description="Compare reactive potential-field controllers with a global "
                                                   "planner on wheeled robots in PyBullet.")
@@ -106,6 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
     p.add_argument("--out", type=Path, default=Path("reports/compare"))
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("reproduce", help="check the paper's claims scene by scene; writes reports/paper/")
+    p.add_argument("--robot", default="husky")
+    p.add_argument("--seeds", type=int, default=3, help="PyBullet seeds per scene and planner")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--out", type=Path, default=Path("reports/paper"))
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="wall time of one episode against simulated time and bare physics")
     p.add_argument("world")

@@ -37,6 +37,10 @@ class RobotSpec:
     wheel_torque_limit_nm: float
     spawn_height_m: float  # base origin height at which the wheels just touch the ground
     lidar: LidarSpec
+    # Friction along each wheel's axle, as a fraction of rolling-direction friction. PyBullet's
+    # point contacts otherwise hold a 4-wheel skid-steer base nearly rigid in slow turns (0.5 rad/s
+    # commanded gave 0.12 rad/s); at 0.1 the base turns close to its kinematics, as a real one does.
+    wheel_lateral_friction_ratio: float = 0.1
 
     def urdf_path(self) -> str:
         if self.urdf.startswith("package:"):

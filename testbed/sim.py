@@ -134,6 +134,8 @@ class Simulation:
             raise RuntimeError(f"robot {r.name}: URDF has no joints {missing}")
         self._left = [joints[n] for n in r.left_wheel_joints]
         self._right = [joints[n] for n in r.right_wheel_joints]
+        for j in (*self._left, *self._right):
+            c.changeDynamics(self._robot_id, j, anisotropicFriction=[1.0, r.wheel_lateral_friction_ratio, 1.0])
         for j in range(c.getNumJoints(self._robot_id)):  # free the default joint motors
             c.setJointMotorControl2(self._robot_id, j, c.VELOCITY_CONTROL, targetVelocity=0, force=0)
         self.set_wheel_speeds(0.0, 0.0)

@@ -69,8 +69,16 @@ def test_robot_does_not_move_without_wheel_command(flat_world):
     assert math.dist((before.x, before.y), (after.x, after.y)) < 1e-3
 
 
-def test_turn_command_turns_the_robot(flat_world):
-    with Simulation(flat_world, get_robot("compact")) as sim:
-        sim.drive(0.0, 1.0)
+@pytest.mark.parametrize("name", robot_registry().names())
+@pytest.mark.parametrize("linear_fraction, yaw_rate", [(0.0, 0.5), (0.5, 0.3), (0.5, -0.8)])
+def test_unicycle_command_gives_close_to_the_commanded_yaw_rate(name, linear_fraction, yaw_rate, flat_world):
+    spec = get_robot(name)
+    with Simulation(flat_world, spec) as sim:
+        sim.drive(linear_fraction * spec.max_speed_m_s, yaw_rate)
+        sim.step(240)
+        before = sim.pose()
         sim.step(480)
-        assert sim.pose().yaw > 0.3  # skid-steer slips, but it turns the commanded way
+        after = sim.pose()
+    turned = (after.yaw - before.yaw + math.pi) % (2 * math.pi) - math.pi
+    # Skid-steer slip costs some of it; measured 0.86-0.96 of the command on both robots.
+    assert 0.75 * abs(yaw_rate) <= turned / 2.0 * math.copysign(1, yaw_rate) <= 1.05 * abs(yaw_rate)

@@ -7,4 +7,4 @@ bounds: [-3, -4, 13, 4]
 start: [0, 0]
 goal: [8, 0]
 obstacles:
-  - {type: cylinder, xy: [9.5, 0], radius: 0.4}
+  - {type: cylinder, xy: [9.3, 0], radius: 0.4}

@@ -1,0 +1,60 @@
+"""Matplotlib (Agg) drawing of worlds and trajectories, shared by the reports."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: never opens a window
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Circle as CirclePatch  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
+
+from planners.geometry import Circle, Rectangle  # noqa: E402
+from testbed.shapes import world_shapes  # noqa: E402
+from testbed.world import World  # noqa: E402
+
+PLANNER_COLOURS = {"apf": "tab:red", "apf-improved": "tab:orange", "apf-tangential": "tab:blue",
+                   "rrtstar": "tab:green"}
+
+
+def colour(planner: str) -> str:
+    return PLANNER_COLOURS.get(planner, "tab:purple")
+
+
+def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> None:
+    """Obstacles (filled), their growth by the robot's radius (dashed), start, goal, bounds."""
+    for shape in world_shapes(world):
+        if isinstance(shape, Circle):
+            ax.add_patch(CirclePatch(shape.centre, shape.radius, color="0.35", zorder=2))
+            if robot_radius_m:
+                ax.add_patch(CirclePatch(shape.centre, shape.radius + robot_radius_m, fill=False, ls="--",
+                                         lw=0.7, color="0.5", zorder=2))
+        elif isinstance(shape, Rectangle):
+            ax.add_patch(Polygon(shape.corners(), closed=True, color="0.35", zorder=2))
+    ax.plot(*world.start, marker="o", color="k", ms=6, zorder=5)
+    ax.plot(*world.goal, marker="*", color="gold", mec="k", ms=14, zorder=5)
+    ax.add_patch(CirclePatch(world.goal, world.goal_tolerance, fill=False, color="goldenrod", lw=0.8, zorder=4))
+    xmin, ymin, xmax, ymax = world.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.25)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def save(fig: Any, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def figure(width: float = 7.0, height: float = 5.0) -> tuple[Any, Any]:
+    return plt.subplots(figsize=(width, height))
+
+
+def subplots(rows: int, cols: int, width: float, height: float) -> tuple[Any, Any]:
+    return plt.subplots(rows, cols, figsize=(width, height), squeeze=False)

@@ -1,0 +1,383 @@
+"""`testbed reproduce`: the paper's claims, scene by scene, checked in both models.
+
+Writes `index.md` (each claim and whether this reproduction confirms it), per-scene path
+figures, the GNRON potential with its force field, a force decomposition, and tables.
+Verdicts are computed from the runs, never written in advance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from planners.base import params_dict
+from planners.apf import ApfParams, ImprovedParams, TangentialParams
+from planners.field import field_terms, potential, tangential_rep1
+from planners.geometry import nearest_point
+from testbed.episode import EpisodeResult, run_episode
+from testbed.robots import get_robot
+from testbed.shapes import world_shapes
+from testbed.world import World, bundled_worlds, load_world
+
+SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")
+PLANNERS = ("apf", "apf-improved", "apf-tangential")
+MODELS = ("pointmass", "pybullet")
+PAPER_GAINS = ("k=100", "eta=5")  # the paper's comparative experiment (Fig. 6/7)
+CHOICE_VARIANTS = ("tie_rule=ccw", "turn_when=opposing", "safety_distance_m=0.3")  # the other readings
+
+
+def _episode(args: tuple) -> EpisodeResult:
+    world, planner, robot, seed, model, params = args
+    return run_episode(world, planner, robot=robot, seed=seed, model=model, params=params)
+
+
+def _map(episodes: list[tuple], worlds: dict[str, World], robot: str, workers: int) -> list[EpisodeResult]:
+    """Run episodes, in `workers` spawned processes when more than one (each its own physics client)."""
+    calls = [(worlds[scene], planner, robot, seed, model, params)
+             for scene, planner, model, variant, params, seed in episodes]
+    if workers <= 1:
+        return [_episode(c) for c in calls]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_episode, calls, chunksize=1))
+
+
+@dataclass
+class Cell:
+    """All runs of one scene, planner, model and parameter set."""
+
+    scene: str
+    planner: str
+    model: str
+    variant: str  # 'defaults' or 'paper gains'
+    results: list[EpisodeResult]
+
+    @property
+    def successes(self) -> int:
+        return sum(r.success for r in self.results)
+
+    @property
+    def all_succeed(self) -> bool:
+        return self.successes == len(self.results)
+
+    @property
+    def none_succeed(self) -> bool:
+        return self.successes == 0
+
+    def mean(self, key: str, successful_only: bool = False) -> float | None:
+        values = [getattr(r, key) for r in self.results if (r.success or not successful_only)]
+        values = [v for v in values if v is not None and math.isfinite(v)]
+        return float(np.mean(values)) if values else None
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+class Reproduction:
+    def __init__(self, out: Path, robot: str, seeds: int, log=print) -> None:
+        self.out = out
+        self.robot = get_robot(robot)
+        self.seeds = seeds
+        self.log = log
+        self.worlds: dict[str, World] = {s: load_world(bundled_worlds()[s]) for s in SCENES}
+        self.cells: dict[tuple[str, str, str, str], Cell] = {}
+
+    # --- running ------------------------------------------------------------------------
+
+    def jobs(self) -> list[tuple[str, str, str, str, tuple[str, ...]]]:
+        jobs = [(s, p, m, "defaults", ()) for s in SCENES for p in PLANNERS for m in MODELS]
+        jobs += [("fig67", p, m, "paper gains", PAPER_GAINS) for p in PLANNERS for m in MODELS]
+        jobs += [(s, "apf-tangential", m, variant, (variant,)) for variant in CHOICE_VARIANTS
+                 for s in SCENES for m in MODELS]
+        return jobs
+
+    def run(self, workers: int = 1) -> None:
+        jobs = self.jobs()
+        episodes = [(scene, planner, model, variant, params, seed)
+                    for scene, planner, model, variant, params in jobs
+                    for seed in (range(1) if model == "pointmass" else range(self.seeds))]  # the particle has no noise
+        results = _map(episodes, self.worlds, self.robot.name, workers)
+        for n, (scene, planner, model, variant, params) in enumerate(jobs, 1):
+            mine = [r for e, r in zip(episodes, results) if e[:4] == (scene, planner, model, variant)]
+            cell = Cell(scene, planner, model, variant, mine)
+            self.cells[(scene, planner, model, variant)] = cell
+            self.log(f"[{n}/{len(jobs)}] {scene} {planner} {model} {variant}: "
+                     f"{cell.successes}/{len(mine)} reached the goal ({', '.join(r.outcome for r in mine)})")
+
+    def cell(self, scene: str, planner: str, model: str, variant: str = "defaults") -> Cell:
+        return self.cells[(scene, planner, model, variant)]
+
+    # --- figures ------------------------------------------------------------------------
+
+    def figures(self) -> None:
+        from testbed import plots
+
+        for scene in SCENES:
+            fig, ax = plots.figure()
+            plots.draw_world(ax, self.worlds[scene], self.robot.footprint_radius_m)
+            for planner in PLANNERS:
+                for model, style in (("pointmass", "-"), ("pybullet", "--")):
+                    r = self.cell(scene, planner, model).results[0]
+                    xy = r.trajectory[:, 1:3]
+                    ax.plot(xy[:, 0], xy[:, 1], style, color=plots.colour(planner), lw=1.6,
+                            label=f"{planner}, {model}: {r.outcome}", zorder=3)
+            ax.set_title(f"{scene}: {self.worlds[scene].description[:70]}...", fontsize=8)
+            ax.legend(fontsize=7, loc="best")
+            plots.save(fig, self.out / f"paths_{scene}.png")
+        self._field_figure("fig1a")
+        self._decomposition_figure("fig1b")
+
+    def _field_figure(self, scene: str) -> None:
+        """U as contours with the force as arrows, classic against improved (GNRON)."""
+        from testbed import plots
+
+        world = self.worlds[scene]
+        shapes = world_shapes(world)
+        goal = np.asarray(world.goal)
+        radius = self.robot.footprint_radius_m
+        defaults = ImprovedParams()
+        xs = np.linspace(goal[0] - 3.0, goal[0] + 1.0, 161)
+        ys = np.linspace(-1.5, 1.5, 121)
+        fig, axes = plots.subplots(1, 2, 13, 5)
+        for ax, (label, n) in zip(axes[0], (("classic (n = 0)", 0.0), (f"improved (n = {defaults.n:g})", defaults.n))):
+            kw = dict(k=defaults.k, eta=defaults.eta, rho_0_m=defaults.rho_0_m, n=n, robot_radius_m=radius,
+                      min_rho_m=defaults.min_rho_m)
+            U = np.full((len(ys), len(xs)), np.nan)
+            for i, y in enumerate(ys):
+                for j, x in enumerate(xs):
+                    p = np.array([x, y])
+                    if min(float(np.linalg.norm(p - np.asarray(s.centre))) - s.radius for s in shapes) > radius:
+                        pts = np.array([nearest_point(s, p) for s in shapes])
+                        U[i, j] = potential(p, goal, pts, **kw)
+            on_line = U[len(ys) // 2]
+            best = int(np.nanargmin(on_line))
+            ax.contourf(xs, ys, np.log10(U + 1e-3), levels=30, cmap="viridis")
+            ax.contour(xs, ys, np.log10(U + 1e-3), levels=30, colors="k", linewidths=0.2)
+            qx, qy = np.meshgrid(xs[::10], ys[::10])
+            fx, fy = np.zeros_like(qx), np.zeros_like(qy)
+            for idx in np.ndindex(qx.shape):
+                p = np.array([qx[idx], qy[idx]])
+                if np.isfinite(U[::10, ::10][idx]):
+                    pts = np.array([nearest_point(s, p) for s in shapes])
+                    f = field_terms(p, goal, pts, **kw).total()
+                    fx[idx], fy[idx] = f / (np.linalg.norm(f) + 1e-12)
+            ax.quiver(qx, qy, fx, fy, color="white", scale=30, width=0.003)
+            plots.draw_world(ax, world, radius)
+            ax.set_xlim(xs[0], xs[-1])
+            ax.set_ylim(ys[0], ys[-1])
+            ax.plot(xs[best], 0.0, "rx", ms=12, mew=3, zorder=6)
+            ax.set_title(f"{label}: log10 U; minimum on the line at x = {xs[best]:.2f} "
+                         f"({goal[0] - xs[best]:.2f} m short of the goal)", fontsize=9)
+            self.field_minimum = getattr(self, "field_minimum", {})
+            self.field_minimum[n] = float(goal[0] - xs[best])
+        plots.save(fig, self.out / f"field_{scene}.png")
+
+    def _decomposition_figure(self, scene: str) -> None:
+        """F_att, F_rep1 before and after the tangential turn, and F_rep2, along a path."""
+        from testbed import plots
+
+        world = self.worlds[scene]
+        shapes = world_shapes(world)
+        p = TangentialParams()
+        radius = self.robot.footprint_radius_m
+        path = self.cell(scene, "apf-tangential", "pointmass").results[0].trajectory[:, 1:3]
+        goal = np.asarray(world.goal)
+        fig, ax = plots.figure(9, 5)
+        plots.draw_world(ax, world, radius)
+        ax.plot(path[:, 0], path[:, 1], color=plots.colour("apf-tangential"), lw=1.5)
+        rows = []
+        chosen = [i for i in range(len(path)) if _active(path[i], shapes, radius, p.rho_0_m)][::6][:5]
+        for i in chosen:
+            x = path[i]
+            pts = np.array([nearest_point(s, x) for s in shapes])
+            terms = field_terms(x, goal, pts, k=p.k, eta=p.eta, rho_0_m=p.rho_0_m, n=p.n, robot_radius_m=radius,
+                                min_rho_m=p.min_rho_m)
+            turned, _ = tangential_rep1(terms, turn_when=p.turn_when, tie_rule="ccw", previous_sides=None,
+                                        hysteresis=p.hysteresis, safety_distance_m=p.safety_distance_m)
+            vectors = {"F_att": terms.attraction, "F_rep1 radial": terms.rep1.sum(0),
+                       "F_rep1 tangential": turned.sum(0), "F_rep2": terms.rep2.sum(0)}
+            scale = max(np.linalg.norm(v) for v in vectors.values())
+            for (name, v), c in zip(vectors.items(), ("tab:green", "tab:red", "tab:blue", "tab:purple")):
+                ax.arrow(*x, *(1.2 * v / scale), color=c, width=0.03, length_includes_head=True, zorder=6,
+                         label=name if i == chosen[0] else None)
+            rows.append((i, x, {k: float(np.linalg.norm(v)) for k, v in vectors.items()}))
+        ax.legend(fontsize=8)
+        ax.set_title(f"{scene}: forces along the apf-tangential path (arrows scaled to the largest at each point)",
+                     fontsize=9)
+        plots.save(fig, self.out / f"forces_{scene}.png")
+        self.decomposition = rows
+
+    # --- the report ---------------------------------------------------------------------
+
+    def table(self) -> list[str]:
+        head = ("| scene | planner | model | params | success | outcomes | time s | path m | length ratio | "
+                "curvature 1/m | turn rad/m | min clearance m |")
+        lines = [head, "|" + "---|" * 12]
+        for cell in self.cells.values():
+            outcomes = ", ".join(sorted({r.outcome for r in cell.results}))
+            lines.append(
+                f"| {cell.scene} | {cell.planner} | {cell.model} | {cell.variant} | {cell.successes}/{len(cell.results)} | "
+                f"{outcomes} | {_fmt(cell.mean('time_s'), 1)} | {_fmt(cell.mean('path_length_m'))} | "
+                f"{_fmt(cell.mean('length_ratio', True), 3)} | {_fmt(cell.mean('mean_abs_curvature_per_m', True), 3)} | "
+                f"{_fmt(cell.mean('heading_change_rad_per_m', True), 3)} | {_fmt(cell.mean('min_clearance_m'), 3)} |")
+        return lines
+
+    def claims(self) -> list[str]:
+        out: list[str] = []
+
+        def verdict(ok: bool, partly: bool = False) -> str:
+            return "**confirmed**" if ok else ("**partly confirmed**" if partly else "**not confirmed**")
+
+        # 1. GNRON
+        gnron = ("fig1a", "fig2")
+        for model in MODELS:
+            classic_fails = all(self.cell(s, "apf", model).none_succeed for s in gnron)
+            improved_ok = all(self.cell(s, "apf-improved", model).all_succeed for s in gnron)
+            out.append(f"- *Claim 1 (GNRON, Fig. 1a and Fig. 2): classic APF stops short of a goal that lies near an "
+                       f"obstacle; the improved repulsion (times rho_g^n) reaches it.* {model}: "
+                       f"{verdict(classic_fails and improved_ok, classic_fails or improved_ok)}. Classic reached the "
+                       f"goal in " + "; ".join(f"{s} {self.cell(s, 'apf', model).successes}/"
+                                              f"{len(self.cell(s, 'apf', model).results)}" for s in gnron)
+                       + ", improved in " + "; ".join(f"{s} {self.cell(s, 'apf-improved', model).successes}/"
+                                                     f"{len(self.cell(s, 'apf-improved', model).results)}" for s in gnron)
+                       + ". See `paths_fig1a.png`, `paths_fig2.png`.")
+        if hasattr(self, "field_minimum"):
+            out.append(f"  The potential along the robot-goal line (`field_fig1a.png`): the classic field's minimum is "
+                       f"{self.field_minimum[0.0]:.2f} m short of the goal, the improved field's "
+                       f"{self.field_minimum[ImprovedParams().n]:.2f} m (grid spacing 0.025 m).")
+        # 2. improved alone does not fix 1b/1c, tangential does
+        for model in MODELS:
+            improved_1b = self.cell("fig1b", "apf-improved", model)
+            improved_1c = self.cell("fig1c", "apf-improved", model)
+            tangential_ok = all(self.cell(s, "apf-tangential", model).all_succeed for s in ("fig1b", "fig1c"))
+            classic_fails = all(self.cell(s, "apf", model).none_succeed for s in ("fig1b", "fig1c"))
+            out.append(
+                f"- *Claim 2 (local minima, Fig. 1b and 1c): classic APF is trapped; the improved field alone does not "
+                f"help; turning F_rep1 tangent does.* {model}: classic trapped on both: {'yes' if classic_fails else 'no'} "
+                f"(goals: fig1b {self.cell('fig1b', 'apf', model).successes}/{len(self.cell('fig1b', 'apf', model).results)}, "
+                f"fig1c {self.cell('fig1c', 'apf', model).successes}/{len(self.cell('fig1c', 'apf', model).results)}); improved alone fails "
+                f"on fig1b: {'yes' if improved_1b.none_succeed else 'no'}, on fig1c: "
+                f"{'yes' if improved_1c.none_succeed else 'no'}; tangential reaches both: "
+                f"{'yes' if tangential_ok else 'no'}. Verdict: "
+                f"{verdict(classic_fails and tangential_ok and improved_1b.none_succeed and improved_1c.none_succeed, tangential_ok)}.")
+        # 3. Fig 5
+        for model in MODELS:
+            ok = [s for s in ("fig5a", "fig5b", "fig5c") if self.cell(s, "apf-tangential", model).all_succeed]
+            out.append(f"- *Claim 3 (Fig. 5a-c): the method escapes local minima: past one obstacle, through a narrow "
+                       f"passage, through a field of many.* {model}: {verdict(len(ok) == 3, bool(ok))}; "
+                       + "; ".join(f"{s}: tangential {self.cell(s, 'apf-tangential', model).successes}/"
+                                   f"{len(self.cell(s, 'apf-tangential', model).results)}, classic "
+                                   f"{self.cell(s, 'apf', model).successes}/{len(self.cell(s, 'apf', model).results)}"
+                                   for s in ("fig5a", "fig5b", "fig5c")) + ".")
+        # 4. Fig 6/7
+        for variant in ("paper gains", "defaults"):
+            for model in MODELS:
+                classic = self.cell("fig67", "apf", model, variant)
+                tangential = self.cell("fig67", "apf-tangential", model, variant)
+                reached = tangential.all_succeed
+                classic_fails = classic.none_succeed
+                shorter = smoother = None
+                if classic.successes and tangential.successes:
+                    shorter = tangential.mean("path_length_m", True) < classic.mean("path_length_m", True)
+                    smoother = tangential.mean("heading_change_rad_per_m", True) < classic.mean("heading_change_rad_per_m", True)
+                detail = (f"classic {classic.successes}/{len(classic.results)} ({', '.join(r.outcome for r in classic.results)}), "
+                          f"tangential {tangential.successes}/{len(tangential.results)}, path "
+                          f"{_fmt(tangential.mean('path_length_m', True))} m vs classic {_fmt(classic.mean('path_length_m', True))} m, "
+                          f"turning {_fmt(tangential.mean('heading_change_rad_per_m', True), 3)} vs "
+                          f"{_fmt(classic.mean('heading_change_rad_per_m', True), 3)} rad/m")
+                if classic_fails:
+                    ok = reached
+                    note = "classic fails and the method reaches the goal" if ok else "the method does not reach the goal"
+                else:
+                    ok = bool(reached and shorter and smoother)
+                    note = ("classic reaches the goal too (the paper says it fails); the method's path is "
+                            f"{'shorter' if shorter else 'not shorter'} and {'smoother' if smoother else 'not smoother'}")
+                out.append(f"- *Claim 4 (Fig. 6/7): classic APF fails; the improved method reaches the goal on a shorter, "
+                           f"smoother path.* {model}, {variant}: {verdict(ok and classic_fails, ok or reached)}: {note}; "
+                           f"{detail}. See `paths_fig67.png`.")
+        return out
+
+    def write(self) -> Path:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.figures()
+        lines = ["# Reproduction of *Research of Robot Path Planning Based on Improved Artificial Potential Field*", ""]
+        lines += [
+            f"Robot: `{self.robot.name}` (footprint radius {self.robot.footprint_radius_m} m). Models: the paper's "
+            f"particle (`pointmass`: step 0.2 m, at most 200 iterations, known obstacles grown by the footprint radius; "
+            f"one run, it has no noise) and the wheeled robot in PyBullet (`pybullet`: lidar and online estimation, "
+            f"{self.seeds} seeds). The verdicts below are computed from these runs by `testbed reproduce`.", "",
+            "## Parameters", "",
+            f"- `apf`: {_params(ApfParams())}",
+            f"- `apf-improved`: {_params(ImprovedParams())}",
+            f"- `apf-tangential`: {_params(TangentialParams())}",
+            f"- The paper's gains for Fig. 6/7 (`{' '.join(PAPER_GAINS)}`) are run as a second variant on fig67. The "
+            "paper gives no `rho_0` or `n`; ours are above.", "",
+            "## Open choices, named and defended", "",
+            "1. **When to turn** (`turn_when`): `always` inside `rho_0` (default) — the paper defines F_rep1 as tangent, "
+            "with no condition; `opposing` turns only obstacles whose radial push makes more than 90 deg with F_att.",
+            "2. **The tie** (`tie_rule`): when robot, obstacle and goal are collinear both tangents make 90 deg. Default "
+            "`hysteresis`: an exact tie takes the counter-clockwise tangent (a fixed sense, as the paper's Fig. 4), and "
+            "an obstacle then keeps its side until that side opposes attraction by more than `hysteresis` (cosine). In "
+            "exact arithmetic (the particle) it is the paper's fixed sense; with a noisy lidar the nearest point jitters "
+            "across the line and a memoryless rule flips side at every scan, so the robot chatters in place in front "
+            "of the obstacle (see the `tie_rule=ccw` column of the table of open choices).",
+            "3. **Safety** (`safety_distance_m`, default 0 = the paper's pure tangent): a purely tangential push has no "
+            "component away from the obstacle. What guards clearance here is the growth of every obstacle by the "
+            "robot's footprint radius (the paper's own device) and the slow-down of the unicycle law when the heading "
+            "error is large; the minimum clearance column below is the measurement.", "",
+            "## Claims", "",
+        ]
+        lines += self.claims()
+        lines += ["", "## The open choices, measured", "",
+                  "`apf-tangential` with each other reading, against the default, on every scene (goals reached / runs; "
+                  "mean minimum clearance in m).", "",
+                  "| scene | model | default | " + " | ".join(CHOICE_VARIANTS) + " |",
+                  "|---|---|---|" + "---|" * len(CHOICE_VARIANTS)]
+        for scene in SCENES:
+            for model in MODELS:
+                cells = [self.cell(scene, "apf-tangential", model)] + [
+                    self.cell(scene, "apf-tangential", model, v) for v in CHOICE_VARIANTS]
+                lines.append(f"| {scene} | {model} | " + " | ".join(
+                    f"{c.successes}/{len(c.results)} ({_fmt(c.mean('min_clearance_m'))})" for c in cells) + " |")
+        lines += ["", "## Figures", ""]
+        lines += [f"- `paths_{s}.png` — the three planners, solid: particle, dashed: PyBullet seed 0." for s in SCENES]
+        lines += ["- `field_fig1a.png` — U (log scale) with the force direction, classic against improved; the red "
+                  "cross is U's minimum on the robot-goal line.",
+                  "- `forces_fig1b.png` — F_att, F_rep1 before and after the turn, and F_rep2 at points along the "
+                  "tangential path.", "", "## Force decomposition along the fig1b path (magnitudes)", "",
+                  "| step | x | y | F_att | F_rep1 radial | F_rep1 tangential | F_rep2 |", "|---|---|---|---|---|---|---|"]
+        for i, x, mags in getattr(self, "decomposition", []):
+            lines.append(f"| {i} | {x[0]:.2f} | {x[1]:.2f} | " + " | ".join(f"{v:.3g}" for v in mags.values()) + " |")
+        lines += ["", "## Table", "", "Means over the runs; length ratio, curvature and turning over successful runs "
+                  "only. In the particle model the goal counts as reached within one step (0.2 m), so a ratio can be "
+                  "a little below 1.", ""]
+        lines += self.table()
+        (self.out / "index.md").write_text("\n".join(lines) + "\n")
+        (self.out / "results.json").write_text(json.dumps(
+            [dict(variant=c.variant, **r.to_dict()) for c in self.cells.values() for r in c.results], indent=1))
+        return self.out / "index.md"
+
+
+def _active(x: np.ndarray, shapes: Iterable, radius: float, rho_0: float) -> bool:
+    return any(float(np.linalg.norm(x - np.asarray(s.centre))) - s.radius - radius < rho_0 for s in shapes)
+
+
+def _params(params) -> str:
+    return ", ".join(f"`{k}={v}`" for k, v in params_dict(params).items())
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    rep = Reproduction(args.out, args.robot, args.seeds)
+    rep.run(args.workers)
+    index = rep.write()
+    print(f"report: {index}")
+    return 0
