@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence, Union
 
+
 import numpy as np
 
 
@@ -138,18 +139,41 @@ class GrownShape:
         return [Circle((float(x), float(y)), self.margin_m) for x, y in self.core.corners()]
 
 
-def grown_clearance(grown: Sequence[GrownShape], points: np.ndarray) -> np.ndarray:
-    points = np.asarray(points, dtype=float)
-    best = np.full(points.shape[:-1], np.inf)
-    for g in grown:
-        best = np.minimum(best, g.signed_distance(points))
-    return best
+CHUNK = 4096  # queries per batch, to bound memory on large worlds
 
 
-def grown_segment_clearance(grown: Sequence[GrownShape], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = np.atleast_2d(np.asarray(a, dtype=float))
-    b = np.atleast_2d(np.asarray(b, dtype=float))
-    best = np.full(len(a), np.inf)
-    for g in grown:
-        best = np.minimum(best, g.segment_distance(a, b))
-    return best
+class GrownSet:
+    """Grown obstacles as arrays, for batched clearance: discs vectorised, rectangles one by one."""
+
+    def __init__(self, grown: Sequence[GrownShape]) -> None:
+        discs = [g for g in grown if isinstance(g.core, Circle)]
+        self.centres = np.array([d.core.centre for d in discs], dtype=float).reshape(-1, 2)
+        self.radii = np.array([d.core.radius + d.margin_m for d in discs], dtype=float)
+        self.others = [g for g in grown if not isinstance(g.core, Circle)]
+
+    def point_clearance(self, pts: np.ndarray) -> np.ndarray:
+        best = np.full(len(pts), np.inf)
+        for lo in range(0, len(pts), CHUNK):
+            p = pts[lo:lo + CHUNK]
+            if len(self.radii):
+                d = np.linalg.norm(p[:, None, :] - self.centres[None], axis=2) - self.radii[None]
+                best[lo:lo + CHUNK] = d.min(axis=1)
+            for g in self.others:
+                best[lo:lo + CHUNK] = np.minimum(best[lo:lo + CHUNK], g.signed_distance(p))
+        return best
+
+    def segment_clearance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        best = np.full(len(a), np.inf)
+        for lo in range(0, len(a), CHUNK):
+            sa, sb = a[lo:lo + CHUNK], b[lo:lo + CHUNK]
+            if len(self.radii):
+                ab = sb - sa
+                denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+                ap = self.centres[None] - sa[:, None]  # (S, N, 2)
+                t = np.clip(np.einsum("snk,sk->sn", ap, ab) / denom[:, None], 0.0, 1.0)
+                closest = sa[:, None] + t[..., None] * ab[:, None]
+                d = np.linalg.norm(closest - self.centres[None], axis=2) - self.radii[None]
+                best[lo:lo + CHUNK] = d.min(axis=1)
+            for g in self.others:
+                best[lo:lo + CHUNK] = np.minimum(best[lo:lo + CHUNK], g.segment_distance(sa, sb))
+        return best

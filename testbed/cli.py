@@ -13,9 +13,8 @@ from testbed.errors import TestbedError, UsageError
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own usage errors: exit 2 as well
-        self.print_usage(sys.stderr)
-        print(f"testbed: error: {message}", file=sys.stderr)
+    def error(self, message: str) -> None:  # argparse's own usage errors: one line, exit 2 as well
+        print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(2)
 
 
@@ -51,6 +50,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from testbed.episode import run_episode
 
     world = _load(args.world, args.robot)
+    if args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
     result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
                          params=args.param)
     data = result.to_dict(with_trajectory=args.trajectory)

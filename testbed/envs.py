@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from planners.base import Command, Observation
-from planners.geometry import GrownShape, grown_segment_clearance, nearest_point, signed_distance
+from planners.geometry import Circle, GrownSet, GrownShape, nearest_point
 from testbed.estimation import ObstacleMap
 from testbed.robots import RobotSpec
 from testbed.shapes import world_shapes
@@ -152,7 +152,11 @@ class PointMassEnv:
         self.stuck_window_s = stuck_window_steps * step_m / self.nominal_speed_m_s
         self.stuck_progress_m = step_m
         self.shapes = world_shapes(world)
-        self.grown = tuple(GrownShape(s, robot.footprint_radius_m) for s in self.shapes)
+        self.grown = GrownSet([GrownShape(s, robot.footprint_radius_m) for s in self.shapes])
+        circles = [s for s in self.shapes if isinstance(s, Circle)]
+        self._centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
+        self._radii = np.array([c.radius for c in circles], dtype=float)
+        self._others = [s for s in self.shapes if not isinstance(s, Circle)]
         self.position = np.asarray(world.start, dtype=float)
         self.yaw = world.start_yaw
         self.iterations = 0
@@ -162,12 +166,16 @@ class PointMassEnv:
         self._clearance = self._clearance_at(self.position)
 
     def _clearance_at(self, x: np.ndarray) -> float:
-        if not self.shapes:
-            return math.inf
-        return float(min(signed_distance(s, x) for s in self.shapes)) - self.robot.footprint_radius_m
+        """Distance from the footprint circle at x to the nearest true obstacle."""
+        return float(self.grown.point_clearance(x[None])[0])
 
     def _observe(self) -> Observation:
-        points = np.array([nearest_point(s, self.position) for s in self.shapes]).reshape(-1, 2)
+        """The true obstacles' nearest points (the paper's known obstacles), circles first."""
+        offset = self.position[None] - self._centres
+        norm = np.maximum(np.linalg.norm(offset, axis=1), 1e-12)
+        on_circles = self._centres + self._radii[:, None] * offset / norm[:, None]
+        others = [nearest_point(s, self.position) for s in self._others]
+        points = np.vstack([on_circles, np.array(others).reshape(-1, 2)])
         return Observation(self.position.copy(), self.yaw, self.time_s, points)
 
     def reset(self) -> Observation:
@@ -185,14 +193,14 @@ class PointMassEnv:
         self._rows.append((self.time_s, *self.position, self.yaw))
         self._clearance = min(self._clearance, self._clearance_at(self.position))
         obs = self._observe()
-        if self.grown and float(grown_segment_clearance(self.grown, previous, self.position)[0]) < 0:
+        if float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0:
             self.collisions += 1
             return Step(obs, True, False, "collision")
         if not self.world.inside_bounds(*self.position):
             return Step(obs, True, False, "out_of_bounds")
         if math.dist(self.position, self.world.goal) <= max(self.step_m, self.world.goal_tolerance):
             return Step(obs, True, False, "goal")
-        if self.iterations >= self.max_iterations:
+        if self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9:
             return Step(obs, False, True, "timeout")
         return Step(obs, False, False, None)
 

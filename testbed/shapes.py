@@ -61,7 +61,13 @@ def obstacle_shape(obstacle: Obstacle) -> Shape:
 
 
 def world_shapes(world: World) -> tuple[Shape, ...]:
-    return tuple(obstacle_shape(o) for o in world.obstacles)
+    shapes = []
+    for i, obstacle in enumerate(world.obstacles):
+        try:
+            shapes.append(obstacle_shape(obstacle))
+        except WorldError as exc:  # a URDF's own problem, told as the world file's field
+            raise WorldError(world.source, f"obstacles[{i}].path", f"{exc.source}: {exc.problem}") from None
+    return tuple(shapes)
 
 
 def grown_shapes(world: World, margin_m: float) -> tuple[GrownShape, ...]:
@@ -70,9 +76,10 @@ def grown_shapes(world: World, margin_m: float) -> tuple[GrownShape, ...]:
 
 def check_placement(world: World, footprint_radius_m: float, robot_name: str) -> None:
     """Start and goal must lie outside every obstacle grown by the robot's footprint radius."""
+    shapes = world_shapes(world)
     for field, point in (("start", world.start), ("goal", world.goal)):
-        for i, obstacle in enumerate(world.obstacles):
-            distance = float(GrownShape(obstacle_shape(obstacle), footprint_radius_m).signed_distance(np.array(point)))
+        for i, shape in enumerate(shapes):
+            distance = float(GrownShape(shape, footprint_radius_m).signed_distance(np.array(point)))
             if distance < 0:
                 raise WorldError(
                     world.source, field,

@@ -17,9 +17,11 @@ from typing import Sequence
 
 import numpy as np
 
-from planners.geometry import Circle, GrownShape, grown_clearance, grown_segment_clearance
+from planners.geometry import GrownSet, GrownShape
 
 TOLERANCE_M = 1e-6
+ARC_STEP_M = 0.01
+MAX_DISCS = 500  # the graph has O(discs^2) tangents, each checked against every obstacle (~40 s at 500)
 
 
 @dataclass(frozen=True)
@@ -28,105 +30,155 @@ class ShortestPath:
     waypoints: np.ndarray  # (K, 2); arcs sampled for drawing
 
 
-def _point_tangents(p: np.ndarray, c: Circle) -> list[np.ndarray]:
-    centre = np.asarray(c.centre)
-    d = float(np.linalg.norm(p - centre))
-    if d <= c.radius:
-        return []
-    alpha = math.acos(c.radius / d)
-    base = math.atan2(p[1] - centre[1], p[0] - centre[0])
-    return [centre + c.radius * np.array([math.cos(base + s * alpha), math.sin(base + s * alpha)]) for s in (1, -1)]
+def _point_tangents(p: np.ndarray, centres: np.ndarray, radii: np.ndarray):
+    """Tangent points from p to every disc it lies outside: (disc index, point) arrays."""
+    off = p[None] - centres
+    d = np.linalg.norm(off, axis=1)
+    ok = d > radii
+    idx = np.flatnonzero(ok)
+    alpha = np.arccos(radii[idx] / d[idx])
+    base = np.arctan2(off[idx, 1], off[idx, 0])
+    out_idx, out_pts = [], []
+    for sign in (1.0, -1.0):
+        ang = base + sign * alpha
+        out_idx.append(idx)
+        out_pts.append(centres[idx] + radii[idx, None] * np.column_stack([np.cos(ang), np.sin(ang)]))
+    return np.concatenate(out_idx), np.concatenate(out_pts)
 
 
-def _bitangents(a: Circle, b: Circle) -> list[tuple[np.ndarray, np.ndarray]]:
-    ca, cb = np.asarray(a.centre), np.asarray(b.centre)
-    delta = cb - ca
-    d = float(np.linalg.norm(delta))
-    if d < 1e-12:
-        return []
-    v = delta / d
-    perp = np.array([-v[1], v[0]])
-    out = []
+def _bitangents(centres: np.ndarray, radii: np.ndarray):
+    """Every common tangent of every pair of discs: (i, j, point on i, point on j)."""
+    n = len(radii)
+    I, J = np.triu_indices(n, k=1)
+    delta = centres[J] - centres[I]
+    d = np.linalg.norm(delta, axis=1)
+    keep = d > 1e-12
+    I, J, delta, d = I[keep], J[keep], delta[keep], d[keep]
+    v = delta / d[:, None]
+    perp = np.column_stack([-v[:, 1], v[:, 0]])
+    parts = []
     for sign in (1.0, -1.0):  # +1: outer tangents, -1: inner tangents
-        c = (a.radius - sign * b.radius) / d
-        if c * c > 1.0:
-            continue
-        h = math.sqrt(max(0.0, 1.0 - c * c))
+        c = (radii[I] - sign * radii[J]) / d
+        ok = c * c <= 1.0
+        h = np.sqrt(np.clip(1.0 - c * c, 0.0, None))
         for hs in (1.0, -1.0):
-            normal = c * v + hs * h * perp
-            out.append((ca + a.radius * normal, cb + sign * b.radius * normal))
-    return out
+            normal = c[:, None] * v + (hs * h)[:, None] * perp
+            pa = centres[I] + radii[I, None] * normal
+            pb = centres[J] + sign * radii[J, None] * normal
+            parts.append((I[ok], J[ok], pa[ok], pb[ok]))
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts]))
 
 
 def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence[GrownShape]) -> ShortestPath:
+    """Exact shortest path; length nan (not computed) beyond MAX_DISCS boundary discs."""
     start_p = np.asarray(start, dtype=float)
     goal_p = np.asarray(goal, dtype=float)
-    discs: list[Circle] = [d for g in grown for d in g.corner_discs()]
+    obstacles = GrownSet(grown)
+    discs = [d for g in grown for d in g.corner_discs()]
+    if len(discs) > MAX_DISCS:
+        return ShortestPath(math.nan, np.zeros((0, 2)))
+    centres = np.array([d.centre for d in discs], dtype=float).reshape(-1, 2)
+    radii = np.array([d.radius for d in discs], dtype=float)
 
-    nodes: list[np.ndarray] = [start_p, goal_p]
-    on_disc: list[list[int]] = [[] for _ in discs]  # node indices lying on each disc
-    seg_a: list[np.ndarray] = []
-    seg_b: list[np.ndarray] = []
-    seg_nodes: list[tuple[int, int]] = []
+    # Candidate segments: start-goal, start/goal to each disc, disc to disc.
+    seg_a, seg_b, disc_a, disc_b = [start_p[None]], [goal_p[None]], [np.array([-1])], [np.array([-2])]
+    for endpoint, code in ((start_p, -1), (goal_p, -2)):
+        idx, pts = _point_tangents(endpoint, centres, radii)
+        seg_a.append(np.repeat(endpoint[None], len(idx), axis=0))
+        seg_b.append(pts)
+        disc_a.append(np.full(len(idx), code))
+        disc_b.append(idx)
+    if len(radii) > 1:
+        I, J, pa, pb = _bitangents(centres, radii)
+        seg_a.append(pa)
+        seg_b.append(pb)
+        disc_a.append(I)
+        disc_b.append(J)
+    a, b = np.concatenate(seg_a), np.concatenate(seg_b)
+    da, db = np.concatenate(disc_a), np.concatenate(disc_b)
+    if grown:
+        valid = obstacles.segment_clearance(a, b) >= -TOLERANCE_M
+        a, b, da, db = a[valid], b[valid], da[valid], db[valid]
 
-    def add_node(p: np.ndarray, disc: int) -> int:
-        nodes.append(p)
-        on_disc[disc].append(len(nodes) - 1)
-        return len(nodes) - 1
-
-    def add_segment(i: int, j: int) -> None:
-        seg_a.append(nodes[i])
-        seg_b.append(nodes[j])
-        seg_nodes.append((i, j))
-
-    add_segment(0, 1)
-    for di, disc in enumerate(discs):
-        for endpoint in (0, 1):
-            for t in _point_tangents(nodes[endpoint], disc):
-                add_segment(endpoint, add_node(t, di))
-    for di in range(len(discs)):
-        for dj in range(di + 1, len(discs)):
-            for pa, pb in _bitangents(discs[di], discs[dj]):
-                add_segment(add_node(pa, di), add_node(pb, dj))
-
+    # Nodes: 0 start, 1 goal, then every endpoint of a valid segment that lies on a disc.
+    nodes = [start_p, goal_p]
+    node_disc = [-1, -2]
+    ends = []
+    for pts, ds in ((a, da), (b, db)):
+        ids = np.where(ds == -1, 0, np.where(ds == -2, 1, -1))
+        on_disc = np.flatnonzero(ds >= 0)
+        ids[on_disc] = np.arange(len(nodes), len(nodes) + len(on_disc))
+        nodes.extend(pts[on_disc])
+        node_disc.extend(ds[on_disc])
+        ends.append(ids)
+    node_xy = np.array(nodes)
+    node_disc_arr = np.array(node_disc)
+    lengths = np.linalg.norm(b - a, axis=1)
     edges: list[list[tuple[int, float]]] = [[] for _ in nodes]
-    if seg_a:
-        a, b = np.array(seg_a), np.array(seg_b)
-        ok = grown_segment_clearance(grown, a, b) >= -TOLERANCE_M if grown else np.ones(len(a), bool)
-        lengths = np.linalg.norm(b - a, axis=1)
-        for (i, j), good, length in zip(seg_nodes, ok, lengths):
-            if good:
-                edges[i].append((j, float(length)))
-                edges[j].append((i, float(length)))
+    for i, j, w in zip(ends[0].tolist(), ends[1].tolist(), lengths.tolist()):
+        edges[i].append((j, w))
+        edges[j].append((i, w))
 
-    arcs: dict[tuple[int, int], tuple[int, float, float, float]] = {}  # (i, j) -> disc, angle_i, sweep, length
-    candidates: list[tuple[int, int, int, float, float]] = []
-    for di, members in enumerate(on_disc):
-        if len(members) < 2:
-            continue
-        centre = np.asarray(discs[di].centre)
-        angles = np.array([math.atan2(nodes[m][1] - centre[1], nodes[m][0] - centre[0]) for m in members])
-        order = np.argsort(angles)
-        for k in range(len(order)):
-            nxt = order[(k + 1) % len(order)]
-            sweep = float((angles[nxt] - angles[order[k]]) % (2 * math.pi))
-            candidates.append((members[order[k]], members[nxt], di, float(angles[order[k]]), sweep))
-    for (i, j, di, a0, sweep), free in zip(candidates, _arcs_free(candidates, discs, grown)):
-        if free:
-            length = discs[di].radius * sweep
-            edges[i].append((j, length))
-            edges[j].append((i, length))
-            arcs[(i, j)] = (di, a0, sweep, length)
+    # Arcs between angularly neighbouring nodes of each disc.
+    arcs = _arcs(node_xy, node_disc_arr, centres, radii, obstacles)
+    for i, j, length in zip(arcs["i"].tolist(), arcs["j"].tolist(), arcs["length"].tolist()):
+        edges[i].append((j, length))
+        edges[j].append((i, length))
 
-    dist = np.full(len(nodes), np.inf)
-    prev = np.full(len(nodes), -1)
-    dist[0] = 0.0
-    heap = [(0.0, 0)]
+    dist, prev = _dijkstra(edges, 0, 1)
+    if not math.isfinite(dist[1]):
+        return ShortestPath(math.inf, np.zeros((0, 2)))
+    return ShortestPath(float(dist[1]), _waypoints(prev, dist, node_xy, arcs, centres, radii))
+
+
+def _arcs(node_xy, node_disc, centres, radii, obstacles: GrownSet) -> dict[str, np.ndarray]:
+    on = np.flatnonzero(node_disc >= 0)
+    empty = {k: np.zeros(0, dtype=int if k in "ij" else float) for k in ("i", "j", "disc", "a0", "sweep", "length")}
+    if len(on) < 2:
+        return empty
+    disc = node_disc[on]
+    rel = node_xy[on] - centres[disc]
+    angle = np.arctan2(rel[:, 1], rel[:, 0])
+    order = np.lexsort((angle, disc))
+    on, disc, angle = on[order], disc[order], angle[order]
+    starts = np.flatnonzero(np.r_[True, disc[1:] != disc[:-1]])
+    counts = np.diff(np.r_[starts, len(disc)])
+    group = np.repeat(np.arange(len(starts)), counts)
+    position = np.arange(len(disc)) - starts[group]
+    nxt = starts[group] + (position + 1) % counts[group]
+    keep = counts[group] >= 2
+    i, j = on[keep], on[nxt[keep]]
+    d, a0 = disc[keep], angle[keep]
+    sweep = (angle[nxt[keep]] - a0) % (2 * math.pi)
+    free = _arcs_free(centres[d], radii[d], a0, sweep, obstacles)
+    return {"i": i[free], "j": j[free], "disc": d[free], "a0": a0[free], "sweep": sweep[free],
+            "length": (radii[d] * sweep)[free]}
+
+
+def _arcs_free(centre, radius, a0, sweep, obstacles: GrownSet) -> np.ndarray:
+    """For each arc, whether its points (every 1 cm) stay outside every grown obstacle."""
+    if len(a0) == 0:
+        return np.zeros(0, bool)
+    counts = np.maximum(2, np.ceil(radius * sweep / ARC_STEP_M).astype(int) + 1)
+    owner = np.repeat(np.arange(len(a0)), counts)
+    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    angles = a0[owner] + sweep[owner] * offsets / (counts[owner] - 1)
+    pts = centre[owner] + radius[owner, None] * np.column_stack([np.cos(angles), np.sin(angles)])
+    ok = obstacles.point_clearance(pts) >= -1e-4
+    return np.logical_and.reduceat(ok, np.cumsum(counts) - counts)
+
+
+def _dijkstra(edges, source: int, target: int):
+    dist = np.full(len(edges), np.inf)
+    prev = np.full(len(edges), -1)
+    dist[source] = 0.0
+    heap = [(0.0, source)]
     while heap:
         d, u = heapq.heappop(heap)
         if d > dist[u]:
             continue
-        if u == 1:
+        if u == target:
             break
         for v, w in edges[u]:
             nd = d + w
@@ -134,42 +186,30 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
                 dist[v] = nd
                 prev[v] = u
                 heapq.heappush(heap, (nd, v))
-    if not math.isfinite(dist[1]):
-        return ShortestPath(math.inf, np.zeros((0, 2)))
+    return dist, prev
+
+
+def _waypoints(prev, dist, node_xy, arcs, centres, radii) -> np.ndarray:
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(prev[chain[-1]]))
     chain.reverse()
-    points = [nodes[0]]
+    arc_of = {}
+    for k, (i, j) in enumerate(zip(arcs["i"].tolist(), arcs["j"].tolist())):
+        arc_of.setdefault((i, j), []).append(k)
+        arc_of.setdefault((j, i), []).append(k)
+    points = [node_xy[0]]
     for u, v in zip(chain, chain[1:]):
-        arc = _arc_between(u, v, arcs, discs, nodes, dist)
-        points.extend(arc if arc is not None else [nodes[v]])
-    return ShortestPath(float(dist[1]), np.array(points))
-
-
-def _arcs_free(candidates, discs: Sequence[Circle], grown: Sequence[GrownShape]) -> np.ndarray:
-    """For each candidate arc, whether its points (every 1 cm) stay outside every grown obstacle."""
-    if not candidates:
-        return np.zeros(0, bool)
-    radius = np.array([discs[c[2]].radius for c in candidates])
-    centre = np.array([discs[c[2]].centre for c in candidates])
-    a0 = np.array([c[3] for c in candidates])
-    sweep = np.array([c[4] for c in candidates])
-    counts = np.maximum(2, np.ceil(radius * sweep / 0.01).astype(int) + 1)
-    owner = np.repeat(np.arange(len(candidates)), counts)
-    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    angles = a0[owner] + sweep[owner] * offsets / (counts[owner] - 1)
-    pts = centre[owner] + radius[owner, None] * np.column_stack([np.cos(angles), np.sin(angles)])
-    ok = grown_clearance(grown, pts) >= -1e-4
-    return np.logical_and.reduceat(ok, np.cumsum(counts) - counts)
-
-
-def _arc_between(u, v, arcs, discs, nodes, dist):
-    """Sampled points of the arc edge u->v, or None if u-v is a straight edge."""
-    for (i, j), (di, a0, sweep, length) in arcs.items():
-        if {i, j} == {u, v} and abs(dist[v] - dist[u] - length) < 1e-9:
-            centre = np.asarray(discs[di].centre)
-            angles = a0 + np.linspace(0.0, sweep, max(2, int(sweep / 0.1) + 1))
-            pts = centre + discs[di].radius * np.column_stack([np.cos(angles), np.sin(angles)])
-            return list(pts if i == u else pts[::-1])[1:]
-    return None
+        step = dist[v] - dist[u]
+        drawn = False
+        for k in arc_of.get((u, v), []):
+            if abs(arcs["length"][k] - step) < 1e-9:
+                angles = arcs["a0"][k] + np.linspace(0.0, arcs["sweep"][k], max(2, int(arcs["sweep"][k] / 0.1) + 1))
+                d = arcs["disc"][k]
+                pts = centres[d] + radii[d] * np.column_stack([np.cos(angles), np.sin(angles)])
+                points.extend(pts[1:] if arcs["i"][k] == u else pts[::-1][1:])
+                drawn = True
+                break
+        if not drawn:
+            points.append(node_xy[v])
+    return np.array(points)

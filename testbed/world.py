@@ -21,7 +21,8 @@ from testbed.errors import WorldError
 DEFAULT_GOAL_TOLERANCE_M = 0.3
 DEFAULT_TIME_LIMIT_S = 120.0
 DEFAULT_OBSTACLE_HEIGHT_M = 1.0
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9_-]+$")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]+")
+MAX_MAGNITUDE = 1e6  # metres or radians; anything larger is a typo, and overflows the geometry
 
 
 @dataclass(frozen=True)
@@ -72,22 +73,29 @@ class World:
 
 
 class _StrictLoader(yaml.SafeLoader):
-    pass
+    """SafeLoader that refuses duplicate keys and reads 1e3 as a number (YAML 1.2 floats)."""
 
 
 def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    mapping: dict = {}
-    for key_node, value_node in node.value:
+    seen: set = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # '<<' merge keys are resolved by SafeLoader itself
+        if not isinstance(key_node, yaml.ScalarNode):
+            raise yaml.constructor.ConstructorError(None, None, "a key must be a plain name", key_node.start_mark)
         key = loader.construct_object(key_node, deep=deep)
-        if key in mapping:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark
-            )
-        mapping[key] = loader.construct_object(value_node, deep=deep)
-    return mapping
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def _parse_yaml(source: Path, text: str) -> Any:
@@ -100,6 +108,8 @@ def _parse_yaml(source: Path, text: str) -> Any:
         raise WorldError(source, "", f"YAML syntax error at {line}: {problem}") from None
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"YAML error: {exc}") from None
+    except RecursionError:
+        raise WorldError(source, "", "YAML is nested too deeply") from None
 
 
 # --- field checks -----------------------------------------------------------------------
@@ -132,9 +142,14 @@ class _Checker:
     def number(self, value: Any, field: str, *, positive: bool = False, non_negative: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(field, f"must be a number, got {_kind(value)}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
         if not math.isfinite(number):
-            self.fail(field, f"must be a finite number, got {value!r}")
+            self.fail(field, f"must be a finite number, got {_short(value)}")
+        if abs(number) > MAX_MAGNITUDE:
+            self.fail(field, f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {_short(value)}")
         if positive and number <= 0:
             self.fail(field, f"must be positive, got {value!r}")
         if non_negative and number < 0:
@@ -150,6 +165,11 @@ class _Checker:
         if not isinstance(value, str):
             self.fail(field, f"must be text, got {_kind(value)}")
         return value
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _join(field: str, key: str) -> str:
@@ -196,11 +216,15 @@ def _urdf(c: _Checker, raw: Any, field: str, folder: Path) -> UrdfObstacle:
     relative = c.text(raw["path"], f"{field}.path")
     if not relative.strip():
         c.fail(f"{field}.path", "must name a URDF file")
+    if "\0" in relative:
+        c.fail(f"{field}.path", "must not contain a NUL character")
     resolved = (folder / relative).resolve()
     if not resolved.is_relative_to(folder.resolve()):
         c.fail(f"{field}.path", f"{relative!r} resolves outside the world file's folder ({folder})")
-    if not resolved.is_file():
+    if not resolved.exists():
         c.fail(f"{field}.path", f"no such file: {resolved}")
+    if not resolved.is_file():
+        c.fail(f"{field}.path", f"not a regular file: {resolved}")
     return UrdfObstacle(
         path=resolved,
         xy=c.vector(raw["xy"], f"{field}.xy", 2),  # type: ignore[arg-type]
@@ -221,7 +245,7 @@ def _obstacle(c: _Checker, raw: Any, field: str, folder: Path) -> Obstacle:
     if "type" not in raw:
         c.fail(f"{field}.type", f"required key is missing (one of: {', '.join(_OBSTACLE_TYPES)})")
     kind = raw["type"]
-    if kind not in _OBSTACLE_TYPES:
+    if not isinstance(kind, str) or kind not in _OBSTACLE_TYPES:
         close = difflib.get_close_matches(str(kind), list(_OBSTACLE_TYPES), n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         c.fail(f"{field}.type", f"unknown obstacle type {kind!r}{hint} (known: {', '.join(_OBSTACLE_TYPES)})")
@@ -237,6 +261,8 @@ _OPTIONAL = {"description", "start_yaw", "goal_tolerance", "time_limit_s"}
 def load_world(path: Path | str) -> World:
     """Read and validate a world file. Placement against a robot: `check_placement`."""
     source = Path(path)
+    if source.exists() and not source.is_dir() and not source.is_file():
+        raise WorldError(source, "", "is not a regular file")
     try:
         data = source.read_bytes()
     except FileNotFoundError:
@@ -254,8 +280,8 @@ def load_world(path: Path | str) -> World:
     c.mapping(raw, "", _REQUIRED, _OPTIONAL)
 
     name = c.text(raw["name"], "name")
-    if not NAME_PATTERN.match(name):
-        c.fail("name", f"{name!r} may hold only letters, digits, '-' and '_'")
+    if not NAME_PATTERN.fullmatch(name):
+        c.fail("name", f"{_short(name)} may hold only ASCII letters, digits, '-' and '_'")
     description = c.text(raw.get("description", ""), "description").strip()
     bounds = c.vector(raw["bounds"], "bounds", 4)
     if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
@@ -273,6 +299,8 @@ def load_world(path: Path | str) -> World:
         start_yaw = math.atan2(goal[1] - start[1], goal[0] - start[0])
     goal_tolerance = c.number(raw.get("goal_tolerance", DEFAULT_GOAL_TOLERANCE_M), "goal_tolerance", positive=True)
     time_limit_s = c.number(raw.get("time_limit_s", DEFAULT_TIME_LIMIT_S), "time_limit_s", positive=True)
+    if math.dist(start, goal) <= goal_tolerance:
+        c.fail("goal_tolerance", f"{goal_tolerance} m: the start is already within it of the goal")
 
     if not isinstance(raw["obstacles"], list):
         c.fail("obstacles", f"must be a list (may be empty: []), got {_kind(raw['obstacles'])}")
@@ -280,9 +308,12 @@ def load_world(path: Path | str) -> World:
     obstacles = tuple(_obstacle(c, o, f"obstacles[{i}]", folder) for i, o in enumerate(raw["obstacles"]))
 
     digest = hashlib.sha256(data)
-    for o in obstacles:
+    for i, o in enumerate(obstacles):
         if isinstance(o, UrdfObstacle):
-            digest.update(o.path.read_bytes())
+            try:
+                digest.update(o.path.read_bytes())
+            except OSError as exc:
+                c.fail(f"obstacles[{i}].path", f"{o.path} cannot be read: {exc.strerror}")
     return World(
         name=name, description=description, bounds=bounds,  # type: ignore[arg-type]
         start=start, start_yaw=start_yaw, goal=goal, goal_tolerance=goal_tolerance,  # type: ignore[arg-type]

@@ -84,6 +84,15 @@ BAD = [
     ("urdf-escape", GOOD + "  - {type: urdf, path: ../../etc/crate.urdf, xy: [6, 1]}\n", "obstacles[1].path",
      "outside the world file's folder"),
     ("urdf-missing", GOOD + "  - {type: urdf, path: crate.urdf, xy: [6, 1]}\n", "obstacles[1].path", "no such file"),
+    ("huge-integer", GOOD.replace("radius: 0.3", "radius: 1" + "0" * 400), "obstacles[0].radius", "finite"),
+    ("too-large", GOOD.replace("[-2, -2, 10, 4]", "[-2, -2, 1.0e+308, 4]"), "bounds[2]", "at most 1e+06"),
+    ("type-is-a-list", GOOD.replace("type: cylinder", "type: [cylinder]"), "obstacles[0].type", "unknown obstacle type"),
+    ("key-is-a-list", GOOD + "? [a, b]\n: 1\n", "", "a key must be a plain name"),
+    ("deep-nesting", GOOD.split("obstacles:")[0] + "obstacles: " + "[" * 20000 + "]" * 20000 + "\n", "",
+     "nested too deeply"),
+    ("nul-in-path", GOOD + '  - {type: urdf, path: "cra\\0te.urdf", xy: [6, 1]}\n', "obstacles[1].path", "NUL"),
+    ("name-newline", GOOD.replace("name: t1", 'name: "t1\\n"'), "name", "ASCII letters"),
+    ("tolerance-covers-start", GOOD + "goal_tolerance: 9\n", "goal_tolerance", "already within"),
 ]
 
 
@@ -101,11 +110,43 @@ def test_bad_world_exits_2_with_file_field_and_problem(case, text, field, messag
     assert "Traceback" not in err
 
 
-def test_urdf_that_pybullet_cannot_load_is_refused(write_world, capsys):
+def test_urdf_that_pybullet_cannot_load_is_refused_naming_world_and_field(write_world, capsys):
     bad = write_world("<robot name='x'><link name='a'>", "broken.urdf")
     path = write_world(GOOD + f"  - {{type: urdf, path: {bad.name}, xy: [6, 1]}}\n")
     assert main(["run", str(path), "--planner", "apf", "--model", "pointmass"]) == 2
-    assert "cannot load" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{path}: obstacles[1].path: {bad}: PyBullet cannot load" in err
+
+
+def test_yaml_12_numbers_merge_keys_and_anchors_are_read(write_world):
+    text = GOOD.replace("radius: 0.3", "radius: 3e-1") + "  - &c {type: cylinder, xy: [6, -1.5], radius: 2E-1}\n"
+    text += "  - {<<: *c, xy: [2, 2.5]}\n"
+    world = load_world(write_world(text))
+    assert world.obstacles[0].radius == 0.3
+    assert world.obstacles[2] == CylinderObstacle((2.0, 2.5), 0.2, 1.0)
+
+
+def test_special_files_are_refused_not_read(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    assert main(["run", str(fifo), "--planner", "apf"]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+
+
+def test_argparse_errors_are_one_line_exit_2(capsys):
+    for argv in (["run", "fig5a", "--seed", "abc"], ["run"], ["frobnicate"], ["run", "fig5a", "--model", "gazebo"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1, err
+
+
+def test_negative_seed_is_a_usage_error(capsys):
+    assert main(["run", "fig5a", "--planner", "apf", "--seed", "-1"]) == 2
+    assert "--seed must be a non-negative integer" in capsys.readouterr().err
 
 
 def test_missing_file_and_unknown_bundled_name(capsys):
