@@ -166,10 +166,10 @@ class PlannerEntry:
 
 def planner_registry() -> Registry[PlannerEntry]:
     """Every planner the testbed knows, built fresh (no import-time state)."""
-    from planners import apf
+    from planners import apf, rrtstar
 
     registry: Registry[PlannerEntry] = Registry("planner")
-    for module in (apf,):
+    for module in (apf, rrtstar):
         for entry in module.entries():
             registry.add(entry.name, entry)
     return registry

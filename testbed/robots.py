@@ -39,8 +39,9 @@ class RobotSpec:
     lidar: LidarSpec
     # Friction along each wheel's axle, as a fraction of rolling-direction friction. PyBullet's
     # point contacts otherwise hold a 4-wheel skid-steer base nearly rigid in slow turns (0.5 rad/s
-    # commanded gave 0.12 rad/s); at 0.1 the base turns close to its kinematics, as a real one does.
-    wheel_lateral_friction_ratio: float = 0.1
+    # commanded gave 0.12 rad/s); at 0.2 it turns at 0.72-0.94 of the command and still holds
+    # 0.2 g of lateral grip (at 0.1 the compact skidded out of a 3 m curve at 2 m/s).
+    wheel_lateral_friction_ratio: float = 0.2
 
     def urdf_path(self) -> str:
         if self.urdf.startswith("package:"):

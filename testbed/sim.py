@@ -190,6 +190,10 @@ class Simulation:
         v = float(np.clip(linear_m_s, -r.max_speed_m_s, r.max_speed_m_s))
         w = float(np.clip(angular_rad_s, -r.max_yaw_rate_rad_s, r.max_yaw_rate_rad_s))
         half_track = r.track_width_m / 2
+        # Where a wheel would pass its limit, give up forward speed and keep the turn rate.
+        rim_limit = r.max_speed_m_s
+        if abs(v) + abs(w) * half_track > rim_limit:
+            v = math.copysign(max(0.0, rim_limit - abs(w) * half_track), v)
         self.set_wheel_speeds((v - w * half_track) / r.wheel_radius_m, (v + w * half_track) / r.wheel_radius_m)
 
     def step(self, n_steps: int) -> bool:

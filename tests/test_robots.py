@@ -80,5 +80,5 @@ def test_unicycle_command_gives_close_to_the_commanded_yaw_rate(name, linear_fra
         sim.step(480)
         after = sim.pose()
     turned = (after.yaw - before.yaw + math.pi) % (2 * math.pi) - math.pi
-    # Skid-steer slip costs some of it; measured 0.86-0.96 of the command on both robots.
-    assert 0.75 * abs(yaw_rate) <= turned / 2.0 * math.copysign(1, yaw_rate) <= 1.05 * abs(yaw_rate)
+    # Skid-steer slip costs some of it; measured 0.76-0.94 of the command on both robots.
+    assert 0.7 * abs(yaw_rate) <= turned / 2.0 * math.copysign(1, yaw_rate) <= 1.05 * abs(yaw_rate)

@@ -1,0 +1,202 @@
+"""OMPL's RRT* in the plane, planned once on the true map, followed by regulated pure pursuit.
+
+State validity: a point outside every obstacle grown by the robot's footprint radius plus
+`margin_m` (the shortest-path baseline's geometry, plus the margin), inside the world's
+bounds. Motions are checked exactly, as segments against the grown obstacles (a custom
+OMPL MotionValidator), so there is no checking resolution to miss a thin obstacle.
+Reproducible: the seed is set with `ompl.util.RNG.setSeed` before the planner exists and the
+planner stops on an iteration count; a time budget is available but is not reproducible.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from planners.base import Command, Observation, Planner, PlannerEntry, Task
+from planners.geometry import GrownSet, GrownShape
+from planners.pursuit import PathFollower, PursuitParams
+
+
+class PlanningError(RuntimeError):
+    """No path: the episode ends as outcome 'error' with this message."""
+
+
+@dataclass(frozen=True)
+class RrtStarParams:
+    iterations: int = 5000  # termination condition (reproducible)
+    time_budget_s: float = 0.0  # > 0: stop on wall time instead; the result is marked not reproducible
+    range_m: float = 0.0  # longest edge; 0 lets OMPL choose (a fifth of the space's extent)
+    goal_bias: float = 0.05
+    margin_m: float = 0.05  # clearance beyond the footprint radius
+    goal_tolerance_m: float = 0.05  # how near the goal the tree must reach
+    lookahead_time_s: float = 1.0  # pure pursuit: lookahead = speed x this, within 0.4-2.0 m
+    verbose: bool = False  # OMPL's own log (stderr)
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1:
+            raise ValueError("iterations must be at least 1")
+        if self.time_budget_s < 0 or self.range_m < 0 or self.margin_m < 0 or self.goal_tolerance_m <= 0:
+            raise ValueError("time_budget_s, range_m and margin_m must be non-negative, goal_tolerance_m positive")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise ValueError("goal_bias must lie in [0, 1]")
+        if self.lookahead_time_s <= 0:
+            raise ValueError("lookahead_time_s must be positive")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    path: np.ndarray  # (K, 2)
+    stats: dict[str, Any]
+
+
+def plan_rrtstar(task: Task, params: RrtStarParams) -> PlanResult:
+    """Plan with OMPL; every OMPL object is released before returning (no leaks at exit)."""
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    if task.known_obstacles is None:
+        raise PlanningError("rrtstar needs the map (known_obstacles)")
+    if params.verbose:
+        ou.setLogLevel(ou.LOG_INFO)
+    else:
+        ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(task.seed) + 1)  # before any planner or sampler of this episode exists; OMPL wants > 0
+
+    clearance_m = task.robot.footprint_radius_m + params.margin_m
+    grown = GrownSet([GrownShape(s, clearance_m) for s in task.known_obstacles])
+    xmin, ymin, xmax, ymax = task.bounds
+
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, xmin)
+    bounds.setLow(1, ymin)
+    bounds.setHigh(0, xmax)
+    bounds.setHigh(1, ymax)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+
+    def valid(state: Any) -> bool:
+        return bool(grown.point_clearance(np.array([[state[0], state[1]]]))[0] > 0.0)
+
+    class SegmentValidator(ob.MotionValidator):
+        """Exact: the segment between two states keeps clear of every grown obstacle."""
+
+        def checkMotion(self, s1: Any, s2: Any, *last_valid: Any) -> bool:  # noqa: N802 (OMPL's name)
+            a = np.array([[s1[0], s1[1]]])
+            b = np.array([[s2[0], s2[1]]])
+            return bool(grown.segment_clearance(a, b)[0] > 0.0)
+
+    si.setStateValidityChecker(valid)
+    validator = SegmentValidator(si)
+    si.setMotionValidator(validator)
+    si.setup()
+    start, goal = space.allocState(), space.allocState()
+    start[0], start[1] = task.start_m
+    goal[0], goal[1] = task.goal_m
+    for name, state in (("start", start), ("goal", goal)):
+        if not valid(state):
+            raise PlanningError(f"the {name} is inside an obstacle grown by footprint radius + margin {clearance_m:.3f} m")
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start, goal, params.goal_tolerance_m)
+    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    planner = og.RRTstar(si)
+    planner.setProblemDefinition(pdef)
+    if params.range_m > 0:
+        planner.setRange(params.range_m)
+    planner.setGoalBias(params.goal_bias)
+    planner.setup()
+
+    first: dict[str, float] = {}
+    started = time.perf_counter()
+
+    def done() -> bool:
+        if not first and math.isfinite(planner.bestCost().value()):
+            first["iteration"] = planner.numIterations()
+            first["time_s"] = time.perf_counter() - started
+        if params.time_budget_s > 0:
+            return time.perf_counter() - started >= params.time_budget_s
+        return planner.numIterations() >= params.iterations
+
+    status = planner.solve(ob.PlannerTerminationCondition(done))
+    planning_time_s = time.perf_counter() - started
+    exact = bool(pdef.hasExactSolution())
+    approximate = bool(pdef.hasApproximateSolution()) and not exact
+    path = np.zeros((0, 2))
+    cost = math.inf
+    if exact:
+        solution = pdef.getSolutionPath()
+        path = np.array([[solution.getState(i)[0], solution.getState(i)[1]] for i in range(solution.getStateCount())])
+        cost = float(solution.length())
+    data = ob.PlannerData(si)
+    planner.getPlannerData(data)
+    stats = {
+        "planning_time_s": planning_time_s,
+        "iterations": int(planner.numIterations()),
+        "first_solution_iteration": first.get("iteration"),
+        "first_solution_time_s": first.get("time_s"),
+        "path_cost_m": cost if exact else None,
+        "tree_states": int(data.numVertices()),
+        "solution": "exact" if exact else ("approximate" if approximate else "none"),
+        "status": str(status),
+        "reproducible": params.time_budget_s <= 0,
+        "range_m": float(planner.getRange()),
+        "goal_bias": float(planner.getGoalBias()),
+    }
+    del data, planner, pdef, validator, si, space, bounds, start, goal, status, done, valid, SegmentValidator
+    gc.collect()
+    if not exact:
+        raise PlanningError(
+            f"RRT* found no exact solution in {stats['iterations']} iterations "
+            f"({stats['solution']} solution only)")
+    return PlanResult(path, stats)
+
+
+class RrtStar(Planner):
+    """Global: plans once from the true map in `reset`, then only follows; it never replans."""
+
+    name = "rrtstar"
+    Params = RrtStarParams
+    uses_map = True
+
+    def __init__(self, params: RrtStarParams) -> None:
+        super().__init__(params)
+        self.plan: PlanResult | None = None
+        self.follower: PathFollower | None = None
+        self._stats: dict[str, Any] = {}
+        self._speed_m_s = 0.0  # last commanded speed: sets the lookahead distance
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.plan = None
+        self.follower = None
+        self._stats = {}
+        plan = plan_rrtstar(task, self.params)
+        self.plan = plan
+        self._stats = dict(plan.stats)
+        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
+        self.follower = PathFollower(plan.path, task.robot, pursuit)
+        self._speed_m_s = task.robot.max_speed_m_s
+
+    def act(self, obs: Observation) -> Command:
+        assert self.follower is not None, "reset() first"
+        command = self.follower.act(obs, self._speed_m_s)
+        self._speed_m_s = command.linear_m_s
+        return command
+
+    def stats(self) -> dict[str, Any]:
+        return dict(self._stats)
+
+    def overlay(self) -> dict[str, np.ndarray]:
+        return {"global_path": self.plan.path} if self.plan is not None else {}
+
+
+def entries() -> list[PlannerEntry]:
+    return [PlannerEntry("rrtstar", "OMPL RRT* on the true map, planned once, followed by regulated pure pursuit",
+                         RrtStarParams, RrtStar, True)]
