@@ -164,12 +164,25 @@ class PlannerEntry:
     uses_map: bool
 
 
+PLUGIN_ENV = "TESTBED_PLANNER_MODULES"
+
+
 def planner_registry() -> Registry[PlannerEntry]:
-    """Every planner the testbed knows, built fresh (no import-time state)."""
+    """Every planner the testbed knows, built fresh (no import-time state).
+
+    Your own planners: name modules with an `entries()` function in the environment variable
+    TESTBED_PLANNER_MODULES (comma-separated); worker processes inherit it.
+    """
+    import importlib
+    import os
+
     from planners import apf, rrtstar
 
+    modules = [apf, rrtstar]
+    for name in filter(None, (m.strip() for m in os.environ.get(PLUGIN_ENV, "").split(","))):
+        modules.append(importlib.import_module(name))
     registry: Registry[PlannerEntry] = Registry("planner")
-    for module in (apf, rrtstar):
+    for module in modules:
         for entry in module.entries():
             registry.add(entry.name, entry)
     return registry

@@ -14,7 +14,7 @@ from planners.base import Command, Observation, RobotLimits
 class PursuitParams:
     lookahead_time_s: float = 1.0  # lookahead distance = speed x this, clamped to the two below (Nav2's rule)
     min_lookahead_m: float = 0.4
-    max_lookahead_m: float = 2.0
+    max_lookahead_m: float = 1.2
     regulated_radius_m: float = 1.5  # on tighter curvature the speed drops in proportion (Nav2's regulation)
     approach_m: float = 1.0  # within this of the path's end the speed ramps down
     rotate_to_heading_rad: float = 1.0  # a lookahead point further off the heading than this: turn in place

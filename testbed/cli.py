@@ -80,6 +80,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return bench(args)
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from testbed.compare import cmd_export as export
+
+    return export(args)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from testbed.reproduce import cmd_reproduce as reproduce
 
@@ -108,14 +114,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("compare", help="every planner on every world, with a table")
+    p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report")
     p.add_argument("worlds", nargs="*", help="world names or files (default: every bundled world)")
-    p.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
+    p.add_argument("--planners", default=None,
+                   help="comma-separated planner names (default: apf,apf-improved,apf-tangential,rrtstar)")
     p.add_argument("--robot", default="husky")
-    p.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1")
+    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 (default 3)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
     p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
+    p.add_argument("--param", action="append", default=[], metavar="[PLANNER:]NAME=VALUE",
+                   help="a planner parameter, for one planner or for every planner that has it (repeatable)")
     p.add_argument("--out", type=Path, default=Path("reports/compare"))
+    p.add_argument("--video", default="failures", choices=["all", "failures", "none"],
+                   help="film every episode, only seed 0 and the failures (default), or none")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("export", help="write a comparison's results database as CSV")
+    p.add_argument("dir", help="the folder given to compare --out")
+    p.add_argument("--csv", required=True, metavar="FILE")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("reproduce", help="check the paper's claims scene by scene; writes reports/paper/")
     p.add_argument("--robot", default="husky")

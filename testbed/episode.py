@@ -6,6 +6,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -17,10 +18,11 @@ from testbed.metrics import path_length_m, smoothness
 from testbed.robots import RobotSpec, get_robot
 from testbed.shapes import check_placement, grown_shapes, world_shapes
 from testbed.shortest_path import ShortestPath, shortest_path
+from testbed.video import EpisodeVideo, VideoSpec
 from testbed.world import World
 
 MODELS = ("pybullet", "pointmass")
-TIMING_FIELDS = ("mean_step_ms", "max_step_ms", "planning_time_s", "wall_time_s", "mean_estimate_ms")
+TIMING_FIELDS = ("mean_step_ms", "max_step_ms", "planning_time_s", "wall_time_s", "mean_estimate_ms", "render_s")
 
 
 @dataclass
@@ -54,11 +56,15 @@ class EpisodeResult:
     params: dict[str, Any]
     planner_stats: dict[str, Any]
     trajectory: np.ndarray = field(repr=False)  # (T, 4): time_s, x, y, yaw
+    global_path: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 2)))  # a global planner's
+    video_frames: int = 0
+    render_s: float = 0.0  # wall time spent rendering video frames
 
     def to_dict(self, *, with_trajectory: bool = False) -> dict[str, Any]:
-        out = {k: _jsonable(v) for k, v in asdict(self).items() if k != "trajectory"}
+        out = {k: _jsonable(v) for k, v in asdict(self).items() if k not in ("trajectory", "global_path")}
         if with_trajectory:
             out["trajectory"] = [[float(v) for v in row] for row in self.trajectory]
+            out["global_path"] = [[float(v) for v in row] for row in self.global_path]
         return out
 
     def reproducible_dict(self) -> dict[str, Any]:
@@ -116,8 +122,12 @@ def make_env(world: World, robot: RobotSpec, seed: int, model: str) -> Env:
 
 
 def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int = 0, model: str = "pybullet",
-                params: Sequence[str] = (), max_wall_time_s: float | None = None) -> EpisodeResult:
-    """Run one episode to its end. Planner exceptions become outcome 'error', never a crash."""
+                params: Sequence[str] = (), max_wall_time_s: float | None = None,
+                video_path: Path | None = None, video_spec: VideoSpec | None = None) -> EpisodeResult:
+    """Run one episode to its end. Planner exceptions become outcome 'error', never a crash.
+
+    With `video_path` (PyBullet model only) the episode is filmed to that WebM file.
+    """
     started = time.perf_counter()
     entry = resolve_planner(planner)
     planner_params = build_params(entry, params)
@@ -137,11 +147,26 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     outcome, message = "error", ""
     planning_time_s = 0.0
     env = make_env(world, spec, seed, model)
+    video: EpisodeVideo | None = None
+    if video_path is not None:
+        if not isinstance(env, PhysicsEnv):
+            env.close()
+            raise UsageError("video is filmed in the pybullet model only")
+        video = EpisodeVideo(video_path, env.sim.camera_image, world, video_spec or VideoSpec(),
+                             title=f"{world.name} {planner} s{seed}")
+
+    def film(status: str = "", force: bool = False) -> None:
+        if video is not None and (force or video.due(env.time_s)):
+            rows = env.trajectory()
+            video.capture(env.time_s, rows[:, 1:3], env.last_hits, env.map.circles(),
+                          controller.overlay().get("global_path"), status)
+
     try:
         t0 = time.perf_counter()
         controller.reset(task)
         planning_time_s = time.perf_counter() - t0
         obs = env.reset()
+        film()
         best_distance = math.dist(world.start, world.goal)
         last_progress_s = 0.0
         while True:
@@ -153,6 +178,7 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
                 break
             step = env.step(command)
             obs = step.observation
+            film()
             if step.outcome is not None:
                 outcome = step.outcome
                 break
@@ -169,6 +195,11 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     except Exception as exc:  # a planner's failure is a result, not a crash
         outcome, message = "error", f"{type(exc).__name__}: {exc}"
     finally:
+        if video is not None:
+            try:
+                film(outcome, force=True)
+            except Exception:  # noqa: BLE001 - the episode's result matters more than its last frame
+                pass
         trajectory = env.trajectory()
         clearance = env.min_clearance_m()
         errors = env.estimation_errors_m()
@@ -177,6 +208,7 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
         collisions = env.collisions
         env.close()
 
+    video_frames = video.close() if video is not None else 0
     xy = trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2))
     length = path_length_m(xy)
     optimal = optimal_path(world, spec).length_m
@@ -196,4 +228,6 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
         estimation_error_max_m=float(np.max(errors)) if errors else None, obstacles_seen=len(errors),
         planning_time_s=planning_time_s, wall_time_s=time.perf_counter() - started,
         params=params_dict(planner_params), planner_stats=dict(stats), trajectory=trajectory,
+        global_path=np.asarray(controller.overlay().get("global_path", np.zeros((0, 2)))),
+        video_frames=video_frames, render_s=video.render_s if video is not None else 0.0,
     )

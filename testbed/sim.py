@@ -264,6 +264,12 @@ class Simulation:
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
 
+    def camera_image(self, width: int, height: int, view: Any, projection: Any) -> np.ndarray:
+        """Offscreen RGB frame (H, W, 3) from the TinyRenderer: no GPU or display needed."""
+        c = self._client
+        _, _, rgba, _, _ = c.getCameraImage(width, height, view, projection, renderer=c.ER_TINY_RENDERER)
+        return np.reshape(np.asarray(rgba, dtype=np.uint8), (height, width, 4))[:, :, :3]
+
     def collision_footprint(self) -> dict[str, float]:
         """Measured geometry of the robot as loaded: for checking the robot description."""
         c = self._client

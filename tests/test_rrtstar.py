@@ -158,9 +158,9 @@ def test_follower_keeps_to_a_straight_path_and_arrives(write_world):
     assert errors.max() < 0.02  # measured 0.003 m
 
 
-# Measured: husky (1 m/s) max 0.057 m, median 0.016; compact (2 m/s) max 0.27 m, median 0.07.
-# Pure pursuit cuts inside a curve by about L^2 / 8R: 0.04 m at 1 m/s, 0.17 m at 2 m/s (L = 2 m).
-@pytest.mark.parametrize("robot, max_error_m, median_error_m", [("husky", 0.1, 0.04), ("compact", 0.35, 0.12)])
+# Measured: husky (1 m/s) max 0.057 m, median 0.016; compact (2 m/s) max 0.20 m, median 0.041.
+# Pure pursuit cuts inside a curve by about L^2 / 8R: 0.04 m at 1 m/s, 0.06 m at 2 m/s (L = 1.2 m).
+@pytest.mark.parametrize("robot, max_error_m, median_error_m", [("husky", 0.1, 0.04), ("compact", 0.3, 0.08)])
 def test_follower_keeps_to_a_curved_path_and_arrives(robot, max_error_m, median_error_m, write_world):
     # A half circle of radius 3 m, started facing along it.
     t = np.linspace(-math.pi / 2, math.pi / 2, 60)

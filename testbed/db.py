@@ -1,0 +1,125 @@
+"""The results database: SQLite, one row per episode, written only by the parent process.
+
+Each row is committed in its own transaction, so a run killed at any moment (even with
+SIGKILL) leaves only whole rows behind; SQLite's journal rolls back a half-written one.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import zlib
+from dataclasses import fields
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from testbed.episode import EpisodeResult
+
+SCHEMA_VERSION = 1
+_JSON_COLUMNS = ("params", "planner_stats")
+_ARRAY_COLUMNS = ("trajectory", "global_path")
+_KEY_COLUMNS = ("key", "world_file", "world_sha256", "project_version", "pybullet_version", "ompl_version",
+                "video", "created_at")
+
+
+def _result_columns() -> list[str]:
+    return [f.name for f in fields(EpisodeResult)]
+
+
+def pack_array(array: np.ndarray) -> bytes:
+    """(T, C) float array to compressed float32 bytes, with its column count in front."""
+    array = np.asarray(array, dtype=np.float32)
+    columns = array.shape[1] if array.ndim == 2 else 0
+    return bytes([columns]) + zlib.compress(array.tobytes(), 6)
+
+
+def unpack_array(blob: bytes | None) -> np.ndarray:
+    if not blob:
+        return np.zeros((0, 0), dtype=np.float32)
+    columns = blob[0]
+    flat = np.frombuffer(zlib.decompress(blob[1:]), dtype=np.float32)
+    return flat.reshape(-1, columns) if columns else flat
+
+
+class ResultsDB:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.conn = sqlite3.connect(str(path), timeout=30)
+        self.conn.execute("PRAGMA journal_mode=WAL")
+        self.conn.execute("PRAGMA synchronous=FULL")
+        columns = [f"{c} TEXT" for c in _KEY_COLUMNS if c != "key"] + [
+            f"{c} {'BLOB' if c in _ARRAY_COLUMNS else ''}".strip() for c in _result_columns()]
+        with self.conn:
+            self.conn.execute(f"CREATE TABLE IF NOT EXISTS episodes (key TEXT PRIMARY KEY, {', '.join(columns)})")
+            self.conn.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
+            self.conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        version = self.conn.execute("SELECT value FROM meta WHERE name='schema_version'").fetchone()[0]
+        if version != str(SCHEMA_VERSION):
+            raise RuntimeError(f"{path}: results database schema {version}, this testbed writes {SCHEMA_VERSION}")
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> "ResultsDB":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def keys(self) -> set[str]:
+        return {row[0] for row in self.conn.execute("SELECT key FROM episodes")}
+
+    def insert(self, key: str, result: dict[str, Any], extra: dict[str, Any]) -> None:
+        """One episode, atomically. `result` is EpisodeResult.to_dict() plus the arrays."""
+        row: dict[str, Any] = {"key": key, "created_at": datetime.now(timezone.utc).isoformat(), **extra}
+        for column in _result_columns():
+            value = result.get(column)
+            if column in _JSON_COLUMNS:
+                value = json.dumps(value, sort_keys=True)
+            elif column in _ARRAY_COLUMNS:
+                value = pack_array(value if value is not None else np.zeros((0, 2)))
+            elif isinstance(value, bool):
+                value = int(value)
+            row[column] = value
+        names = list(row)
+        with self.conn:  # a transaction: the whole row or nothing
+            self.conn.execute(f"INSERT OR REPLACE INTO episodes ({', '.join(names)}) VALUES "
+                              f"({', '.join('?' for _ in names)})", [row[n] for n in names])
+
+    def rows(self, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
+        cursor = self.conn.execute(f"SELECT * FROM episodes {where} ORDER BY world, planner, seed, model", args)
+        names = [d[0] for d in cursor.description]
+        for values in cursor:
+            row = dict(zip(names, values))
+            for column in _JSON_COLUMNS:
+                row[column] = json.loads(row[column]) if row[column] else {}
+            for column in _ARRAY_COLUMNS:
+                row[column] = unpack_array(row[column])
+            row["success"] = bool(row["success"])
+            yield row
+
+    def count(self) -> int:
+        return int(self.conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0])
+
+
+def export_csv(db_path: Path, csv_path: Path) -> int:
+    """One line per episode: every scalar column (arrays left out, JSON kept as text)."""
+    import csv
+
+    with ResultsDB(db_path) as db:
+        rows = list(db.rows())
+    columns = [c for c in ("key", *(_result_columns()), *_KEY_COLUMNS[1:]) if c not in _ARRAY_COLUMNS]
+    columns = list(dict.fromkeys(columns))
+    tmp = csv_path.with_name(f".{csv_path.name}.tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: json.dumps(row[k], sort_keys=True) if k in _JSON_COLUMNS else row.get(k)
+                             for k in columns})
+    tmp.replace(csv_path)
+    return len(rows)

@@ -1,0 +1,113 @@
+"""A pool of spawned worker processes that survives its workers.
+
+Each worker runs one episode at a time in its own process (and so its own physics client).
+A worker that dies, or an episode that passes its wall-time limit, becomes an `error`
+result for that episode; the worker is replaced and the run goes on.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+import traceback
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any, Callable, Iterable, Iterator
+
+
+@dataclass(frozen=True)
+class Outcome:
+    job: Any
+    ok: bool
+    value: Any  # the function's return value, or an error message
+
+
+def _worker_main(conn: Connection, function: Callable[[Any], Any]) -> None:
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        if job is None:
+            return
+        try:
+            conn.send((True, function(job)))
+        except Exception as exc:  # noqa: BLE001 - everything the episode raised goes back as a message
+            conn.send((False, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"))
+
+
+class _Worker:
+    def __init__(self, context: Any, function: Callable[[Any], Any]) -> None:
+        self.conn, child = context.Pipe()
+        self.process = context.Process(target=_worker_main, args=(child, function), daemon=True)
+        self.process.start()
+        child.close()
+        self.job: Any = None
+        self.started = 0.0
+
+    def give(self, job: Any) -> None:
+        self.job = job
+        self.started = time.monotonic()
+        self.conn.send(job)
+
+    def stop(self, force: bool = False) -> None:
+        try:
+            if force:
+                self.process.kill()
+            else:
+                self.conn.send(None)
+        except (OSError, ValueError):
+            pass
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join(timeout=5)
+        self.conn.close()
+
+
+def run_jobs(function: Callable[[Any], Any], jobs: Iterable[Any], *, workers: int,
+             wall_limit_s: float | None = None) -> Iterator[Outcome]:
+    """Yield an Outcome per job as each finishes (in completion order).
+
+    `function` must be importable by name (the spawn start method pickles it by reference).
+    """
+    context = multiprocessing.get_context("spawn")
+    pending = list(jobs)
+    pending.reverse()
+    pool = [_Worker(context, function) for _ in range(max(1, min(workers, len(pending))))] if pending else []
+    try:
+        while pending or any(w.job is not None for w in pool):
+            for w in pool:
+                if w.job is None and pending:
+                    w.give(pending.pop())
+            busy = [w for w in pool if w.job is not None]
+            ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy], timeout=0.5)
+            for i, w in enumerate(pool):
+                if w.job is None:
+                    continue
+                outcome: Outcome | None = None
+                replace = False
+                if w.conn in ready:
+                    try:
+                        ok, value = w.conn.recv()
+                        outcome = Outcome(w.job, ok, value)
+                    except (EOFError, OSError):
+                        pass  # died mid-send: handled as a dead worker below
+                if outcome is None and not w.process.is_alive():
+                    w.process.join(timeout=1)
+                    outcome = Outcome(w.job, False, f"the worker process died (exit code {w.process.exitcode})")
+                    replace = True
+                elif outcome is None and wall_limit_s is not None and time.monotonic() - w.started > wall_limit_s:
+                    outcome = Outcome(w.job, False, f"wall-time limit of {wall_limit_s:g} s passed; worker stopped")
+                    replace = True
+                if outcome is None:
+                    continue
+                if replace:
+                    w.stop(force=True)
+                    pool[i] = _Worker(context, function)
+                else:
+                    w.job = None
+                yield outcome
+    finally:
+        for w in pool:
+            w.stop(force=w.job is not None)

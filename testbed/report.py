@@ -1,0 +1,234 @@
+"""The comparison report: plots (Matplotlib, Agg) and `index.html`, from the results database.
+
+Only relative links, so the folder opens from file:// and from any static web server.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from testbed.compare import EpisodeJob, wilson_interval
+from testbed.db import ResultsDB
+from testbed.robots import RobotSpec
+from testbed.world import World
+
+OUTCOMES = ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    clean = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.median(clean)) if clean else None
+
+
+def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
+    return "–" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def planner_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    n = len(rows)
+    successes = sum(r["success"] for r in rows)
+    low, high = wilson_interval(successes, n)
+    counts = Counter(r["outcome"] for r in rows)
+    ok = [r for r in rows if r["success"]]
+    return {
+        "episodes": n, "successes": successes, "rate": successes / n if n else 0.0, "wilson": (low, high),
+        "counts": counts,
+        "length_ratio": _median([r["length_ratio"] for r in ok]),
+        "time_s": _median([r["time_s"] for r in ok]),
+        "clearance": _median([r["min_clearance_m"] for r in rows]),
+        "turn": _median([r["heading_change_rad_per_m"] for r in ok]),
+        "planning_s": _median([r["planning_time_s"] for r in rows]),
+        "step_ms": _median([r["mean_step_ms"] for r in rows]),
+        "max_step_ms": max((r["max_step_ms"] or 0.0 for r in rows), default=0.0),
+    }
+
+
+def _plots(out: Path, rows_by_planner: dict[str, list[dict]], planners: Sequence[str]) -> list[tuple[str, str]]:
+    from testbed import plots
+
+    made = []
+    names = [p for p in planners if rows_by_planner.get(p)]
+    colours = [plots.colour(p) for p in names]
+
+    fig, ax = plots.figure(7, 4)
+    summaries = [planner_summary(rows_by_planner[p]) for p in names]
+    rates = [s["rate"] for s in summaries]
+    err = np.array([[s["rate"] - s["wilson"][0] for s in summaries], [s["wilson"][1] - s["rate"] for s in summaries]])
+    ax.bar(names, rates, color=colours, yerr=err, capsize=6)
+    for i, s in enumerate(summaries):
+        ax.text(i, 0.02, f"{s['successes']}/{s['episodes']}", ha="center", color="white", fontsize=9)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (95% Wilson interval)")
+    plots.save(fig, out / "plots" / "success.png")
+    made.append(("plots/success.png", "Success rate per planner, with 95% Wilson intervals"))
+
+    for key, label, file, log in (("length_ratio", "length ratio (successful episodes)", "length_ratio", False),
+                                  ("time_s", "time to goal [s] (successful episodes)", "time", False),
+                                  ("min_clearance_m", "minimum clearance [m]", "clearance", False),
+                                  ("mean_step_ms", "planner compute per control step [ms]", "step_ms", True)):
+        fig, ax = plots.figure(7, 4)
+        data = []
+        for p in names:
+            rows = rows_by_planner[p]
+            if key in ("length_ratio", "time_s"):
+                rows = [r for r in rows if r["success"]]
+            data.append([r[key] for r in rows if r[key] is not None and math.isfinite(r[key])])
+        shown = [(n, d, c) for n, d, c in zip(names, data, colours) if d]
+        if shown:
+            box = ax.boxplot([d for _, d, _ in shown], patch_artist=True)
+            ax.set_xticks(range(1, len(shown) + 1), [n for n, _, _ in shown])
+            for patch, (_, _, c) in zip(box["boxes"], shown):
+                patch.set_facecolor(c)
+                patch.set_alpha(0.6)
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        plots.save(fig, out / "plots" / f"{file}.png")
+        made.append((f"plots/{file}.png", label[0].upper() + label[1:]))
+    return made
+
+
+def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec, planners: Sequence[str]) -> str:
+    from testbed import plots
+
+    fig, ax = plots.figure(6, 5)
+    plots.draw_world(ax, world, robot.footprint_radius_m)
+    labelled = set()
+    for r in rows:
+        traj = r["trajectory"]
+        if len(traj) < 2:
+            continue
+        label = r["planner"] if r["planner"] not in labelled else None
+        labelled.add(r["planner"])
+        ax.plot(traj[:, 1], traj[:, 2], color=plots.colour(r["planner"]), lw=1.2, alpha=0.85, label=label,
+                ls="-" if r["success"] else ":")
+        if not r["success"]:
+            ax.plot(traj[-1, 1], traj[-1, 2], "x", color=plots.colour(r["planner"]), ms=8, mew=2)
+    for r in rows:
+        if len(r["global_path"]) > 1 and r["seed"] == 0:
+            ax.plot(r["global_path"][:, 0], r["global_path"][:, 1], color=plots.colour(r["planner"]), lw=0.8, ls="--")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"{world.name}: trajectories (dotted, x: failed)", fontsize=9)
+    path = f"plots/world_{world.name}.png"
+    plots.save(fig, out / path)
+    return path
+
+
+def _side_by_side(out: Path, world: World, rows: Sequence[dict], planners: Sequence[str]) -> tuple[str | None, int]:
+    from testbed.video import VideoSpec, side_by_side
+
+    clips = [(r["planner"], out / r["video"]) for p in planners for r in rows
+             if r["planner"] == p and r["seed"] == 0 and r["video"] and (out / r["video"]).is_file()]
+    if len(clips) < 1:
+        return None, 0
+    path = f"videos/{world.name}__all_planners.webm"
+    frames = side_by_side(clips, out / path, VideoSpec().fps)
+    return (path if frames else None), frames
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:24px auto;max-width:1200px;
+color:#222;padding:0 16px}
+h1{font-size:1.6em;margin-bottom:0}.sub{color:#666;margin-top:4px}
+table{border-collapse:collapse;margin:12px 0;font-size:.92em}th,td{border:1px solid #ddd;padding:5px 8px;
+text-align:right}th{background:#f4f4f6}td.l,th.l{text-align:left}
+.swatch{display:inline-block;width:10px;height:10px;border-radius:2px;margin-right:6px}
+.ok{color:#1a7f37;font-weight:600}.bad{color:#c62828;font-weight:600}
+.grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(360px,1fr));gap:12px}
+figure{margin:0;border:1px solid #eee;padding:8px;border-radius:6px}figcaption{font-size:.85em;color:#555}
+img{max-width:100%}video{max-width:100%;background:#000}.world td{vertical-align:top}
+"""
+
+
+def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: Sequence[World],
+                 planners: Sequence[str], robot: RobotSpec, model: str, *, video: bool) -> Path:
+    from testbed import plots
+
+    keys = {j.key for j in jobs}
+    rows = [r for r in db.rows() if r["key"] in keys]
+    by_planner: dict[str, list[dict]] = defaultdict(list)
+    by_world: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by_planner[r["planner"]].append(r)
+        by_world[r["world"]].append(r)
+    figures = _plots(out, by_planner, planners)
+
+    render_s = sum(r["render_s"] or 0.0 for r in rows)
+    frames = sum(int(r["video_frames"] or 0) for r in rows)
+    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Comparison: {html.escape(robot.name)}"
+             f"</title><style>{CSS}</style></head><body>",
+             "<h1>Reactive potential fields against a global planner</h1>",
+             f"<p class='sub'>Robot <b>{html.escape(robot.name)}</b>, model <b>{html.escape(model)}</b>, "
+             f"{len(worlds)} worlds, {len(planners)} planners, {len(rows)} episodes. "
+             f"Versions: {html.escape(json.dumps({k: rows[0][k] for k in ('project_version', 'pybullet_version', 'ompl_version')}) if rows else '')}.</p>",
+             "<h2>Summary per planner</h2><table><tr><th class='l'>planner</th><th>success</th><th>95% interval</th>"
+             + "".join(f"<th>{o}</th>" for o in OUTCOMES[1:])
+             + "<th>median length ratio</th><th>median time s</th><th>median min clearance m</th>"
+               "<th>median turning rad/m</th><th>median planning s</th><th>median step ms</th><th>max step ms</th></tr>"]
+    for p in planners:
+        if not by_planner.get(p):
+            continue
+        s = planner_summary(by_planner[p])
+        parts.append(
+            f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>{html.escape(p)}</td>"
+            f"<td>{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)</td>"
+            f"<td>{100 * s['wilson'][0]:.0f}–{100 * s['wilson'][1]:.0f}%</td>"
+            + "".join(f"<td>{s['counts'].get(o, 0)}</td>" for o in OUTCOMES[1:])
+            + f"<td>{_fmt(s['length_ratio'], 3)}</td><td>{_fmt(s['time_s'], 1)}</td><td>{_fmt(s['clearance'], 3)}</td>"
+              f"<td>{_fmt(s['turn'], 3)}</td><td>{_fmt(s['planning_s'], 3)}</td><td>{_fmt(s['step_ms'], 3)}</td>"
+              f"<td>{_fmt(s['max_step_ms'], 2)}</td></tr>")
+    parts.append("</table><p class='sub'>Length ratio: path length over the exact shortest path for the robot's "
+                 "footprint (successful episodes). Planning: time in a planner's one-off global planning (RRT*). "
+                 "Step: planner compute per 20 Hz control step.</p>")
+
+    parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
+                 "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")
+    for world in worlds:
+        wrows = by_world.get(world.name, [])
+        plot = _world_plot(out, world, wrows, robot, planners)
+        sbs, _ = _side_by_side(out, world, wrows, planners) if video else (None, 0)
+        outcome_cells = []
+        for p in planners:
+            pr = [r for r in wrows if r["planner"] == p]
+            if not pr:
+                continue
+            good = sum(r["success"] for r in pr)
+            others = Counter(r["outcome"] for r in pr if not r["success"])
+            cls = "ok" if good == len(pr) else "bad"
+            outcome_cells.append(f"<div><span class='swatch' style='background:{plots.colour(p)}'></span>"
+                                 f"{html.escape(p)}: <span class='{cls}'>{good}/{len(pr)}</span> "
+                                 + html.escape(", ".join(f"{k} {v}" for k, v in others.items())) + "</div>")
+        videos = []
+        if sbs:
+            videos.append(f"<video src='{sbs}' controls muted loop preload='metadata' width='480'></video>"
+                          f"<div class='sub'>all planners, seed 0</div>")
+        links = [f"<a href='{r['video']}'>{html.escape(r['planner'])} s{r['seed']}</a>" for r in wrows if r["video"]]
+        if links:
+            videos.append("<div>" + " · ".join(links) + "</div>")
+        parts.append(f"<tr><td class='l'><b>{html.escape(world.name)}</b><br><span class='sub'>"
+                     f"{html.escape(world.description)}</span></td>"
+                     f"<td><a href='{plot}'><img src='{plot}' width='320' alt='{html.escape(world.name)}'></a></td>"
+                     f"<td class='l'>{''.join(outcome_cells)}</td><td class='l'>{''.join(videos) or '–'}</td></tr>")
+    parts.append("</table><h2>Plots</h2><div class='grid'>")
+    for path, caption in figures:
+        parts.append(f"<figure><img src='{path}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}"
+                     f"</figcaption></figure>")
+    parts.append("</div>")
+    if frames:
+        parts.append(f"<p class='sub'>Video: {frames} frames rendered offscreen by PyBullet's TinyRenderer in "
+                     f"{render_s:.1f} s ({1000 * render_s / frames:.0f} ms a frame, overlays included).</p>")
+    parts.append("<p class='sub'>Data: <code>results.sqlite</code> (one row per episode); "
+                 "<code>testbed export DIR --csv FILE</code> writes a CSV.</p></body></html>")
+    index = out / "index.html"
+    tmp = out / ".index.html.tmp"
+    tmp.write_text("\n".join(parts))
+    tmp.replace(index)
+    return index

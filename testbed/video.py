@@ -1,0 +1,204 @@
+"""Offscreen video: PyBullet's TinyRenderer frames with overlays, written as VP9 WebM.
+
+The camera frames the whole world from above. Overlays are drawn on each frame by
+projecting world points through the same view and projection matrices: the goal, the
+trajectory so far, the lidar hits, the estimated obstacles and a global path if any.
+Every file is read back after writing and its frame count checked.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+FOURCC = "VP90"  # OpenCV's wheel has no H.264; VP9 WebM plays in browsers
+
+
+@dataclass(frozen=True)
+class VideoSpec:
+    width: int = 400
+    height: int = 300
+    frame_every_s: float = 0.25  # simulated seconds between frames
+    fps: float = 8.0  # playback: twice real time at the defaults
+    pitch_deg: float = -80.0
+    fov_deg: float = 50.0
+
+
+class VideoError(RuntimeError):
+    pass
+
+
+def _bgr(rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    return rgb[2], rgb[1], rgb[0]
+
+
+class Camera:
+    """A fixed camera that frames the world's bounds, and the projection of world points to pixels."""
+
+    def __init__(self, bounds: Sequence[float], spec: VideoSpec) -> None:
+        from testbed.bullet import pybullet_module
+
+        client = pybullet_module()  # the matrix helpers need no physics server
+        xmin, ymin, xmax, ymax = bounds
+        self.spec = spec
+        target = [(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0]
+        aspect = spec.width / spec.height
+        half_extent = max((ymax - ymin) / 2, (xmax - xmin) / 2 / aspect) * 1.08
+        distance = half_extent / math.tan(math.radians(spec.fov_deg) / 2) + 1.0
+        self.view = client.computeViewMatrixFromYawPitchRoll(target, distance, 0.0, spec.pitch_deg, 0.0, 2)
+        self.projection = client.computeProjectionMatrixFOV(spec.fov_deg, aspect, 0.1, distance * 3)
+        self._matrix = np.array(self.projection).reshape(4, 4).T @ np.array(self.view).reshape(4, 4).T
+
+    def pixels(self, xy: np.ndarray, z: float = 0.02) -> np.ndarray:
+        """World (x, y) points at height z to integer pixel coordinates (N, 2)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        h = np.column_stack([xy, np.full(len(xy), z), np.ones(len(xy))]) @ self._matrix.T
+        ndc = h[:, :2] / h[:, 3:4]
+        px = (ndc[:, 0] + 1) / 2 * self.spec.width
+        py = (1 - ndc[:, 1]) / 2 * self.spec.height
+        return np.column_stack([px, py]).round().astype(np.int32)
+
+
+class EpisodeVideo:
+    """Captures frames during a PyBullet episode and writes them to a WebM file."""
+
+    def __init__(self, path: Path, render: Callable[[int, int, Any, Any], np.ndarray], world: Any,
+                 spec: VideoSpec = VideoSpec(), title: str = "") -> None:
+        import cv2
+
+        self.cv2 = cv2
+        self.path = path
+        self.render = render  # (width, height, view, projection) -> RGB (H, W, 3) uint8
+        self.world = world
+        self.spec = spec
+        self.title = title
+        self.camera = Camera(world.bounds, spec)
+        self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
+        if not self.writer.isOpened():
+            raise VideoError(f"OpenCV cannot write {FOURCC} to {path}")
+        self.frames = 0
+        self.render_s = 0.0  # rendering, overlays and encoding (VP9 costs about as much as the render)
+        self._next_time_s = 0.0
+
+    def due(self, time_s: float) -> bool:
+        return time_s + 1e-9 >= self._next_time_s
+
+    def capture(self, time_s: float, trajectory: np.ndarray, hits: np.ndarray, circles: tuple[np.ndarray, np.ndarray],
+                global_path: np.ndarray | None, status: str = "") -> None:
+        started = time.perf_counter()
+        self._next_time_s = time_s + self.spec.frame_every_s
+        rgb = self.render(self.spec.width, self.spec.height, self.camera.view, self.camera.projection)
+        frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
+        self._overlay(frame, time_s, trajectory, hits, circles, global_path, status)
+        self.writer.write(frame)
+        self.frames += 1
+        self.render_s += time.perf_counter() - started
+
+    def _overlay(self, frame, time_s, trajectory, hits, circles, global_path, status) -> None:
+        cv2 = self.cv2
+        cam = self.camera
+        if global_path is not None and len(global_path) > 1:
+            cv2.polylines(frame, [cam.pixels(global_path)], False, _bgr((40, 170, 60)), 2, cv2.LINE_AA)
+        centres, radii = circles
+        for c, r in zip(centres, radii):
+            ring = c + r * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 24)), np.sin(np.linspace(0, 2 * np.pi, 24))])
+            cv2.polylines(frame, [cam.pixels(ring, 1.0)], True, _bgr((255, 140, 0)), 1, cv2.LINE_AA)
+        for p in cam.pixels(hits, 0.5) if len(hits) else []:
+            cv2.circle(frame, tuple(int(v) for v in p), 1, _bgr((230, 30, 30)), -1)
+        if len(trajectory) > 1:
+            cv2.polylines(frame, [cam.pixels(trajectory)], False, _bgr((30, 90, 230)), 2, cv2.LINE_AA)
+        goal = tuple(int(v) for v in cam.pixels(np.array(self.world.goal))[0])
+        tol = np.asarray(self.world.goal) + self.world.goal_tolerance * np.column_stack(
+            [np.cos(np.linspace(0, 2 * np.pi, 24)), np.sin(np.linspace(0, 2 * np.pi, 24))])
+        cv2.polylines(frame, [cam.pixels(tol)], True, _bgr((220, 180, 0)), 2, cv2.LINE_AA)
+        cv2.drawMarker(frame, goal, _bgr((220, 180, 0)), cv2.MARKER_STAR, 14, 2)
+        text = f"{self.title}  t={time_s:5.1f}s  {status}".strip()
+        cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+
+    def close(self) -> int:
+        """Finish the file, read it back, and return its frame count (it must match)."""
+        self.writer.release()
+        count = count_frames(self.path)
+        if count != self.frames:
+            raise VideoError(f"{self.path}: wrote {self.frames} frames, read back {count}")
+        return count
+
+
+def open_writer(path: Path, fps: float, size: tuple[int, int]) -> Any:
+    """A VP9 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal."""
+    import cv2
+
+    from testbed.bullet import quiet_native_output
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with quiet_native_output():
+        return cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*FOURCC), fps, size)
+
+
+def count_frames(path: Path) -> int:
+    import cv2
+
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        return 0
+    count = 0
+    while True:
+        ok, _ = capture.read()
+        if not ok:
+            break
+        count += 1
+    capture.release()
+    return count
+
+
+def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> int:
+    """Tile several episode videos in a row (shorter ones hold their last frame); returns frames."""
+    import cv2
+
+    captures = [(label, cv2.VideoCapture(str(p))) for label, p in videos]
+    size = None
+    last: list[np.ndarray | None] = [None] * len(captures)
+    writer = None
+    frames = 0
+    try:
+        while True:
+            tiles, alive = [], False
+            for i, (label, cap) in enumerate(captures):
+                ok, frame = cap.read()
+                if ok:
+                    alive = True
+                    last[i] = frame
+                tile = last[i]
+                if tile is None:
+                    continue
+                tile = tile.copy()
+                cv2.putText(tile, label, (8, tile.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
+                cv2.putText(tile, label, (8, tile.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1,
+                            cv2.LINE_AA)
+                tiles.append(tile)
+            if not alive or not tiles:
+                break
+            row = np.hstack(tiles)
+            if writer is None:
+                size = (row.shape[1], row.shape[0])
+                writer = open_writer(out, fps, size)
+                if not writer.isOpened():
+                    raise VideoError(f"OpenCV cannot write {FOURCC} to {out}")
+            if (row.shape[1], row.shape[0]) != size:
+                row = cv2.resize(row, size)
+            writer.write(row)
+            frames += 1
+    finally:
+        for _, cap in captures:
+            cap.release()
+        if writer is not None:
+            writer.release()
+    if frames and count_frames(out) != frames:
+        raise VideoError(f"{out}: wrote {frames} frames, read back {count_frames(out)}")
+    return frames
