@@ -61,23 +61,32 @@ def episode_key(world: World, planner: str, params: dict[str, Any], robot: str, 
 
 
 def make_jobs(worlds: Sequence[World], planners: Sequence[str], params: dict[str, tuple[str, ...]], robot: str,
-              seeds: int, model: str, out_dir: Path, video: str) -> list[EpisodeJob]:
+              seeds: Sequence[int], model: str, out_dir: Path, video: str) -> list[EpisodeJob]:
     from planners.base import params_dict
 
-    jobs = []
+    jobs: list[EpisodeJob] = []
+    seen: set[str] = set()
     for world in worlds:
         for planner in planners:
             assignments = params.get(planner, ())
             resolved = params_dict(build_params(resolve_planner(planner), assignments))
-            for seed in range(seeds):
+            for seed in seeds:
                 key = episode_key(world, planner, resolved, robot, seed, model)
+                if key in seen:  # the same world named twice: one episode, once
+                    continue
+                seen.add(key)
                 filmed = model == "pybullet" and (video == "all" or (video == "failures" and seed == 0))
                 jobs.append(EpisodeJob(
                     key=key, world_file=str(world.source.resolve()), world_name=world.name,
                     world_sha256=world.content_sha256, planner=planner, params=assignments, robot=robot, seed=seed,
-                    model=model, out_dir=str(out_dir.resolve()),
-                    video=f"videos/{world.name}__{planner}__s{seed}.webm" if filmed else None))
+                    model=model, out_dir=str(out_dir.resolve()), video=video_name(world.name, planner, seed, key)
+                    if filmed else None))
     return jobs
+
+
+def video_name(world: str, planner: str, seed: int, key: str) -> str:
+    """Unique per episode key: runs with other robots or parameters into one folder never collide."""
+    return f"videos/{world}__{planner}__s{seed}__{key[:8]}.webm"
 
 
 def execute(job: EpisodeJob) -> dict[str, Any]:
@@ -102,8 +111,11 @@ def result_row(result: EpisodeResult) -> dict[str, Any]:
 
 def error_row(job: EpisodeJob, message: str) -> dict[str, Any]:
     """A result for an episode that never returned one (its worker died or ran out of time)."""
+    from planners.base import params_dict
+
+    params = params_dict(build_params(resolve_planner(job.planner), job.params))
     return {"world": job.world_name, "planner": job.planner, "robot": job.robot, "seed": job.seed,
-            "model": job.model, "outcome": "error", "success": False, "message": message, "params": {},
+            "model": job.model, "outcome": "error", "success": False, "message": message, "params": params,
             "planner_stats": {}, "collisions": 0, "steps": 0}
 
 
@@ -162,19 +174,33 @@ def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progre
     return todo
 
 
-def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, progress_stream: Any = None) -> int:
-    """Re-run failed, unfilmed PyBullet episodes with a camera: seeded episodes repeat exactly."""
+def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int) -> int:
+    """Re-run failed, unfilmed PyBullet episodes with a camera: seeded episodes repeat exactly.
+
+    A stored row is replaced only by a filmed re-run that reproduced its outcome; anything
+    else (the re-run failed, or differed) leaves the stored result as it was.
+    """
     rows = {r["key"]: r for r in db.rows()}
-    again = [replace(j, video=f"videos/{j.world_name}__{j.planner}__s{j.seed}.webm") for j in jobs
+    again = [replace(j, video=video_name(j.world_name, j.planner, j.seed, j.key)) for j in jobs
              if j.key in rows and not rows[j.key]["success"] and not rows[j.key]["video"] and j.model == "pybullet"
              and rows[j.key]["outcome"] != "error"]
     if not again:
         return 0
-    for j in again:
-        db.conn.execute("DELETE FROM episodes WHERE key = ?", (j.key,))
-    db.conn.commit()
-    run_suite(again, db, workers=workers, progress=Progress(len(again), progress_stream))
-    return len(again)
+    print(f"filming {len(again)} failed episodes again", file=sys.stderr)
+    versions = library_versions()
+    filmed = 0
+    for outcome in run_jobs(execute, again, workers=workers, wall_limit_s=EPISODE_WALL_LIMIT_S):
+        job: EpisodeJob = outcome.job
+        stored = rows[job.key]
+        if not outcome.ok or not outcome.value.get("video_frames") or outcome.value["outcome"] != stored["outcome"]:
+            got = outcome.value["outcome"] if outcome.ok else str(outcome.value).splitlines()[0]
+            print(f"  {job.world_name} {job.planner} seed {job.seed}: not filmed (stored {stored['outcome']}, "
+                  f"re-run {got})", file=sys.stderr)
+            continue
+        db.insert(job.key, outcome.value, {"world_file": job.world_file, "world_sha256": job.world_sha256,
+                                           "video": job.video, **versions})
+        filmed += 1
+    return filmed
 
 
 def run_compare(args: argparse.Namespace) -> int:
@@ -197,7 +223,7 @@ def run_compare(args: argparse.Namespace) -> int:
     params = _planner_params(args.param, names)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    jobs = make_jobs(worlds, names, params, spec.name, args.seeds, args.model, out, args.video)
+    jobs = make_jobs(worlds, names, params, spec.name, range(args.seeds), args.model, out, args.video)
     started = time.monotonic()
     with ResultsDB(out / "results.sqlite") as db:
         before = len(db.keys() & {j.key for j in jobs})
@@ -238,6 +264,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     db_path = Path(args.dir) / "results.sqlite"
     if not db_path.is_file():
         raise UsageError(f"{db_path}: no results database there (run `testbed compare --out {args.dir}` first)")
+    if not Path(args.csv).resolve().parent.is_dir():
+        raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).resolve().parent} does not exist")
     count = export_csv(db_path, Path(args.csv))
     print(f"{count} episodes written to {args.csv}")
     return 0

@@ -59,7 +59,10 @@ class ResultsDB:
             self.conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
         version = self.conn.execute("SELECT value FROM meta WHERE name='schema_version'").fetchone()[0]
         if version != str(SCHEMA_VERSION):
-            raise RuntimeError(f"{path}: results database schema {version}, this testbed writes {SCHEMA_VERSION}")
+            from testbed.errors import TestbedError
+
+            raise TestbedError(f"{path}: results database schema {version}, this testbed writes {SCHEMA_VERSION}; "
+                               "use another --out folder")
 
     def close(self) -> None:
         self.conn.close()

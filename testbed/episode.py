@@ -18,7 +18,7 @@ from testbed.metrics import path_length_m, smoothness
 from testbed.robots import RobotSpec, get_robot
 from testbed.shapes import check_placement, grown_shapes, world_shapes
 from testbed.shortest_path import ShortestPath, shortest_path
-from testbed.video import EpisodeVideo, VideoSpec
+from testbed.video import EpisodeVideo, VideoError, VideoSpec
 from testbed.world import World
 
 MODELS = ("pybullet", "pointmass")
@@ -146,14 +146,10 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     step_ms: list[float] = []
     outcome, message = "error", ""
     planning_time_s = 0.0
+    if video_path is not None and model != "pybullet":
+        raise UsageError("video is filmed in the pybullet model only")
     env = make_env(world, spec, seed, model)
     video: EpisodeVideo | None = None
-    if video_path is not None:
-        if not isinstance(env, PhysicsEnv):
-            env.close()
-            raise UsageError("video is filmed in the pybullet model only")
-        video = EpisodeVideo(video_path, env.sim.camera_image, world, video_spec or VideoSpec(),
-                             title=f"{world.name} {planner} s{seed}")
 
     def film(status: str = "", force: bool = False) -> None:
         if video is not None and (force or video.due(env.time_s)):
@@ -162,6 +158,10 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
                           controller.overlay().get("global_path"), status)
 
     try:
+        if video_path is not None:
+            assert isinstance(env, PhysicsEnv)
+            video = EpisodeVideo(video_path, env.sim.camera_image, world, video_spec or VideoSpec(),
+                                 title=f"{world.name} {planner} s{seed}")
         t0 = time.perf_counter()
         controller.reset(task)
         planning_time_s = time.perf_counter() - t0
@@ -208,7 +208,12 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
         collisions = env.collisions
         env.close()
 
-    video_frames = video.close() if video is not None else 0
+    video_frames = 0
+    if video is not None:
+        try:
+            video_frames = video.close()
+        except VideoError as exc:  # the episode's result stands without its video
+            message = f"{message}; video: {exc}".lstrip("; ")
     xy = trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2))
     length = path_length_m(xy)
     optimal = optimal_path(world, spec).length_m

@@ -8,6 +8,7 @@ result for that episode; the worker is replaced and the run goes on.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -22,7 +23,18 @@ class Outcome:
     value: Any  # the function's return value, or an error message
 
 
-def _worker_main(conn: Connection, function: Callable[[Any], Any]) -> None:
+def _watch_parent(parent_pid: int) -> None:
+    """End this worker when its parent is gone (killed with SIGKILL, say): no orphaned episodes."""
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_main(conn: Connection, function: Callable[[Any], Any], parent_pid: int) -> None:
+    import threading
+
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     while True:
         try:
             job = conn.recv()
@@ -39,7 +51,7 @@ def _worker_main(conn: Connection, function: Callable[[Any], Any]) -> None:
 class _Worker:
     def __init__(self, context: Any, function: Callable[[Any], Any]) -> None:
         self.conn, child = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child, function), daemon=True)
+        self.process = context.Process(target=_worker_main, args=(child, function, os.getpid()), daemon=True)
         self.process.start()
         child.close()
         self.job: Any = None
@@ -77,9 +89,19 @@ def run_jobs(function: Callable[[Any], Any], jobs: Iterable[Any], *, workers: in
     pool = [_Worker(context, function) for _ in range(max(1, min(workers, len(pending))))] if pending else []
     try:
         while pending or any(w.job is not None for w in pool):
-            for w in pool:
+            for i, w in enumerate(pool):
                 if w.job is None and pending:
-                    w.give(pending.pop())
+                    if not w.process.is_alive():  # died while idle: replace it before handing out work
+                        w.stop(force=True)
+                        pool[i] = w = _Worker(context, function)
+                    job = pending.pop()
+                    try:
+                        w.give(job)
+                    except OSError:
+                        w.job = None
+                        pending.append(job)
+                        w.stop(force=True)
+                        pool[i] = _Worker(context, function)
             busy = [w for w in pool if w.job is not None]
             ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy], timeout=0.5)
             for i, w in enumerate(pool):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any, Sequence
@@ -20,6 +21,11 @@ from testbed.robots import RobotSpec
 from testbed.world import World
 
 OUTCOMES = ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
+
+
+def _slug(world: World) -> str:
+    """File-name stem for a world: its name, and its content, since two files may share a name."""
+    return f"{world.name}__{world.content_sha256[:8]}"
 
 
 def _median(values: Sequence[float | None]) -> float | None:
@@ -60,7 +66,8 @@ def _plots(out: Path, rows_by_planner: dict[str, list[dict]], planners: Sequence
     fig, ax = plots.figure(7, 4)
     summaries = [planner_summary(rows_by_planner[p]) for p in names]
     rates = [s["rate"] for s in summaries]
-    err = np.array([[s["rate"] - s["wilson"][0] for s in summaries], [s["wilson"][1] - s["rate"] for s in summaries]])
+    err = np.clip(np.array([[s["rate"] - s["wilson"][0] for s in summaries],
+                            [s["wilson"][1] - s["rate"] for s in summaries]]), 0.0, None)
     ax.bar(names, rates, color=colours, yerr=err, capsize=6)
     for i, s in enumerate(summaries):
         ax.text(i, 0.02, f"{s['successes']}/{s['episodes']}", ha="center", color="white", fontsize=9)
@@ -117,7 +124,7 @@ def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec,
             ax.plot(r["global_path"][:, 0], r["global_path"][:, 1], color=plots.colour(r["planner"]), lw=0.8, ls="--")
     ax.legend(fontsize=7, loc="best")
     ax.set_title(f"{world.name}: trajectories (dotted, x: failed)", fontsize=9)
-    path = f"plots/world_{world.name}.png"
+    path = f"plots/world_{_slug(world)}.png"
     plots.save(fig, out / path)
     return path
 
@@ -129,7 +136,7 @@ def _side_by_side(out: Path, world: World, rows: Sequence[dict], planners: Seque
              if r["planner"] == p and r["seed"] == 0 and r["video"] and (out / r["video"]).is_file()]
     if len(clips) < 1:
         return None, 0
-    path = f"videos/{world.name}__all_planners.webm"
+    path = f"videos/{_slug(world)}__all_planners.webm"
     frames = side_by_side(clips, out / path, VideoSpec().fps)
     return (path if frames else None), frames
 
@@ -158,7 +165,7 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
     by_world: dict[str, list[dict]] = defaultdict(list)
     for r in rows:
         by_planner[r["planner"]].append(r)
-        by_world[r["world"]].append(r)
+        by_world[r["world_sha256"]].append(r)  # two files may share a name; their content cannot
     figures = _plots(out, by_planner, planners)
 
     render_s = sum(r["render_s"] or 0.0 for r in rows)
@@ -192,9 +199,17 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
     parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
                  "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")
     for world in worlds:
-        wrows = by_world.get(world.name, [])
+        wrows = by_world.get(world.content_sha256, [])
         plot = _world_plot(out, world, wrows, robot, planners)
-        sbs, _ = _side_by_side(out, world, wrows, planners) if video else (None, 0)
+        existing = f"videos/{_slug(world)}__all_planners.webm"
+        if video:
+            try:
+                sbs, _ = _side_by_side(out, world, wrows, planners)
+            except Exception as exc:  # noqa: BLE001 - one broken clip must not cost the whole report
+                print(f"report: no side-by-side video for {world.name}: {exc}", file=sys.stderr)
+                sbs = None
+        else:  # a run without video keeps the videos earlier runs made
+            sbs = existing if (out / existing).is_file() else None
         outcome_cells = []
         for p in planners:
             pr = [r for r in wrows if r["planner"] == p]

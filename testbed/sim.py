@@ -205,7 +205,8 @@ class Simulation:
             c.stepSimulation()
             self.physics_steps += 1
             if not touched and obstacles:
-                touched = any(p[2] in obstacles for p in c.getContactPoints(bodyA=self._robot_id))
+                # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
+                touched = any(p[2] in obstacles and p[8] <= 0.0 for p in c.getContactPoints(bodyA=self._robot_id))
         return touched
 
     # --- queries ------------------------------------------------------------------------

@@ -158,41 +158,42 @@ def count_frames(path: Path) -> int:
 
 
 def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> int:
-    """Tile several episode videos in a row (shorter ones hold their last frame); returns frames."""
+    """All planners at once: the episode videos tiled in a grid of half-size tiles (two columns),
+    so the composite costs no more to encode than one episode; shorter clips hold their last frame."""
     import cv2
 
     captures = [(label, cv2.VideoCapture(str(p))) for label, p in videos]
-    size = None
     last: list[np.ndarray | None] = [None] * len(captures)
+    columns = 1 if len(captures) == 1 else 2
+    rows = math.ceil(len(captures) / columns)
     writer = None
     frames = 0
     try:
         while True:
-            tiles, alive = [], False
-            for i, (label, cap) in enumerate(captures):
+            alive = False
+            for i, (_, cap) in enumerate(captures):
                 ok, frame = cap.read()
                 if ok:
                     alive = True
                     last[i] = frame
-                tile = last[i]
-                if tile is None:
-                    continue
-                tile = tile.copy()
-                cv2.putText(tile, label, (8, tile.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
-                cv2.putText(tile, label, (8, tile.shape[0] - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1,
-                            cv2.LINE_AA)
-                tiles.append(tile)
-            if not alive or not tiles:
+            if not alive:
                 break
-            row = np.hstack(tiles)
+            shape = next(f.shape for f in last if f is not None)
+            th, tw = shape[0] // 2, shape[1] // 2
+            canvas = np.zeros((rows * th, columns * tw, 3), np.uint8)
+            for i, ((label, _), frame) in enumerate(zip(captures, last)):
+                if frame is None:
+                    continue
+                tile = cv2.resize(frame, (tw, th), interpolation=cv2.INTER_AREA)
+                cv2.putText(tile, label, (6, th - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+                cv2.putText(tile, label, (6, th - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+                r, c = divmod(i, columns)
+                canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile
             if writer is None:
-                size = (row.shape[1], row.shape[0])
-                writer = open_writer(out, fps, size)
+                writer = open_writer(out, fps, (canvas.shape[1], canvas.shape[0]))
                 if not writer.isOpened():
                     raise VideoError(f"OpenCV cannot write {FOURCC} to {out}")
-            if (row.shape[1], row.shape[0]) != size:
-                row = cv2.resize(row, size)
-            writer.write(row)
+            writer.write(canvas)
             frames += 1
     finally:
         for _, cap in captures:

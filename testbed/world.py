@@ -218,12 +218,17 @@ def _urdf(c: _Checker, raw: Any, field: str, folder: Path) -> UrdfObstacle:
         c.fail(f"{field}.path", "must name a URDF file")
     if "\0" in relative:
         c.fail(f"{field}.path", "must not contain a NUL character")
-    resolved = (folder / relative).resolve()
-    if not resolved.is_relative_to(folder.resolve()):
+    try:
+        resolved = (folder / relative).resolve()
+        inside = resolved.is_relative_to(folder.resolve())
+        exists, regular = resolved.exists(), resolved.is_file()
+    except (OSError, RuntimeError) as exc:  # symlink loops, names too long
+        c.fail(f"{field}.path", f"{_short(relative)} cannot be resolved: {getattr(exc, 'strerror', None) or exc}")
+    if not inside:
         c.fail(f"{field}.path", f"{relative!r} resolves outside the world file's folder ({folder})")
-    if not resolved.exists():
+    if not exists:
         c.fail(f"{field}.path", f"no such file: {resolved}")
-    if not resolved.is_file():
+    if not regular:
         c.fail(f"{field}.path", f"not a regular file: {resolved}")
     return UrdfObstacle(
         path=resolved,
@@ -261,7 +266,11 @@ _OPTIONAL = {"description", "start_yaw", "goal_tolerance", "time_limit_s"}
 def load_world(path: Path | str) -> World:
     """Read and validate a world file. Placement against a robot: `check_placement`."""
     source = Path(path)
-    if source.exists() and not source.is_dir() and not source.is_file():
+    try:
+        special = source.exists() and not source.is_dir() and not source.is_file()
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
+    if special:
         raise WorldError(source, "", "is not a regular file")
     try:
         data = source.read_bytes()
@@ -335,7 +344,11 @@ def resolve_world(name_or_path: str) -> Path:
     if name_or_path in bundled:
         return bundled[name_or_path]
     path = Path(name_or_path)
-    if path.exists() or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
+    try:
+        exists = path.exists()
+    except OSError:
+        exists = False
+    if exists or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
         return path
     close = difflib.get_close_matches(name_or_path, list(bundled), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""

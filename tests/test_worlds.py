@@ -171,3 +171,17 @@ def test_worlds_command_lists_bundled_worlds_with_descriptions(capsys):
     for name in bundled_worlds():
         assert name in out
     assert "GNRON" in out
+
+
+def test_unresolvable_paths_are_one_line_errors(write_world, tmp_path, capsys):
+    import os
+
+    os.symlink(tmp_path / "loop.urdf", tmp_path / "loop.urdf")
+    path = write_world(GOOD + "  - {type: urdf, path: loop.urdf, xy: [6, 1]}\n")
+    assert main(["run", str(path), "--planner", "apf", "--model", "pointmass"]) == 2
+    assert "obstacles[1].path" in capsys.readouterr().err
+    path = write_world(GOOD + f"  - {{type: urdf, path: {'x' * 300}.urdf, xy: [6, 1]}}\n")
+    assert main(["run", str(path), "--planner", "apf", "--model", "pointmass"]) == 2
+    assert "obstacles[1].path" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / ("y" * 300 + ".yaml")), "--planner", "apf"]) == 2
+    assert "Traceback" not in capsys.readouterr().err

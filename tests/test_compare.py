@@ -1,0 +1,184 @@
+"""Comparison runs: the database, resume after SIGKILL, a pool that survives, video, the report."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from testbed.cli import main
+from testbed.compare import EpisodeJob, make_jobs, run_suite
+from testbed.db import ResultsDB
+from testbed.episode import run_episode
+from testbed.video import VideoSpec, count_frames
+from testbed.world import bundled_worlds, load_world
+
+from conftest import REPO
+
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    """One small PyBullet comparison with video, shared by the report and browser tests."""
+    out = tmp_path_factory.mktemp("compare")
+    status = main(["compare", "fig1a", "fig2", "--planners", "apf,rrtstar", "--seeds", "2", "--workers", "2",
+                   "--video", "failures", "--out", str(out)])
+    assert status == 0
+    return out
+
+
+def _rows(out: Path) -> list[tuple]:
+    with sqlite3.connect(out / "results.sqlite") as conn:
+        return conn.execute("SELECT key, world, planner, seed, outcome, video FROM episodes").fetchall()
+
+
+def test_rows_are_worlds_x_planners_x_seeds(comparison):
+    rows = _rows(comparison)
+    assert len(rows) == 2 * 2 * 2
+    assert {(w, p, s) for _, w, p, s, _, _ in rows} == {
+        (w, p, s) for w in ("fig1a", "fig2") for p in ("apf", "rrtstar") for s in (0, 1)}
+    # Classic APF fails on both GNRON scenes: its failures and every seed 0 are filmed.
+    filmed = {(w, p, s) for _, w, p, s, outcome, video in rows if video}
+    assert filmed == {(w, p, s) for _, w, p, s, outcome, _ in rows if s == 0 or outcome != "goal"}
+
+
+def test_a_second_run_does_nothing_and_export_writes_every_row(comparison, tmp_path, capsys):
+    assert main(["compare", "fig1a", "fig2", "--planners", "apf,rrtstar", "--seeds", "2", "--workers", "2",
+                 "--video", "none", "--out", str(comparison)]) == 0
+    assert "ran 0 episodes" in capsys.readouterr().out
+    csv_path = tmp_path / "all.csv"
+    assert main(["export", str(comparison), "--csv", str(csv_path)]) == 0
+    lines = csv_path.read_text().splitlines()
+    assert len(lines) == 1 + 8 and lines[0].startswith("key,world,planner,robot,seed,model,outcome")
+
+
+def test_videos_have_their_frame_counts(comparison):
+    for _, world, planner, seed, outcome, video in _rows(comparison):
+        if video:
+            assert count_frames(comparison / video) > 10
+    assert len(list((comparison / "videos").glob("fig1a__*__all_planners.webm"))) == 1
+
+
+def test_episode_video_frame_count_is_as_expected(tmp_path):
+    spec = VideoSpec(width=160, height=120)
+    result = run_episode(load_world(bundled_worlds()["fig1a"]), "apf-tangential", video_path=tmp_path / "v.webm",
+                         video_spec=spec)
+    # A frame at t = 0 and every 0.25 s of simulated time after it, and one more at the end.
+    expected = int(result.time_s / spec.frame_every_s + 1e-9) + 2
+    assert result.video_frames == expected
+    assert count_frames(tmp_path / "v.webm") == expected
+
+
+class _Links(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.links: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for name, value in attrs:
+            if name in ("src", "href") and value:
+                self.links.append(value)
+
+
+def test_report_links_are_relative_and_resolve(comparison):
+    parser = _Links()
+    parser.feed((comparison / "index.html").read_text())
+    assert len(parser.links) > 10
+    for link in parser.links:
+        assert not re.match(r"^[a-z]+:|^/", link), link  # relative: works from file:// and any server
+        assert (comparison / link).is_file(), link
+
+
+def test_report_in_a_real_headless_browser(comparison):
+    from playwright.sync_api import sync_playwright
+
+    chromium = "/usr/bin/chromium"
+    assert Path(chromium).is_file(), "Debian's chromium is installed by `make test` (see Makefile)"
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync"])
+        page = browser.new_page()
+        errors: list[str] = []
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto((comparison / "index.html").as_uri())
+        page.wait_for_load_state("load")
+        images = page.evaluate("Array.from(document.images).map(i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])")
+        page.evaluate("document.querySelector('video').play()")
+        page.wait_for_function("document.querySelector('video').readyState >= 2", timeout=15000)
+        state = page.evaluate("(() => { const v = document.querySelector('video'); return [v.readyState, v.duration, v.error] })()")
+        browser.close()
+    assert errors == []
+    assert images and all(ok for _, ok in images), images
+    assert state[0] >= 2 and state[1] > 0 and state[2] is None
+
+
+def test_a_planner_that_kills_its_worker_is_an_error_row_and_the_rest_finish(tmp_path, monkeypatch):
+    monkeypatch.setenv("TESTBED_PLANNER_MODULES", "crashing_planner")
+    monkeypatch.syspath_prepend(str(TESTS))
+    worlds = [load_world(bundled_worlds()[w]) for w in ("fig1a", "fig2")]
+    jobs = make_jobs(worlds, ["test-kill-worker", "apf"], {}, "husky", [0, 1], "pointmass", tmp_path, "none")
+    with ResultsDB(tmp_path / "results.sqlite") as db:
+        run_suite(jobs, db, workers=2)
+        rows = list(db.rows())
+    assert len(rows) == len(jobs) == 8
+    crashed = [r for r in rows if r["planner"] == "test-kill-worker"]
+    assert all(r["outcome"] == "error" and "worker process died (exit code 3)" in r["message"] for r in crashed)
+    assert all(r["outcome"] != "error" for r in rows if r["planner"] == "apf")
+
+
+def test_an_episode_past_its_wall_time_limit_is_an_error_row(tmp_path, monkeypatch):
+    monkeypatch.setenv("TESTBED_PLANNER_MODULES", "crashing_planner")
+    monkeypatch.syspath_prepend(str(TESTS))
+    worlds = [load_world(bundled_worlds()["fig1a"])]
+    jobs = make_jobs(worlds, ["test-hang", "apf"], {}, "husky", [0], "pointmass", tmp_path, "none")
+    with ResultsDB(tmp_path / "results.sqlite") as db:
+        run_suite(jobs, db, workers=1, wall_limit_s=8.0)
+        rows = {r["planner"]: r for r in db.rows()}
+    assert rows["test-hang"]["outcome"] == "error" and "wall-time limit" in rows["test-hang"]["message"]
+    assert rows["apf"]["outcome"] == "stuck"  # the replacement worker ran the next episode
+
+
+def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "testbed", "compare", "--planners", "apf,apf-improved,apf-tangential",
+            "--seeds", "8", "--model", "pointmass", "--workers", "2", "--video", "none", "--out", str(out)]
+    expected = len(bundled_worlds()) * 3 * 8
+    proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        try:
+            with sqlite3.connect(out / "results.sqlite", timeout=1) as conn:
+                done = conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+        except sqlite3.Error:
+            continue
+        if done >= 20:
+            break
+    os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, mid-run
+    proc.wait()
+    with sqlite3.connect(out / "results.sqlite") as conn:
+        partial = conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+    assert 20 <= partial < expected, partial
+    subprocess.run(argv, cwd=REPO, check=True, capture_output=True, timeout=600)
+    with sqlite3.connect(out / "results.sqlite") as conn:
+        keys = [k for (k,) in conn.execute("SELECT key FROM episodes")]
+        incomplete = conn.execute("SELECT COUNT(*) FROM episodes WHERE outcome IS NULL OR trajectory IS NULL").fetchone()[0]
+    expected_keys = {j.key for j in make_jobs([load_world(p) for p in bundled_worlds().values()],
+                                              ["apf", "apf-improved", "apf-tangential"], {}, "husky", range(8),
+                                              "pointmass", out, "none")}
+    assert len(keys) == len(set(keys)) == expected
+    assert set(keys) == expected_keys
+    assert incomplete == 0

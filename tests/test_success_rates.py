@@ -1,0 +1,45 @@
+"""Success-rate checks through the public API (testbed.api), as a user's own test file would do.
+
+Thresholds are compared with the lower end of the 95% Wilson interval, so a planner passes
+only if its rate is credibly above the threshold, not just lucky on a few seeds.
+Measured before these were written (Husky, PyBullet, seeds 0-4 on the 8 paper scenes):
+apf-tangential 40/40 and rrtstar 40/40 reached the goal; in the point-mass model classic APF
+reached 2 of the 8 scenes (fig5a, fig67).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from testbed.api import SuccessRate, success_rate
+
+PAPER_SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")
+
+# 16 episodes each; one failure gives a Wilson lower bound of 0.72, two give 0.64.
+THRESHOLDS = {"apf-tangential": 0.7, "rrtstar": 0.7}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", sorted(THRESHOLDS))
+def test_success_rate_lower_bound_on_the_paper_scenes(planner):
+    result = success_rate(planner, PAPER_SCENES, seeds=2, robot="husky", workers=2)
+    assert result.episodes == 16
+    assert result.interval[0] >= THRESHOLDS[planner], str(result)
+
+
+def test_classic_apf_success_rate_upper_bound_in_the_papers_model():
+    # The paper's point: classic APF fails on most of its scenes. The particle has no noise: one seed.
+    result = success_rate("apf", PAPER_SCENES, seeds=1, model="pointmass")
+    assert result.successes == 2 and result.interval[1] < 0.65, str(result)
+    assert {w for w, _, _ in result.failures} == set(PAPER_SCENES) - {"fig5a", "fig67"}
+
+
+def test_wilson_interval_by_hand():
+    rate = SuccessRate("x", 8, 10, (0.0, 0.0))
+    assert rate.rate == 0.8
+    from testbed.compare import wilson_interval
+
+    low, high = wilson_interval(8, 10)
+    # p = 0.8, n = 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416, half 1.96 sqrt(0.016 + 0.009604) / 1.38416.
+    assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
+    assert wilson_interval(0, 5)[0] == 0.0 and wilson_interval(5, 5)[1] == 1.0
