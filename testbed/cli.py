@@ -50,8 +50,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from testbed.episode import run_episode
 
     world = _load(args.world, args.robot)
-    if args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+    if not 0 <= args.seed < 2**31 - 1:
+        raise UsageError(f"--seed must be an integer from 0 to {2**31 - 2}, got {args.seed}")
     result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
                          params=args.param)
     data = result.to_dict(with_trajectory=args.trajectory)

@@ -25,7 +25,7 @@ from testbed.errors import UsageError
 from testbed.pool import run_jobs
 from testbed.robots import get_robot
 from testbed.shapes import check_placement
-from testbed.world import World, bundled_worlds, load_world, resolve_world
+from testbed.world import PAPER_SCENES, World, bundled_worlds, load_world, resolve_world
 
 DEFAULT_PLANNERS = ("apf", "apf-improved", "apf-tangential", "rrtstar")
 DEFAULT_SEEDS = 3
@@ -189,9 +189,11 @@ def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int) -> in
     print(f"filming {len(again)} failed episodes again", file=sys.stderr)
     versions = library_versions()
     filmed = 0
+    progress = Progress(len(again))
     for outcome in run_jobs(execute, again, workers=workers, wall_limit_s=EPISODE_WALL_LIMIT_S):
         job: EpisodeJob = outcome.job
         stored = rows[job.key]
+        progress.update(job, outcome.value if outcome.ok else error_row(job, str(outcome.value).splitlines()[0]))
         if not outcome.ok or not outcome.value.get("video_frames") or outcome.value["outcome"] != stored["outcome"]:
             got = outcome.value["outcome"] if outcome.ok else str(outcome.value).splitlines()[0]
             print(f"  {job.world_name} {job.planner} seed {job.seed}: not filmed (stored {stored['outcome']}, "
@@ -216,7 +218,7 @@ def run_compare(args: argparse.Namespace) -> int:
     if args.video not in VIDEO_MODES:
         raise UsageError(f"--video must be one of {', '.join(VIDEO_MODES)}")
     spec = get_robot(args.robot)
-    paths = [resolve_world(w) for w in args.worlds] if args.worlds else list(bundled_worlds().values())
+    paths = [resolve_world(w) for w in args.worlds] if args.worlds else [bundled_worlds()[s] for s in PAPER_SCENES]
     worlds = [load_world(p) for p in paths]
     for world in worlds:
         check_placement(world, spec.footprint_radius_m, spec.name)
@@ -231,6 +233,7 @@ def run_compare(args: argparse.Namespace) -> int:
               f"{before} already in {out / 'results.sqlite'}; {args.workers} workers", file=sys.stderr)
         ran = run_suite(jobs, db, workers=args.workers, progress=Progress(len(jobs)))
         filmed = film_failures(jobs, db, args.workers) if args.video == "failures" else 0
+        print("writing the report" + (" and the side-by-side videos" if args.video != "none" else ""), file=sys.stderr)
         index = write_report(out, db, jobs, worlds, names, spec, args.model, video=args.video != "none")
     wall = time.monotonic() - started
     print(f"ran {len(ran)} episodes (+{filmed} filmed again) in {wall:.0f} s; report: {index}")

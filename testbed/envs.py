@@ -34,6 +34,33 @@ class Step:
     outcome: str | None  # 'goal', 'collision', 'out_of_bounds' (terminated) or 'timeout' (truncated)
 
 
+def judge(obs: Observation, world: World, *, collided: bool, goal_radius_m: float, out_of_time: bool) -> Step:
+    """The episode rules, the same in both models: what ends it, and how."""
+    x, y = obs.position_m
+    if collided:
+        return Step(obs, True, False, "collision")
+    if not world.inside_bounds(x, y):
+        return Step(obs, True, False, "out_of_bounds")
+    if math.dist((x, y), world.goal) <= goal_radius_m:
+        return Step(obs, True, False, "goal")
+    if out_of_time:
+        return Step(obs, False, True, "timeout")
+    return Step(obs, False, False, None)
+
+
+class _Recording:
+    """The trajectory rows (time_s, x, y, yaw) and the smallest clearance seen so far."""
+
+    _rows: list[tuple[float, float, float, float]]
+    _clearance: float
+
+    def trajectory(self) -> np.ndarray:
+        return np.array(self._rows)
+
+    def min_clearance_m(self) -> float:
+        return self._clearance
+
+
 class Env(Protocol):
     model: str
     stuck_window_s: float
@@ -49,7 +76,7 @@ class Env(Protocol):
     def close(self) -> None: ...
 
 
-class PhysicsEnv:
+class PhysicsEnv(_Recording):
     model = "pybullet"
     stuck_window_s = 15.0
     stuck_progress_m = 0.25
@@ -100,22 +127,8 @@ class PhysicsEnv:
             self.collisions += 1
         self._in_contact = touched
         obs = self._observe()
-        x, y = obs.position_m
-        if touched and self.stop_on_collision:
-            return Step(obs, True, False, "collision")
-        if not self.world.inside_bounds(x, y):
-            return Step(obs, True, False, "out_of_bounds")
-        if math.dist((x, y), self.world.goal) <= self.world.goal_tolerance:
-            return Step(obs, True, False, "goal")
-        if self.time_s >= self.world.time_limit_s - 1e-9:
-            return Step(obs, False, True, "timeout")
-        return Step(obs, False, False, None)
-
-    def trajectory(self) -> np.ndarray:
-        return np.array(self._rows)
-
-    def min_clearance_m(self) -> float:
-        return self._clearance
+        return judge(obs, self.world, collided=touched and self.stop_on_collision,
+                     goal_radius_m=self.world.goal_tolerance, out_of_time=self.time_s >= self.world.time_limit_s - 1e-9)
 
     def estimation_errors_m(self) -> list[float]:
         """Per seen true cylinder: distance from its centre to the centre of its estimate."""
@@ -137,7 +150,7 @@ class PhysicsEnv:
         self.sim.close()
 
 
-class PointMassEnv:
+class PointMassEnv(_Recording):
     """The paper's model: X <- X + l F/|F|; goal within one step; known, grown obstacles."""
 
     model = "pointmass"
@@ -193,22 +206,11 @@ class PointMassEnv:
         self._rows.append((self.time_s, *self.position, self.yaw))
         self._clearance = min(self._clearance, self._clearance_at(self.position))
         obs = self._observe()
-        if float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0:
-            self.collisions += 1
-            return Step(obs, True, False, "collision")
-        if not self.world.inside_bounds(*self.position):
-            return Step(obs, True, False, "out_of_bounds")
-        if math.dist(self.position, self.world.goal) <= max(self.step_m, self.world.goal_tolerance):
-            return Step(obs, True, False, "goal")
-        if self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9:
-            return Step(obs, False, True, "timeout")
-        return Step(obs, False, False, None)
-
-    def trajectory(self) -> np.ndarray:
-        return np.array(self._rows)
-
-    def min_clearance_m(self) -> float:
-        return self._clearance
+        collided = float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0
+        self.collisions += int(collided)
+        out_of_time = self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9
+        return judge(obs, self.world, collided=collided, goal_radius_m=max(self.step_m, self.world.goal_tolerance),
+                     out_of_time=out_of_time)
 
     def estimation_errors_m(self) -> list[float]:
         return []  # the particle knows the true obstacles

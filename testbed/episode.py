@@ -134,8 +134,8 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     spec = get_robot(robot)
     if model not in MODELS:
         raise UsageError(f"unknown model {model!r}; known: {', '.join(MODELS)}")
-    if seed < 0:
-        raise UsageError(f"seed must be a non-negative integer, got {seed}")
+    if not 0 <= seed < 2**31 - 1:  # OMPL's seed is a 32-bit value
+        raise UsageError(f"seed must be an integer from 0 to {2**31 - 2}, got {seed}")
     check_placement(world, spec.footprint_radius_m, spec.name)
     task = Task(
         start_m=world.start, goal_m=world.goal, bounds=world.bounds, goal_tolerance_m=world.goal_tolerance,

@@ -23,9 +23,9 @@ from planners.geometry import nearest_point
 from testbed.episode import EpisodeResult, run_episode
 from testbed.robots import get_robot
 from testbed.shapes import world_shapes
-from testbed.world import World, bundled_worlds, load_world
+from testbed.world import PAPER_SCENES, World, bundled_worlds, load_world
 
-SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")
+SCENES = PAPER_SCENES
 PLANNERS = ("apf", "apf-improved", "apf-tangential")
 MODELS = ("pointmass", "pybullet")
 PAPER_GAINS = ("k=100", "eta=5")  # the paper's comparative experiment (Fig. 6/7)
@@ -218,6 +218,17 @@ class Reproduction:
 
     # --- the report ---------------------------------------------------------------------
 
+    def _choice_sentence(self, variant: str) -> str:
+        """How a non-default reading did against the default, over every scene and model (measured)."""
+        parts = []
+        for model in MODELS:
+            default = [self.cell(s, "apf-tangential", model) for s in SCENES]
+            other = [self.cell(s, "apf-tangential", model, variant) for s in SCENES]
+            parts.append(f"{model}: {sum(c.successes for c in other)}/{sum(len(c.results) for c in other)} goals with "
+                         f"`{variant}` against {sum(c.successes for c in default)}/"
+                         f"{sum(len(c.results) for c in default)} with the default")
+        return "Measured here, " + "; ".join(parts) + "."
+
     def table(self) -> list[str]:
         head = ("| scene | planner | model | params | success | outcomes | time s | path m | length ratio | "
                 "curvature 1/m | turn rad/m | min clearance m |")
@@ -323,17 +334,21 @@ class Reproduction:
             "paper gives no `rho_0` or `n`; ours are above.", "",
             "## Open choices, named and defended", "",
             "1. **When to turn** (`turn_when`): `always` inside `rho_0` (default) — the paper defines F_rep1 as tangent, "
-            "with no condition; `opposing` turns only obstacles whose radial push makes more than 90 deg with F_att.",
+            "with no condition; `opposing` turns only obstacles whose radial push makes more than 90 deg with F_att. "
+            + self._choice_sentence("turn_when=opposing"),
             "2. **The tie** (`tie_rule`): when robot, obstacle and goal are collinear both tangents make 90 deg. Default "
             "`hysteresis`: an exact tie takes the counter-clockwise tangent (a fixed sense, as the paper's Fig. 4), and "
             "an obstacle then keeps its side until that side opposes attraction by more than `hysteresis` (cosine). In "
-            "exact arithmetic (the particle) it is the paper's fixed sense; with a noisy lidar the nearest point jitters "
-            "across the line and a memoryless rule flips side at every scan, so the robot chatters in place in front "
-            "of the obstacle (see the `tie_rule=ccw` column of the table of open choices).",
+            "exact arithmetic (the particle) it is the paper's fixed sense. With a noisy lidar the nearest point jitters "
+            "across the robot-goal line and a memoryless rule can flip side from one scan to the next (during "
+            "development, before the wheel friction was settled, the Husky chattered in place on fig1b with `ccw`). "
+            + self._choice_sentence("tie_rule=ccw"),
             "3. **Safety** (`safety_distance_m`, default 0 = the paper's pure tangent): a purely tangential push has no "
             "component away from the obstacle. What guards clearance here is the growth of every obstacle by the "
             "robot's footprint radius (the paper's own device) and the slow-down of the unicycle law when the heading "
-            "error is large; the minimum clearance column below is the measurement.", "",
+            "error is large; the minimum clearance column below is the measurement. "
+            + self._choice_sentence("safety_distance_m=0.3"),
+            "",
             "## Claims", "",
         ]
         lines += self.claims()

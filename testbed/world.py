@@ -330,6 +330,9 @@ def load_world(path: Path | str) -> World:
     )
 
 
+PAPER_SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")  # bundled, in the paper's order
+
+
 def bundled_worlds_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "worlds"
 

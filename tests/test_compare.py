@@ -19,7 +19,7 @@ from testbed.compare import EpisodeJob, make_jobs, run_suite
 from testbed.db import ResultsDB
 from testbed.episode import run_episode
 from testbed.video import VideoSpec, count_frames
-from testbed.world import bundled_worlds, load_world
+from testbed.world import PAPER_SCENES, bundled_worlds, load_world
 
 from conftest import REPO
 
@@ -153,7 +153,7 @@ def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
     out = tmp_path / "run"
     argv = [sys.executable, "-m", "testbed", "compare", "--planners", "apf,apf-improved,apf-tangential",
             "--seeds", "8", "--model", "pointmass", "--workers", "2", "--video", "none", "--out", str(out)]
-    expected = len(bundled_worlds()) * 3 * 8
+    expected = len(PAPER_SCENES) * 3 * 8
     proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.monotonic() + 120
@@ -176,7 +176,7 @@ def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
     with sqlite3.connect(out / "results.sqlite") as conn:
         keys = [k for (k,) in conn.execute("SELECT key FROM episodes")]
         incomplete = conn.execute("SELECT COUNT(*) FROM episodes WHERE outcome IS NULL OR trajectory IS NULL").fetchone()[0]
-    expected_keys = {j.key for j in make_jobs([load_world(p) for p in bundled_worlds().values()],
+    expected_keys = {j.key for j in make_jobs([load_world(bundled_worlds()[s]) for s in PAPER_SCENES],
                                               ["apf", "apf-improved", "apf-tangential"], {}, "husky", range(8),
                                               "pointmass", out, "none")}
     assert len(keys) == len(set(keys)) == expected

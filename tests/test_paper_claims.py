@@ -5,9 +5,8 @@ from __future__ import annotations
 import pytest
 
 from testbed.episode import run_episode
+from testbed.world import PAPER_SCENES as SCENES
 from testbed.world import bundled_worlds, load_world
-
-SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")
 
 
 def _run(scene: str, planner: str, **kw):

@@ -169,3 +169,10 @@ def test_follower_keeps_to_a_curved_path_and_arrives(robot, max_error_m, median_
     assert arrived
     assert errors.max() < max_error_m
     assert np.median(errors) < median_error_m
+
+
+@pytest.mark.parametrize("model", ["pointmass", "pybullet"])
+def test_rrtstar_goes_round_a_concave_trap(model):
+    result = run_episode(load_world(bundled_worlds()["trap"]), "rrtstar", model=model)
+    assert result.outcome == "goal" and result.collisions == 0
+    assert result.length_ratio < 1.1

@@ -13,7 +13,7 @@ import pytest
 
 from testbed.api import SuccessRate, success_rate
 
-PAPER_SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")
+from testbed.world import PAPER_SCENES
 
 # 16 episodes each; one failure gives a Wilson lower bound of 0.72, two give 0.64.
 THRESHOLDS = {"apf-tangential": 0.7, "rrtstar": 0.7}

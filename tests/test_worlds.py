@@ -146,7 +146,7 @@ def test_argparse_errors_are_one_line_exit_2(capsys):
 
 def test_negative_seed_is_a_usage_error(capsys):
     assert main(["run", "fig5a", "--planner", "apf", "--seed", "-1"]) == 2
-    assert "--seed must be a non-negative integer" in capsys.readouterr().err
+    assert "--seed must be an integer from 0 to" in capsys.readouterr().err
 
 
 def test_missing_file_and_unknown_bundled_name(capsys):
