@@ -45,7 +45,7 @@ class RobotSpec:
 
     def urdf_path(self) -> str:
         if self.urdf.startswith("package:"):
-            return str(Path(__file__).parent / "robots" / self.urdf.removeprefix("package:"))
+            return str(Path(__file__).parent / "urdf" / self.urdf.removeprefix("package:"))
         import pybullet_data
 
         return str(Path(pybullet_data.getDataPath()) / self.urdf)
