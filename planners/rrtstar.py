@@ -57,6 +57,13 @@ class PlanResult:
 
 def plan_rrtstar(task: Task, params: RrtStarParams) -> PlanResult:
     """Plan with OMPL; every OMPL object is released before returning (no leaks at exit)."""
+    try:
+        return _plan(task, params)
+    finally:
+        gc.collect()  # the validator and the space information refer to each other
+
+
+def _plan(task: Task, params: RrtStarParams) -> PlanResult:
     import ompl.base as ob
     import ompl.geometric as og
     import ompl.util as ou
@@ -149,8 +156,6 @@ def plan_rrtstar(task: Task, params: RrtStarParams) -> PlanResult:
         "range_m": float(planner.getRange()),
         "goal_bias": float(planner.getGoalBias()),
     }
-    del data, planner, pdef, validator, si, space, bounds, start, goal, status, done, valid, SegmentValidator
-    gc.collect()
     if not exact:
         raise PlanningError(
             f"RRT* found no exact solution in {stats['iterations']} iterations "

@@ -89,12 +89,13 @@ def _jsonable(value: Any) -> Any:
 
 
 @lru_cache(maxsize=128)
-def _optimal(world_sha: str, world: World, radius_m: float) -> ShortestPath:
+def _optimal(world: World, radius_m: float) -> ShortestPath:
     return shortest_path(world.start, world.goal, grown_shapes(world, radius_m))
 
 
 def optimal_path(world: World, robot: RobotSpec) -> ShortestPath:
-    return _optimal(world.content_sha256, world, robot.footprint_radius_m)
+    """Cached per world (its content hash is part of it) and robot radius."""
+    return _optimal(world, robot.footprint_radius_m)
 
 
 def resolve_planner(name: str) -> PlannerEntry:

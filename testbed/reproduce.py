@@ -90,6 +90,8 @@ class Reproduction:
         self.log = log
         self.worlds: dict[str, World] = {s: load_world(bundled_worlds()[s]) for s in SCENES}
         self.cells: dict[tuple[str, str, str, str], Cell] = {}
+        self.field_minimum: dict[float, float] = {}  # n -> metres short of the goal, from _field_figure
+        self.decomposition: list[tuple[int, np.ndarray, dict[str, float]]] = []  # from _decomposition_figure
 
     # --- running ------------------------------------------------------------------------
 
@@ -177,7 +179,6 @@ class Reproduction:
             ax.plot(xs[best], 0.0, "rx", ms=12, mew=3, zorder=6)
             ax.set_title(f"{label}: log10 U; minimum on the line at x = {xs[best]:.2f} "
                          f"({goal[0] - xs[best]:.2f} m short of the goal)", fontsize=9)
-            self.field_minimum = getattr(self, "field_minimum", {})
             self.field_minimum[n] = float(goal[0] - xs[best])
         plots.save(fig, self.out / f"field_{scene}.png")
 
@@ -261,7 +262,7 @@ class Reproduction:
                        + ", improved in " + "; ".join(f"{s} {self.cell(s, 'apf-improved', model).successes}/"
                                                      f"{len(self.cell(s, 'apf-improved', model).results)}" for s in gnron)
                        + ". See `paths_fig1a.png`, `paths_fig2.png`.")
-        if hasattr(self, "field_minimum"):
+        if self.field_minimum:
             out.append(f"  The potential along the robot-goal line (`field_fig1a.png`): the classic field's minimum is "
                        f"{self.field_minimum[0.0]:.2f} m short of the goal, the improved field's "
                        f"{self.field_minimum[ImprovedParams().n]:.2f} m (grid spacing 0.025 m).")
@@ -370,7 +371,7 @@ class Reproduction:
                   "- `forces_fig1b.png` — F_att, F_rep1 before and after the turn, and F_rep2 at points along the "
                   "tangential path.", "", "## Force decomposition along the fig1b path (magnitudes)", "",
                   "| step | x | y | F_att | F_rep1 radial | F_rep1 tangential | F_rep2 |", "|---|---|---|---|---|---|---|"]
-        for i, x, mags in getattr(self, "decomposition", []):
+        for i, x, mags in self.decomposition:
             lines.append(f"| {i} | {x[0]:.2f} | {x[1]:.2f} | " + " | ".join(f"{v:.3g}" for v in mags.values()) + " |")
         lines += ["", "## Table", "", "Means over the runs; length ratio, curvature and turning over successful runs "
                   "only. In the particle model the goal counts as reached within one step (0.2 m), so a ratio can be "

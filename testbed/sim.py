@@ -121,6 +121,7 @@ class Simulation:
             lo, hi = c.getAABB(self._obstacle_ids[-1])
             self._obstacle_centres.append(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2))
             self._obstacle_radii.append(math.hypot(hi[0] - lo[0], hi[1] - lo[1]) / 2)
+        self._obstacle_set = frozenset(self._obstacle_ids)
         self._centres = np.array(self._obstacle_centres).reshape(-1, 2)
         self._radii = np.array(self._obstacle_radii)
 
@@ -200,7 +201,7 @@ class Simulation:
         """Advance the physics; True if the robot touched an obstacle during any step."""
         c = self._client
         touched = False
-        obstacles = set(self._obstacle_ids)
+        obstacles = self._obstacle_set
         for _ in range(n_steps):
             c.stepSimulation()
             self.physics_steps += 1

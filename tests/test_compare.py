@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from testbed.cli import main
-from testbed.compare import EpisodeJob, make_jobs, run_suite
+from testbed.compare import make_jobs, run_suite
 from testbed.db import ResultsDB
 from testbed.episode import run_episode
 from testbed.video import VideoSpec, count_frames

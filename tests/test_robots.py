@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-import numpy as np
 import pytest
 
 from testbed.robots import get_robot, robot_registry
