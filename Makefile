@@ -22,6 +22,8 @@ browser:
 	  else echo "make test needs Debian's chromium: sudo apt-get install chromium" >&2; exit 1; fi; }
 
 test: setup browser
+	$(BIN)/ruff check testbed planners tests
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
 
 compare: setup

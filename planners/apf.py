@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.base import Command, Observation, Planner, PlannerEntry, UnicycleParams, unicycle_command
+from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, unicycle_command
 from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_rep1
 
 
@@ -38,7 +38,8 @@ class ImprovedParams(ApfParams):
 @dataclass(frozen=True)
 class TangentialParams(ImprovedParams):
     turn_when: str = "always"  # 'always' inside rho_0 (paper's definition) or 'opposing' (> 90 deg to F_att)
-    tie_rule: str = "hysteresis"  # collinear tie: "ccw"/"cw" (a fixed sense, paper Fig. 4) or "hysteresis" (ccw, then held)
+    # collinear tie: "ccw"/"cw" (a fixed sense, paper Fig. 4) or "hysteresis" (ccw, then held)
+    tie_rule: str = "hysteresis"
     hysteresis: float = 0.17  # with tie_rule=hysteresis: keep a side until cos(angle) < -this
     safety_distance_m: float = 0.0  # > 0: mix a radial push back in this close to the grown obstacle
 
@@ -63,7 +64,7 @@ class FieldPlanner(Planner):
         self._sides: np.ndarray | None = None
         self._previous_points: np.ndarray | None = None
 
-    def reset(self, task) -> None:  # type: ignore[override]
+    def reset(self, task: Task) -> None:
         super().reset(task)
         self._sides = None
         self._previous_points = None

@@ -7,13 +7,13 @@ paper's point-mass model and on the wheeled robot alike.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
-from typing import Any, Callable, ClassVar, Mapping, Sequence
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
 from planners.geometry import Shape
-from planners.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -102,87 +102,17 @@ class Planner:
         """Geometry worth drawing (e.g. a global path), keyed by what it is."""
         return {}
 
-
-# --- parameters ---------------------------------------------------------------------------
-
-
-class ParamError(ValueError):
-    pass
-
-
-def parse_params(params_type: type, assignments: Sequence[str], planner: str) -> Any:
-    """`['k=100', 'n=2']` to a Params instance; unknown names list the known ones."""
-    known = {f.name: f for f in fields(params_type)}
-    values: dict[str, Any] = {}
-    for text in assignments:
-        if "=" not in text:
-            raise ParamError(f"--param {text!r}: expected NAME=VALUE")
-        name, raw = (s.strip() for s in text.split("=", 1))
-        if name not in known:
-            raise ParamError(f"--param {name!r}: unknown parameter for planner {planner!r}; "
-                             f"known: {', '.join(sorted(known))}")
-        values[name] = _convert(raw, known[name].type, name)
-    try:
-        return params_type(**values)
-    except ValueError as exc:
-        raise ParamError(f"--param: {exc}") from None
-
-
-def _convert(raw: str, annotation: Any, name: str) -> Any:
-    kind = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
-    try:
-        if kind == "bool":
-            if raw.lower() in ("1", "true", "yes", "on"):
-                return True
-            if raw.lower() in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if kind == "int":
-            return int(raw)
-        if kind == "float":
-            value = float(raw)
-            if not math.isfinite(value):
-                raise ValueError
-            return value
-        if kind == "str":
-            return raw
-    except ValueError:
-        raise ParamError(f"--param {name}={raw!r}: expected a finite {kind}") from None
-    raise ParamError(f"--param {name}: cannot be set from the command line")
-
-
-def params_dict(params: Any) -> dict[str, Any]:
-    return {f.name: getattr(params, f.name) for f in fields(params)}
+    def stats(self) -> dict[str, Any]:
+        """Figures about the planner's own work in this episode (planning time, tree size...)."""
+        return {}
 
 
 @dataclass(frozen=True)
 class PlannerEntry:
+    """A planner as the catalogue lists it: `build(params)` makes a fresh instance per episode."""
+
     name: str
     description: str
     params_type: type
     build: Callable[[Any], Planner]
     uses_map: bool
-
-
-PLUGIN_ENV = "TESTBED_PLANNER_MODULES"
-
-
-def planner_registry() -> Registry[PlannerEntry]:
-    """Every planner the testbed knows, built fresh (no import-time state).
-
-    Your own planners: name modules with an `entries()` function in the environment variable
-    TESTBED_PLANNER_MODULES (comma-separated); worker processes inherit it.
-    """
-    import importlib
-    import os
-
-    from planners import apf, rrtstar
-
-    modules = [apf, rrtstar]
-    for name in filter(None, (m.strip() for m in os.environ.get(PLUGIN_ENV, "").split(","))):
-        modules.append(importlib.import_module(name))
-    registry: Registry[PlannerEntry] = Registry("planner")
-    for module in modules:
-        for entry in module.entries():
-            registry.add(entry.name, entry)
-    return registry

@@ -6,9 +6,10 @@ shape by the robot's footprint radius turns the robot into a point (configuratio
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, Union
-
+from typing import Union
 
 import numpy as np
 
@@ -17,6 +18,12 @@ import numpy as np
 class Circle:
     centre: tuple[float, float]
     radius: float
+
+    def outline(self, spacing_m: float = 0.05) -> np.ndarray:
+        """Boundary polygon (K, 2), for drawing: vertices at most `spacing_m` apart (at least 16)."""
+        count = max(16, int(math.ceil(2 * math.pi * self.radius / spacing_m)))
+        angles = np.linspace(0.0, 2 * math.pi, count, endpoint=False)
+        return np.asarray(self.centre) + self.radius * np.column_stack([np.cos(angles), np.sin(angles)])
 
 
 @dataclass(frozen=True)
@@ -29,6 +36,10 @@ class Rectangle:
         hx, hy = self.half_extents
         local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
         return local @ _rot(self.yaw).T + np.asarray(self.centre)
+
+    def outline(self, spacing_m: float = 0.05) -> np.ndarray:
+        """Boundary polygon (4, 2), for drawing."""
+        return self.corners()
 
 
 Shape = Union[Circle, Rectangle]
@@ -138,6 +149,19 @@ class GrownShape:
             return [Circle(self.core.centre, self.core.radius + self.margin_m)]
         return [Circle((float(x), float(y)), self.margin_m) for x, y in self.core.corners()]
 
+    def outline(self, spacing_m: float = 0.05) -> np.ndarray:
+        """Boundary polygon of the grown shape (rounded corners), for drawing."""
+        if isinstance(self.core, Circle):
+            return Circle(self.core.centre, self.core.radius + self.margin_m).outline(spacing_m)
+        corners = self.core.corners()  # counter-clockwise
+        steps = max(2, int(math.ceil(math.pi / 2 * self.margin_m / spacing_m)))
+        points = []
+        for k, corner in enumerate(corners):
+            start = self.core.yaw + math.pi / 2 * k  # corner k's arc spans the quarter turn after its outward normal
+            angles = start + np.linspace(0.0, math.pi / 2, steps)
+            points.append(corner + self.margin_m * np.column_stack([np.cos(angles), np.sin(angles)]))
+        return np.vstack(points)
+
 
 CHUNK = 4096  # queries per batch, to bound memory on large worlds
 
@@ -146,9 +170,13 @@ class GrownSet:
     """Grown obstacles as arrays, for batched clearance: discs vectorised, rectangles one by one."""
 
     def __init__(self, grown: Sequence[GrownShape]) -> None:
-        discs = [g for g in grown if isinstance(g.core, Circle)]
-        self.centres = np.array([d.core.centre for d in discs], dtype=float).reshape(-1, 2)
-        self.radii = np.array([d.core.radius + d.margin_m for d in discs], dtype=float)
+        centres, radii = [], []
+        for g in grown:
+            if isinstance(g.core, Circle):
+                centres.append(g.core.centre)
+                radii.append(g.core.radius + g.margin_m)
+        self.centres = np.array(centres, dtype=float).reshape(-1, 2)
+        self.radii = np.array(radii, dtype=float)
         self.others = [g for g in grown if not isinstance(g.core, Circle)]
 
     def point_clearance(self, pts: np.ndarray) -> np.ndarray:

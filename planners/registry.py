@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import difflib
-from typing import Generic, Iterator, TypeVar
+from collections.abc import Iterable, Iterator
+from typing import Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -34,8 +35,8 @@ class Registry(Generic[T]):
         return iter(self._items)
 
 
-def unknown_name_message(kind: str, name: str, known: object) -> str:
-    known_names = sorted(known)  # type: ignore[arg-type]
+def unknown_name_message(kind: str, name: str, known: Iterable[str]) -> str:
+    known_names = sorted(known)
     close = difflib.get_close_matches(name, known_names, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return f"unknown {kind} {name!r}{hint}; known: {', '.join(known_names)}"

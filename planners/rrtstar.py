@@ -109,7 +109,8 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
     goal[0], goal[1] = task.goal_m
     for name, state in (("start", start), ("goal", goal)):
         if not valid(state):
-            raise PlanningError(f"the {name} is inside an obstacle grown by footprint radius + margin {clearance_m:.3f} m")
+            raise PlanningError(f"the {name} is inside an obstacle grown by footprint radius + margin "
+                                f"{clearance_m:.3f} m")
     pdef = ob.ProblemDefinition(si)
     pdef.setStartAndGoalStates(start, goal, params.goal_tolerance_m)
     pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))

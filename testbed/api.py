@@ -13,15 +13,17 @@ Episodes go through the same runner as `testbed compare` (the same worker pool w
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
-from testbed.compare import error_row, execute, make_jobs, wilson_interval
-from testbed.pool import run_jobs
-from testbed.robots import get_robot
-from testbed.shapes import check_placement
-from testbed.world import load_world, resolve_world
+from testbed.evaluation.metrics import wilson_interval
+from testbed.experiments.jobs import error_row, execute, make_jobs
+from testbed.experiments.pool import run_jobs
+from testbed.scenario.library import resolve_world
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import check_placement
+from testbed.scenario.world import load_world
 
 
 @dataclass(frozen=True)

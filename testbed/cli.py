@@ -1,4 +1,8 @@
-"""The `testbed` command. Input problems: one line on stderr, exit status 2, no traceback."""
+"""The `testbed` command: all argument parsing and every sub-command's front end.
+
+Input problems: one line on stderr, exit status 2, no traceback. Each `cmd_*` turns parsed
+arguments into typed calls of the library; none of the library sees an argparse Namespace.
+"""
 
 from __future__ import annotations
 
@@ -6,36 +10,33 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any
 
+from testbed import __version__
 from testbed.errors import TestbedError, UsageError
+
+DEFAULT_ROBOT = "husky"
+DEFAULT_PLANNER = "apf-tangential"
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own usage errors: one line, exit 2 as well
+    def error(self, message: str) -> None:  # type: ignore[override]  # argparse's own usage errors: one line, exit 2
         print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(2)
 
 
-def _load(world_arg: str, robot: str):
-    from testbed.robots import get_robot
-    from testbed.shapes import check_placement
-    from testbed.world import load_world, resolve_world
+def _load(world_arg: str, robot: str) -> Any:
+    from testbed.scenario.library import resolve_world
+    from testbed.scenario.robots import get_robot
+    from testbed.scenario.shapes import check_placement
+    from testbed.scenario.world import load_world
 
     world = load_world(resolve_world(world_arg))
     spec = get_robot(robot)
     check_placement(world, spec.footprint_radius_m, spec.name)
     return world
-
-
-def cmd_worlds(args: argparse.Namespace) -> int:
-    from testbed.world import bundled_worlds, load_world
-
-    for name, path in bundled_worlds().items():
-        world = load_world(path)
-        print(f"{name:10s} {world.description}")
-    return 0
 
 
 def _format_value(value: object) -> str:
@@ -46,12 +47,54 @@ def _format_value(value: object) -> str:
     return str(value)
 
 
+# --- commands ---------------------------------------------------------------------------
+
+
+def cmd_worlds(args: argparse.Namespace) -> int:
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.world import load_world
+
+    for name, path in bundled_worlds().items():
+        world = load_world(path)
+        print(f"{name:10s} {world.description}")
+    return 0
+
+
+def cmd_planners(args: argparse.Namespace) -> int:
+    from planners.catalogue import describe
+    from testbed.episode.runner import resolve_planner
+
+    entries = [describe(resolve_planner(name)) for name in _planner_names()]
+    if args.json:
+        print(json.dumps(entries, default=str))
+        return 0
+    for entry in entries:
+        kind = "global, uses the map" if entry["uses_map"] else "reactive, uses the lidar estimate"
+        print(f"{entry['name']}: {entry['description']} ({kind})")
+        print("    " + " ".join(f"{k}={v}" for k, v in entry["params"].items()))
+    return 0
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    from testbed.scenario.robots import robot_registry
+
+    registry = robot_registry()
+    for name in registry:
+        r = registry.get(name)
+        lidar = r.lidar
+        print(f"{name}: {r.description}")
+        print(f"    footprint radius {r.footprint_radius_m} m, top speed {r.max_speed_m_s} m/s, "
+              f"yaw rate {r.max_yaw_rate_rad_s} rad/s; lidar {lidar.ray_count} rays over "
+              f"{lidar.fov_rad * 57.29577951308232:.0f} deg, {lidar.range_m} m")
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from testbed.episode import run_episode
+    from testbed.episode.runner import check_seed, run_episode
+    from testbed.evaluation.metrics import METRICS
 
     world = _load(args.world, args.robot)
-    if not 0 <= args.seed < 2**31 - 1:
-        raise UsageError(f"--seed must be an integer from 0 to {2**31 - 2}, got {args.seed}")
+    check_seed(args.seed, "--seed")
     result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
                          params=args.param)
     data = result.to_dict(with_trajectory=args.trajectory)
@@ -60,73 +103,157 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(f"{result.world} / {result.planner} / {result.robot} / seed {result.seed} / {result.model}: "
               f"{result.outcome}{' (' + result.message + ')' if result.message else ''}")
-        for key in ("time_s", "path_length_m", "optimal_length_m", "length_ratio", "min_clearance_m", "collisions",
-                    "mean_speed_m_s", "mean_abs_curvature_per_m", "heading_change_rad_per_m", "mean_step_ms",
-                    "max_step_ms", "estimation_error_mean_m", "estimation_error_max_m", "obstacles_seen"):
-            print(f"  {key:26s} {_format_value(data[key])}")
+        for metric in METRICS:
+            unit = f" {metric.unit}" if metric.unit and data[metric.name] is not None else ""
+            print(f"  {metric.name:26s} {_format_value(data[metric.name])}{unit}")
         print(f"  {'params':26s} {' '.join(f'{k}={v}' for k, v in data['params'].items())}")
     return 0 if result.outcome != "error" else 1
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from testbed.compare import run_compare
+    from testbed.experiments.compare import DEFAULT_PLANNERS, CompareRequest, run_compare
 
-    return run_compare(args)
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    from testbed.bench import cmd_bench as bench
-
-    return bench(args)
+    planners = tuple(n.strip() for n in args.planners.split(",")) if args.planners else DEFAULT_PLANNERS
+    request = CompareRequest(worlds=tuple(args.worlds), planners=planners, robot=args.robot, seeds=args.seeds,
+                             workers=args.workers, model=args.model, params=tuple(args.param), out=args.out,
+                             video=args.video)
+    return run_compare(request)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from testbed.compare import cmd_export as export
+    from testbed.experiments.store import export_csv
 
-    return export(args)
+    db_path = Path(args.dir) / "results.sqlite"
+    if not db_path.is_file():
+        raise UsageError(f"{db_path}: no results database there (run `testbed compare --out {args.dir}` first)")
+    if not Path(args.csv).resolve().parent.is_dir():
+        raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).resolve().parent} does not exist")
+    count = export_csv(db_path, Path(args.csv))
+    print(f"{count} episodes written to {args.csv}")
+    return 0
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from testbed.reproduce import cmd_reproduce as reproduce
+    from testbed.experiments.reproduce import Reproduction
+    from testbed.scenario.robots import get_robot
 
     if args.seeds < 1 or args.workers < 1:
         raise UsageError("--seeds and --workers must be at least 1")
-    return reproduce(args)
+    get_robot(args.robot)
+    reproduction = Reproduction(args.out, args.robot, args.seeds)
+    reproduction.run(args.workers)
+    print(f"report: {reproduction.write()}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from testbed.episode.runner import check_seed, resolve_planner
+    from testbed.experiments.bench import run_bench
+    from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S
+
+    world = _load(args.world, args.robot)
+    resolve_planner(args.planner)
+    check_seed(args.seed, "--seed")
+    figures = run_bench(world, args.planner, args.robot, args.seed)
+    if args.json:
+        print(json.dumps(figures))
+        return 0
+    print(f"{world.name} / {args.planner} / {args.robot} / seed {args.seed} "
+          f"(physics {1 / PHYSICS_DT_S:.0f} Hz, control {1 / CONTROL_DT_S:.0f} Hz)")
+    for key, value in figures.items():
+        print(f"  {key:26s} {value:.4g}" if isinstance(value, float) else f"  {key:26s} {value}")
+    return 0
+
+
+# --- the parser ---------------------------------------------------------------------------
+
+
+def _planner_names() -> list[str]:
+    from planners.catalogue import planner_registry
+
+    return planner_registry().names()
+
+
+def _robot_names() -> list[str]:
+    from testbed.scenario.robots import robot_registry
+
+    return robot_registry().names()
+
+
+def _model_names() -> list[str]:
+    from testbed.episode.envs import MODELS
+
+    return list(MODELS)
+
+
+def _one_of(kind: str, names: Callable[[], list[str]]) -> Callable[[str], str]:
+    """An argparse type that checks a name against a registry: unknown names list the known ones."""
+
+    def check(value: str) -> str:
+        known = names()
+        if value not in known:
+            from planners.registry import unknown_name_message
+
+            raise argparse.ArgumentTypeError(unknown_name_message(kind, value, known))
+        return value
+
+    check.__name__ = kind
+    return check
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser; help texts name defaults and the choices the registries hold right now."""
+    try:
+        planners, robots, models = _planner_names(), _robot_names(), _model_names()
+    except ValueError as exc:  # a broken plugin: named, not a traceback
+        raise UsageError(str(exc)) from None
+    robot_help = f"robot: {', '.join(robots)} (default: {DEFAULT_ROBOT})"
+    model_help = f"model: {', '.join(models)} (default: pybullet)"
+    formatter = argparse.ArgumentDefaultsHelpFormatter
     parser = _Parser(prog="testbed", description="Compare reactive potential-field controllers with a global "
                                                   "planner on wheeled robots in PyBullet.")
+    parser.add_argument("--version", action="version", version=f"testbed {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("worlds", help="list the bundled worlds")
     p.set_defaults(func=cmd_worlds)
 
-    p = sub.add_parser("run", help="run one episode")
+    p = sub.add_parser("planners", help="list the planners with their parameters and defaults")
+    p.add_argument("--json", action="store_true", help="print one JSON list")
+    p.set_defaults(func=cmd_planners)
+
+    p = sub.add_parser("robots", help="list the robots")
+    p.set_defaults(func=cmd_robots)
+
+    p = sub.add_parser("run", help="run one episode", formatter_class=formatter)
     p.add_argument("world", help="a bundled world's name or a path to a world file")
-    p.add_argument("--planner", default="apf-tangential")
-    p.add_argument("--robot", default="husky")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
+    p.add_argument("--planner", default=DEFAULT_PLANNER, type=_one_of("planner", _planner_names),
+                   help=f"planner: {', '.join(planners)}")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
+    p.add_argument("--seed", type=int, default=0, help="seed of the lidar noise and of RRT*")
+    p.add_argument("--model", default="pybullet", choices=models, help=model_help)
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a planner parameter (repeatable)")
+                   help="set a planner parameter (repeatable; `testbed planners` lists them)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report")
-    p.add_argument("worlds", nargs="*", help="world names or files (default: every bundled world)")
+    from testbed.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES
+
+    p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report",
+                       formatter_class=formatter)
+    p.add_argument("worlds", nargs="*", help="world names or files (default: the paper's scenes)")
     p.add_argument("--planners", default=None,
-                   help="comma-separated planner names (default: apf,apf-improved,apf-tangential,rrtstar)")
-    p.add_argument("--robot", default="husky")
-    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 (default 3)")
+                   help=f"comma-separated, of: {', '.join(planners)} (default: {','.join(DEFAULT_PLANNERS)})")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
+    p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, help="seeds 0..N-1")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
-    p.add_argument("--model", default="pybullet", choices=["pybullet", "pointmass"])
+    p.add_argument("--model", default="pybullet", choices=models, help=model_help)
     p.add_argument("--param", action="append", default=[], metavar="[PLANNER:]NAME=VALUE",
                    help="a planner parameter, for one planner or for every planner that has it (repeatable)")
-    p.add_argument("--out", type=Path, default=Path("reports/compare"))
-    p.add_argument("--video", default="failures", choices=["all", "failures", "none"],
-                   help="film every episode, only seed 0 and the failures (default), or none")
+    p.add_argument("--out", type=Path, default=Path("reports/compare"), help="output folder")
+    p.add_argument("--video", default="failures", choices=VIDEO_MODES,
+                   help="film every episode, only seed 0 and the failures, or none")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("export", help="write a comparison's results database as CSV")
@@ -134,25 +261,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", required=True, metavar="FILE")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("reproduce", help="check the paper's claims scene by scene; writes reports/paper/")
-    p.add_argument("--robot", default="husky")
+    p = sub.add_parser("reproduce", help="check the paper's claims scene by scene; writes reports/paper/",
+                       formatter_class=formatter)
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seeds", type=int, default=3, help="PyBullet seeds per scene and planner")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", type=Path, default=Path("reports/paper"))
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
+    p.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="wall time of one episode against simulated time and bare physics")
-    p.add_argument("world")
-    p.add_argument("--planner", default="apf-tangential")
-    p.add_argument("--robot", default="husky")
+    p = sub.add_parser("bench", help="wall time of one episode against simulated time and bare physics",
+                       formatter_class=formatter)
+    p.add_argument("world", help="a bundled world's name or a path to a world file")
+    p.add_argument("--planner", default=DEFAULT_PLANNER, type=_one_of("planner", _planner_names),
+                   help=f"planner: {', '.join(planners)}")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_bench)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = build_parser()
+    except TestbedError as exc:
+        print(f"testbed: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed as one line
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

@@ -14,14 +14,15 @@ from pathlib import Path
 
 import pytest
 
-from testbed.cli import main
-from testbed.compare import make_jobs, run_suite
-from testbed.db import ResultsDB
-from testbed.episode import run_episode
-from testbed.video import VideoSpec, count_frames
-from testbed.world import PAPER_SCENES, bundled_worlds, load_world
-
 from conftest import REPO
+from testbed.cli import main
+from testbed.episode.runner import run_episode
+from testbed.experiments.compare import run_suite
+from testbed.experiments.jobs import make_jobs
+from testbed.experiments.store import ResultsDB
+from testbed.reporting.video import EpisodeVideo, VideoSpec, count_frames
+from testbed.scenario.library import PAPER_SCENES, bundled_worlds
+from testbed.scenario.world import load_world
 
 TESTS = Path(__file__).resolve().parent
 
@@ -70,8 +71,8 @@ def test_videos_have_their_frame_counts(comparison):
 
 def test_episode_video_frame_count_is_as_expected(tmp_path):
     spec = VideoSpec(width=160, height=120)
-    result = run_episode(load_world(bundled_worlds()["fig1a"]), "apf-tangential", video_path=tmp_path / "v.webm",
-                         video_spec=spec)
+    world = load_world(bundled_worlds()["fig1a"])
+    result = run_episode(world, "apf-tangential", observers=[EpisodeVideo(tmp_path / "v.webm", world, spec)])
     # A frame at t = 0 and every 0.25 s of simulated time after it, and one more at the end.
     expected = int(result.time_s / spec.frame_every_s + 1e-9) + 2
     assert result.video_frames == expected

@@ -10,14 +10,13 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import REPO
 from planners.geometry import GrownShape, Rectangle
 from testbed.cli import main
-from testbed.episode import run_episode
-from testbed.metrics import path_length_m, smoothness
-from testbed.shortest_path import shortest_path
-from testbed.world import load_world
-
-from conftest import REPO
+from testbed.episode.runner import run_episode
+from testbed.evaluation.metrics import path_length_m, smoothness
+from testbed.evaluation.shortest_path import shortest_path
+from testbed.scenario.world import load_world
 
 ONE_CYLINDER = """\
 name: one

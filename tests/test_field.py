@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners.base import Observation, RobotLimits, Task
 from planners.apf import TangentialApf, TangentialParams
+from planners.base import Observation, RobotLimits, Task
 from planners.field import field_terms, potential, rot90, tangential_rep1
 
 GOAL = np.array([6.0, 1.0])

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from testbed.episode import run_episode
-from testbed.world import PAPER_SCENES as SCENES
-from testbed.world import bundled_worlds, load_world
+from testbed.episode.runner import run_episode
+from testbed.scenario.library import PAPER_SCENES as SCENES
+from testbed.scenario.library import bundled_worlds
+from testbed.scenario.world import load_world
 
 
 def _run(scene: str, planner: str, **kw):

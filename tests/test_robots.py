@@ -7,9 +7,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from testbed.robots import get_robot, robot_registry
-from testbed.sim import Simulation
-from testbed.world import load_world
+from testbed.scenario.robots import get_robot, robot_registry
+from testbed.scenario.world import load_world
+from testbed.sim.simulation import Simulation
 
 FLAT = """\
 name: flat

@@ -10,17 +10,18 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import REPO
 from planners.base import Observation, RobotLimits, Task
 from planners.geometry import signed_distance
 from planners.pursuit import PathFollower
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar
-from testbed.episode import optimal_path, run_episode
-from testbed.robots import get_robot
-from testbed.shapes import world_shapes
-from testbed.sim import CONTROL_DT_S, PHYSICS_DT_S, Simulation
-from testbed.world import bundled_worlds, load_world
-
-from conftest import REPO
+from testbed.episode.runner import run_episode
+from testbed.evaluation.shortest_path import optimal_path
+from testbed.scenario.library import bundled_worlds
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import world_shapes
+from testbed.scenario.world import load_world
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
 
 HUSKY = get_robot("husky")
 LIMITS = RobotLimits(HUSKY.footprint_radius_m, HUSKY.max_speed_m_s, HUSKY.max_yaw_rate_rad_s)
@@ -50,9 +51,10 @@ _PLAN_SNIPPET = """
 import json, sys
 from planners.base import Task, RobotLimits
 from planners.rrtstar import plan_rrtstar, RrtStarParams
-from testbed.robots import get_robot
-from testbed.shapes import world_shapes
-from testbed.world import load_world, bundled_worlds
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import world_shapes
+from testbed.scenario.world import load_world
+from testbed.scenario.library import bundled_worlds
 w = load_world(bundled_worlds()["fig67"]); r = get_robot("husky")
 limits = RobotLimits(r.footprint_radius_m, r.max_speed_m_s, r.max_yaw_rate_rad_s)
 out = []
@@ -85,7 +87,7 @@ MEDIAN_RATIO_BOUND = 1.06
 
 def test_median_length_ratio_over_seeds_on_fig67():
     world = load_world(bundled_worlds()["fig67"])
-    optimal = optimal_path(world, HUSKY).length_m
+    optimal = optimal_path(world, HUSKY.footprint_radius_m).length_m
     ratios = [plan_rrtstar(_task(world, seed), RrtStarParams()).stats["path_cost_m"] / optimal for seed in range(5)]
     assert np.median(ratios) < MEDIAN_RATIO_BOUND
     assert min(ratios) >= 1.0 - 0.05 / optimal  # never shorter than the optimum (goal tolerance aside)

@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from testbed.estimation import ObstacleMap, fit_circle
-from testbed.robots import get_robot
-from testbed.sim import LidarScan, Pose2D, Simulation
-from testbed.world import load_world
+from testbed.scenario.robots import get_robot
+from testbed.scenario.world import load_world
+from testbed.sensing.estimation import ObstacleMap, fit_circle
+from testbed.sim.simulation import LidarScan, Pose2D, Simulation
 
 WORLD = """\
 name: rays
@@ -37,7 +37,8 @@ def _ray_circle(origin, angle, centre, radius):
 def noiseless_scan():
     husky = get_robot("husky")
     robot = replace(husky, lidar=replace(husky.lidar, noise_std_m=0.0))
-    import tempfile, pathlib
+    import pathlib
+    import tempfile
 
     with tempfile.TemporaryDirectory() as folder:
         path = pathlib.Path(folder) / "rays.yaml"

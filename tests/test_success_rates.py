@@ -12,8 +12,7 @@ from __future__ import annotations
 import pytest
 
 from testbed.api import SuccessRate, success_rate
-
-from testbed.world import PAPER_SCENES
+from testbed.scenario.library import PAPER_SCENES
 
 # 16 episodes each; one failure gives a Wilson lower bound of 0.72, two give 0.64.
 THRESHOLDS = {"apf-tangential": 0.7, "rrtstar": 0.7}
@@ -37,7 +36,7 @@ def test_classic_apf_success_rate_upper_bound_in_the_papers_model():
 def test_wilson_interval_by_hand():
     rate = SuccessRate("x", 8, 10, (0.0, 0.0))
     assert rate.rate == 0.8
-    from testbed.compare import wilson_interval
+    from testbed.evaluation.metrics import wilson_interval
 
     low, high = wilson_interval(8, 10)
     # p = 0.8, n = 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416, half 1.96 sqrt(0.016 + 0.009604) / 1.38416.

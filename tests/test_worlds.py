@@ -8,12 +8,13 @@ import sys
 
 import pytest
 
-from testbed.cli import main
-from testbed.robots import robot_registry
-from testbed.shapes import check_placement
-from testbed.world import BoxObstacle, CylinderObstacle, bundled_worlds, load_world
-
 from conftest import REPO
+from testbed.cli import main
+from testbed.scenario.library import bundled_worlds
+from testbed.scenario.obstacles import BoxObstacle, CylinderObstacle
+from testbed.scenario.robots import robot_registry
+from testbed.scenario.shapes import check_placement
+from testbed.scenario.world import load_world
 
 GOOD = """\
 name: t1
@@ -136,9 +137,7 @@ def test_special_files_are_refused_not_read(tmp_path, capsys):
 
 def test_argparse_errors_are_one_line_exit_2(capsys):
     for argv in (["run", "fig5a", "--seed", "abc"], ["run"], ["frobnicate"], ["run", "fig5a", "--model", "gazebo"]):
-        with pytest.raises(SystemExit) as exc:
-            main(argv)
-        assert exc.value.code == 2
+        assert main(argv) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1, err
 

@@ -12,9 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
-from planners.geometry import Circle, Rectangle  # noqa: E402
-from testbed.shapes import world_shapes  # noqa: E402
-from testbed.world import World  # noqa: E402
+from planners.geometry import GrownShape  # noqa: E402
+from testbed.scenario.shapes import world_shapes  # noqa: E402
+from testbed.scenario.world import World  # noqa: E402
 
 PLANNER_COLOURS = {"apf": "tab:red", "apf-improved": "tab:orange", "apf-tangential": "tab:blue",
                    "rrtstar": "tab:green"}
@@ -27,13 +27,10 @@ def colour(planner: str) -> str:
 def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> None:
     """Obstacles (filled), their growth by the robot's radius (dashed), start, goal, bounds."""
     for shape in world_shapes(world):
-        if isinstance(shape, Circle):
-            ax.add_patch(CirclePatch(shape.centre, shape.radius, color="0.35", zorder=2))
-            if robot_radius_m:
-                ax.add_patch(CirclePatch(shape.centre, shape.radius + robot_radius_m, fill=False, ls="--",
-                                         lw=0.7, color="0.5", zorder=2))
-        elif isinstance(shape, Rectangle):
-            ax.add_patch(Polygon(shape.corners(), closed=True, color="0.35", zorder=2))
+        ax.add_patch(Polygon(shape.outline(), closed=True, color="0.35", zorder=2))
+        if robot_radius_m:
+            grown = GrownShape(shape, robot_radius_m).outline()
+            ax.add_patch(Polygon(grown, closed=True, fill=False, ls="--", lw=0.7, color="0.5", zorder=2))
     ax.plot(*world.start, marker="o", color="k", ms=6, zorder=5)
     ax.plot(*world.goal, marker="*", color="gold", mec="k", ms=14, zorder=5)
     ax.add_patch(CirclePatch(world.goal, world.goal_tolerance, fill=False, color="goldenrod", lw=0.8, zorder=4))

@@ -9,7 +9,8 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 
 @contextlib.contextmanager
@@ -49,9 +50,3 @@ def direct_client() -> Any:
 
     with quiet_native_output():
         return bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
-
-
-def pybullet_version() -> str:
-    from importlib.metadata import version
-
-    return version("pybullet")

@@ -12,12 +12,15 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
+from functools import lru_cache
 
 import numpy as np
 
 from planners.geometry import GrownSet, GrownShape
+from testbed.scenario.shapes import grown_shapes
+from testbed.scenario.world import World
 
 TOLERANCE_M = 1e-6
 ARC_STEP_M = 0.01
@@ -194,7 +197,7 @@ def _waypoints(prev, dist, node_xy, arcs, centres, radii) -> np.ndarray:
     while chain[-1] != 0:
         chain.append(int(prev[chain[-1]]))
     chain.reverse()
-    arc_of = {}
+    arc_of: dict[tuple[int, int], list[int]] = {}
     for k, (i, j) in enumerate(zip(arcs["i"].tolist(), arcs["j"].tolist())):
         arc_of.setdefault((i, j), []).append(k)
         arc_of.setdefault((j, i), []).append(k)
@@ -213,3 +216,13 @@ def _waypoints(prev, dist, node_xy, arcs, centres, radii) -> np.ndarray:
         if not drawn:
             points.append(node_xy[v])
     return np.array(points)
+
+
+@lru_cache(maxsize=128)
+def _optimal(world: World, radius_m: float) -> ShortestPath:
+    return shortest_path(world.start, world.goal, grown_shapes(world, radius_m))
+
+
+def optimal_path(world: World, footprint_radius_m: float) -> ShortestPath:
+    """Cached per world (its content hash is part of it) and footprint radius."""
+    return _optimal(world, footprint_radius_m)

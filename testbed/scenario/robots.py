@@ -6,11 +6,16 @@ them in PyBullet and checks they agree), so no planner carries its own constants
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+from importlib.metadata import entry_points
+from importlib.resources import files
 from pathlib import Path
 
-from testbed.errors import UsageError
 from planners.registry import Registry
+from testbed.errors import UsageError
+
+NAME_PATTERN = re.compile(r"[a-z0-9][a-z0-9_-]{0,39}")
 
 
 @dataclass(frozen=True)
@@ -26,7 +31,7 @@ class LidarSpec:
 class RobotSpec:
     name: str
     description: str
-    urdf: str  # a path inside pybullet_data, or 'package:<file>' for one of ours
+    urdf: str  # a path inside pybullet_data, an absolute path, or 'package:<file>' for one of ours
     left_wheel_joints: tuple[str, ...]
     right_wheel_joints: tuple[str, ...]
     wheel_radius_m: float
@@ -45,7 +50,9 @@ class RobotSpec:
 
     def urdf_path(self) -> str:
         if self.urdf.startswith("package:"):
-            return str(Path(__file__).parent / "urdf" / self.urdf.removeprefix("package:"))
+            return str(files("testbed.urdf") / self.urdf.removeprefix("package:"))
+        if Path(self.urdf).is_absolute():
+            return self.urdf
         import pybullet_data
 
         return str(Path(pybullet_data.getDataPath()) / self.urdf)
@@ -98,8 +105,26 @@ def _build_robots() -> Registry[RobotSpec]:
     return robots
 
 
+ENTRY_POINT_GROUP = "testbed.robots"
+
+
 def robot_registry() -> Registry[RobotSpec]:
-    return _build_robots()
+    """The built-in robots and those of installed plugins (entry-point group `testbed.robots`:
+    a callable returning RobotSpec objects; a plugin URDF path is absolute or inside pybullet_data)."""
+    robots = _build_robots()
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            specs = list(ep.load()())
+        except Exception as exc:  # noqa: BLE001 - a broken plugin is named, not a traceback
+            raise UsageError(f"robot plugin {ep.name} ({ep.value}): {type(exc).__name__}: {exc}") from None
+        for spec in specs:
+            if not isinstance(spec, RobotSpec) or not NAME_PATTERN.fullmatch(spec.name):
+                raise UsageError(f"robot plugin {ep.name} ({ep.value}): gave {spec!r}, not a RobotSpec with a "
+                                 "name of a-z, 0-9, '-', '_'")
+            if spec.name in robots:
+                raise UsageError(f"robot plugin {ep.name} ({ep.value}): robot {spec.name!r} is registered already")
+            robots.add(spec.name, spec)
+    return robots
 
 
 def get_robot(name: str) -> RobotSpec:

@@ -7,23 +7,24 @@ Verdicts are computed from the runs, never written in advance.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
-from planners.base import params_dict
 from planners.apf import ApfParams, ImprovedParams, TangentialParams
 from planners.field import field_terms, potential, tangential_rep1
-from planners.geometry import nearest_point
-from testbed.episode import EpisodeResult, run_episode
-from testbed.robots import get_robot
-from testbed.shapes import world_shapes
-from testbed.world import PAPER_SCENES, World, bundled_worlds, load_world
+from planners.geometry import nearest_point, signed_distance
+from planners.params import params_dict
+from testbed.episode.runner import run_episode
+from testbed.evaluation.result import EpisodeResult
+from testbed.scenario.library import PAPER_SCENES, bundled_worlds
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import world_shapes
+from testbed.scenario.world import World, load_world
 
 SCENES = PAPER_SCENES
 PLANNERS = ("apf", "apf-improved", "apf-tangential")
@@ -73,7 +74,7 @@ class Cell:
         return self.successes == 0
 
     def mean(self, key: str, successful_only: bool = False) -> float | None:
-        values = [getattr(r, key) for r in self.results if (r.success or not successful_only)]
+        values = [r.metrics[key] for r in self.results if (r.success or not successful_only)]
         values = [v for v in values if v is not None and math.isfinite(v)]
         return float(np.mean(values)) if values else None
 
@@ -83,7 +84,7 @@ def _fmt(value: float | None, digits: int = 2) -> str:
 
 
 class Reproduction:
-    def __init__(self, out: Path, robot: str, seeds: int, log=print) -> None:
+    def __init__(self, out: Path, robot: str, seeds: int, log: Callable[[str], None] = print) -> None:
         self.out = out
         self.robot = get_robot(robot)
         self.seeds = seeds
@@ -96,7 +97,7 @@ class Reproduction:
     # --- running ------------------------------------------------------------------------
 
     def jobs(self) -> list[tuple[str, str, str, str, tuple[str, ...]]]:
-        jobs = [(s, p, m, "defaults", ()) for s in SCENES for p in PLANNERS for m in MODELS]
+        jobs: list[tuple[str, str, str, str, tuple[str, ...]]] = [(s, p, m, "defaults", ()) for s in SCENES for p in PLANNERS for m in MODELS]
         jobs += [("fig67", p, m, "paper gains", PAPER_GAINS) for p in PLANNERS for m in MODELS]
         jobs += [(s, "apf-tangential", m, variant, (variant,)) for variant in CHOICE_VARIANTS
                  for s in SCENES for m in MODELS]
@@ -108,7 +109,7 @@ class Reproduction:
                     for scene, planner, model, variant, params in jobs
                     for seed in (range(1) if model == "pointmass" else range(self.seeds))]  # the particle has no noise
         results = _map(episodes, self.worlds, self.robot.name, workers)
-        for n, (scene, planner, model, variant, params) in enumerate(jobs, 1):
+        for n, (scene, planner, model, variant, _) in enumerate(jobs, 1):
             mine = [r for e, r in zip(episodes, results) if e[:4] == (scene, planner, model, variant)]
             cell = Cell(scene, planner, model, variant, mine)
             self.cells[(scene, planner, model, variant)] = cell
@@ -121,7 +122,7 @@ class Reproduction:
     # --- figures ------------------------------------------------------------------------
 
     def figures(self) -> None:
-        from testbed import plots
+        from testbed.reporting import plots
 
         for scene in SCENES:
             fig, ax = plots.figure()
@@ -140,7 +141,7 @@ class Reproduction:
 
     def _field_figure(self, scene: str) -> None:
         """U as contours with the force as arrows, classic against improved (GNRON)."""
-        from testbed import plots
+        from testbed.reporting import plots
 
         world = self.worlds[scene]
         shapes = world_shapes(world)
@@ -157,7 +158,7 @@ class Reproduction:
             for i, y in enumerate(ys):
                 for j, x in enumerate(xs):
                     p = np.array([x, y])
-                    if min(float(np.linalg.norm(p - np.asarray(s.centre))) - s.radius for s in shapes) > radius:
+                    if min(float(s_d) for s_d in (signed_distance(s, p) for s in shapes)) > radius:
                         pts = np.array([nearest_point(s, p) for s in shapes])
                         U[i, j] = potential(p, goal, pts, **kw)
             on_line = U[len(ys) // 2]
@@ -184,7 +185,7 @@ class Reproduction:
 
     def _decomposition_figure(self, scene: str) -> None:
         """F_att, F_rep1 before and after the tangential turn, and F_rep2, along a path."""
-        from testbed import plots
+        from testbed.reporting import plots
 
         world = self.worlds[scene]
         shapes = world_shapes(world)
@@ -283,9 +284,9 @@ class Reproduction:
                 f"{verdict(classic_fails and tangential_ok and improved_1b.none_succeed and improved_1c.none_succeed, tangential_ok)}.")
         # 3. Fig 5
         for model in MODELS:
-            ok = [s for s in ("fig5a", "fig5b", "fig5c") if self.cell(s, "apf-tangential", model).all_succeed]
+            passed = [s for s in ("fig5a", "fig5b", "fig5c") if self.cell(s, "apf-tangential", model).all_succeed]
             out.append(f"- *Claim 3 (Fig. 5a-c): the method escapes local minima: past one obstacle, through a narrow "
-                       f"passage, through a field of many.* {model}: {verdict(len(ok) == 3, bool(ok))}; "
+                       f"passage, through a field of many.* {model}: {verdict(len(passed) == 3, bool(passed))}; "
                        + "; ".join(f"{s}: tangential {self.cell(s, 'apf-tangential', model).successes}/"
                                    f"{len(self.cell(s, 'apf-tangential', model).results)}, classic "
                                    f"{self.cell(s, 'apf', model).successes}/{len(self.cell(s, 'apf', model).results)}"
@@ -299,8 +300,9 @@ class Reproduction:
                 classic_fails = classic.none_succeed
                 shorter = smoother = None
                 if classic.successes and tangential.successes:
-                    shorter = tangential.mean("path_length_m", True) < classic.mean("path_length_m", True)
-                    smoother = tangential.mean("heading_change_rad_per_m", True) < classic.mean("heading_change_rad_per_m", True)
+                    shorter = _less(tangential.mean("path_length_m", True), classic.mean("path_length_m", True))
+                    smoother = _less(tangential.mean("heading_change_rad_per_m", True),
+                                     classic.mean("heading_change_rad_per_m", True))
                 detail = (f"classic {classic.successes}/{len(classic.results)} ({', '.join(r.outcome for r in classic.results)}), "
                           f"tangential {tangential.successes}/{len(tangential.results)}, path "
                           f"{_fmt(tangential.mean('path_length_m', True))} m vs classic {_fmt(classic.mean('path_length_m', True))} m, "
@@ -383,17 +385,13 @@ class Reproduction:
         return self.out / "index.md"
 
 
+def _less(a: float | None, b: float | None) -> bool | None:
+    return None if a is None or b is None else a < b
+
+
 def _active(x: np.ndarray, shapes: Iterable, radius: float, rho_0: float) -> bool:
-    return any(float(np.linalg.norm(x - np.asarray(s.centre))) - s.radius - radius < rho_0 for s in shapes)
+    return any(float(signed_distance(s, x)) - radius < rho_0 for s in shapes)
 
 
 def _params(params) -> str:
     return ", ".join(f"`{k}={v}`" for k, v in params_dict(params).items())
-
-
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    rep = Reproduction(args.out, args.robot, args.seeds)
-    rep.run(args.workers)
-    index = rep.write()
-    print(f"report: {index}")
-    return 0

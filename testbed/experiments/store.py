@@ -9,24 +9,36 @@ from __future__ import annotations
 import json
 import sqlite3
 import zlib
-from dataclasses import fields
+from collections.abc import Iterator
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
-from testbed.episode import EpisodeResult
+from testbed.errors import TestbedError
+from testbed.evaluation.metrics import METRICS
+from testbed.evaluation.result import IDENTITY_FIELDS
+from testbed.experiments.jobs import VERSIONED
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 1  # raised only for a change that adding columns cannot express
 _JSON_COLUMNS = ("params", "planner_stats")
 _ARRAY_COLUMNS = ("trajectory", "global_path")
-_KEY_COLUMNS = ("key", "world_file", "world_sha256", "project_version", "pybullet_version", "ompl_version",
-                "video", "created_at")
+_KEY_COLUMNS = ("key", "world_file", "world_sha256", "project_version",
+                *(f"{name}_version" for name, _ in VERSIONED), "video", "created_at")
 
 
 def _result_columns() -> list[str]:
-    return [f.name for f in fields(EpisodeResult)]
+    """Every column of a result, in order: identity, the metrics table, JSON, arrays."""
+    return [*IDENTITY_FIELDS, *(m.name for m in METRICS), *_JSON_COLUMNS, *_ARRAY_COLUMNS]
+
+
+def _column_types() -> dict[str, str]:
+    types = {c: "TEXT" for c in _KEY_COLUMNS}
+    types.update({"seed": "INTEGER", "success": "INTEGER", **{c: "TEXT" for c in _JSON_COLUMNS},
+                  **{c: "BLOB" for c in _ARRAY_COLUMNS}})
+    types.update({m.name: "INTEGER" if m.kind is int else "REAL" for m in METRICS})
+    return types
 
 
 def pack_array(array: np.ndarray) -> bytes:
@@ -51,23 +63,35 @@ class ResultsDB:
         self.conn = sqlite3.connect(str(path), timeout=30)
         self.conn.execute("PRAGMA journal_mode=WAL")
         self.conn.execute("PRAGMA synchronous=FULL")
-        columns = [f"{c} TEXT" for c in _KEY_COLUMNS if c != "key"] + [
-            f"{c} {'BLOB' if c in _ARRAY_COLUMNS else ''}".strip() for c in _result_columns()]
+        types = _column_types()
+        wanted = [c for c in (*_KEY_COLUMNS, *_result_columns()) if c != "key"]
+        columns = [f"{c} {types.get(c, '')}".strip() for c in dict.fromkeys(wanted)]
         with self.conn:
             self.conn.execute(f"CREATE TABLE IF NOT EXISTS episodes (key TEXT PRIMARY KEY, {', '.join(columns)})")
             self.conn.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT)")
             self.conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
         version = self.conn.execute("SELECT value FROM meta WHERE name='schema_version'").fetchone()[0]
         if version != str(SCHEMA_VERSION):
-            from testbed.errors import TestbedError
-
             raise TestbedError(f"{path}: results database schema {version}, this testbed writes {SCHEMA_VERSION}; "
                                "use another --out folder")
+        self.added_columns = self._migrate(wanted, types)
+
+    def _migrate(self, wanted: list[str], types: dict[str, str]) -> list[str]:
+        """Add the columns a database from an earlier release lacks (a new metric, a new version field).
+
+        Rows stored before have NULL there; they still count as done, so the run resumes.
+        """
+        have = {row[1] for row in self.conn.execute("PRAGMA table_info(episodes)")}
+        missing = [c for c in dict.fromkeys(wanted) if c not in have]
+        with self.conn:
+            for column in missing:
+                self.conn.execute(f"ALTER TABLE episodes ADD COLUMN {column} {types.get(column, '')}".rstrip())
+        return missing
 
     def close(self) -> None:
         self.conn.close()
 
-    def __enter__(self) -> "ResultsDB":
+    def __enter__(self) -> ResultsDB:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -6,21 +6,23 @@ Only relative links, so the folder opens from file:// and from any static web se
 from __future__ import annotations
 
 import html
-import json
 import math
 import sys
 from collections import Counter, defaultdict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from testbed.compare import EpisodeJob, wilson_interval
-from testbed.db import ResultsDB
-from testbed.robots import RobotSpec
-from testbed.world import World
+from testbed.evaluation.metrics import METRICS, aggregate, wilson_interval
+from testbed.evaluation.result import OUTCOMES
+from testbed.experiments.jobs import VERSIONED, EpisodeJob
+from testbed.experiments.store import ResultsDB
+from testbed.scenario.robots import RobotSpec
+from testbed.scenario.world import World
 
-OUTCOMES = ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
+SUMMARY_METRICS = tuple(m for m in METRICS if m.report)  # the table says which metrics the summary shows
 
 
 def _slug(world: World) -> str:
@@ -28,9 +30,14 @@ def _slug(world: World) -> str:
     return f"{world.name}__{world.content_sha256[:8]}"
 
 
-def _median(values: Sequence[float | None]) -> float | None:
-    clean = [v for v in values if v is not None and math.isfinite(v)]
-    return float(np.median(clean)) if clean else None
+def _versions_line(rows: Sequence[dict[str, Any]]) -> str:
+    """'Versions: testbed 0.1.0, pybullet 3.2.7, ...' from the stored rows (mixed runs list each value)."""
+    parts = []
+    for label, column in (("testbed", "project_version"), *((n, f"{n}_version") for n, _ in VERSIONED)):
+        values = sorted({str(r.get(column)) for r in rows if r.get(column)})
+        if values:
+            parts.append(f"{label} {' / '.join(values)}")
+    return "Versions: " + ", ".join(parts) + "." if parts else ""
 
 
 def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
@@ -42,22 +49,14 @@ def planner_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     successes = sum(r["success"] for r in rows)
     low, high = wilson_interval(successes, n)
     counts = Counter(r["outcome"] for r in rows)
-    ok = [r for r in rows if r["success"]]
     return {
         "episodes": n, "successes": successes, "rate": successes / n if n else 0.0, "wilson": (low, high),
-        "counts": counts,
-        "length_ratio": _median([r["length_ratio"] for r in ok]),
-        "time_s": _median([r["time_s"] for r in ok]),
-        "clearance": _median([r["min_clearance_m"] for r in rows]),
-        "turn": _median([r["heading_change_rad_per_m"] for r in ok]),
-        "planning_s": _median([r["planning_time_s"] for r in rows]),
-        "step_ms": _median([r["mean_step_ms"] for r in rows]),
-        "max_step_ms": max((r["max_step_ms"] or 0.0 for r in rows), default=0.0),
+        "counts": counts, "metrics": {m.name: aggregate(m, rows) for m in SUMMARY_METRICS},
     }
 
 
 def _plots(out: Path, rows_by_planner: dict[str, list[dict]], planners: Sequence[str]) -> list[tuple[str, str]]:
-    from testbed import plots
+    from testbed.reporting import plots
 
     made = []
     names = [p for p in planners if rows_by_planner.get(p)]
@@ -104,7 +103,7 @@ def _plots(out: Path, rows_by_planner: dict[str, list[dict]], planners: Sequence
 
 
 def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec, planners: Sequence[str]) -> str:
-    from testbed import plots
+    from testbed.reporting import plots
 
     fig, ax = plots.figure(6, 5)
     plots.draw_world(ax, world, robot.footprint_radius_m)
@@ -130,7 +129,7 @@ def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec,
 
 
 def _side_by_side(out: Path, world: World, rows: Sequence[dict], planners: Sequence[str]) -> tuple[str | None, int]:
-    from testbed.video import VideoSpec, side_by_side
+    from testbed.reporting.video import VideoSpec, side_by_side
 
     clips = [(r["planner"], out / r["video"]) for p in planners for r in rows
              if r["planner"] == p and r["seed"] == 0 and r["video"] and (out / r["video"]).is_file()]
@@ -157,7 +156,7 @@ img{max-width:100%}video{max-width:100%;background:#000}.world td{vertical-align
 
 def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: Sequence[World],
                  planners: Sequence[str], robot: RobotSpec, model: str, *, video: bool) -> Path:
-    from testbed import plots
+    from testbed.reporting import plots
 
     keys = {j.key for j in jobs}
     rows = [r for r in db.rows() if r["key"] in keys]
@@ -175,11 +174,10 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
              "<h1>Reactive potential fields against a global planner</h1>",
              f"<p class='sub'>Robot <b>{html.escape(robot.name)}</b>, model <b>{html.escape(model)}</b>, "
              f"{len(worlds)} worlds, {len(planners)} planners, {len(rows)} episodes. "
-             f"Versions: {html.escape(json.dumps({k: rows[0][k] for k in ('project_version', 'pybullet_version', 'ompl_version')}) if rows else '')}.</p>",
+             f"{html.escape(_versions_line(rows))}</p>",
              "<h2>Summary per planner</h2><table><tr><th class='l'>planner</th><th>success</th><th>95% interval</th>"
              + "".join(f"<th>{o}</th>" for o in OUTCOMES[1:])
-             + "<th>median length ratio</th><th>median time s</th><th>median min clearance m</th>"
-               "<th>median turning rad/m</th><th>median planning s</th><th>median step ms</th><th>max step ms</th></tr>"]
+             + "".join(f"<th>{html.escape(m.report)}</th>" for m in SUMMARY_METRICS) + "</tr>"]
     for p in planners:
         if not by_planner.get(p):
             continue
@@ -189,9 +187,7 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
             f"<td>{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)</td>"
             f"<td>{100 * s['wilson'][0]:.0f}–{100 * s['wilson'][1]:.0f}%</td>"
             + "".join(f"<td>{s['counts'].get(o, 0)}</td>" for o in OUTCOMES[1:])
-            + f"<td>{_fmt(s['length_ratio'], 3)}</td><td>{_fmt(s['time_s'], 1)}</td><td>{_fmt(s['clearance'], 3)}</td>"
-              f"<td>{_fmt(s['turn'], 3)}</td><td>{_fmt(s['planning_s'], 3)}</td><td>{_fmt(s['step_ms'], 3)}</td>"
-              f"<td>{_fmt(s['max_step_ms'], 2)}</td></tr>")
+            + "".join(f"<td>{_fmt(s['metrics'][m.name], 3)}</td>" for m in SUMMARY_METRICS) + "</tr>")
     parts.append("</table><p class='sub'>Length ratio: path length over the exact shortest path for the robot's "
                  "footprint (successful episodes). Planning: time in a planner's one-off global planning (RRT*). "
                  "Step: planner compute per 20 Hz control step.</p>")

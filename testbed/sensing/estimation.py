@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from testbed.sim import LidarScan
+from testbed.sim.simulation import LidarScan
 
 CELL_M = 0.05
 
@@ -62,7 +62,7 @@ class TrackedObstacle:
         return self.sums / self.counts[:, None]
 
     @staticmethod
-    def empty() -> "TrackedObstacle":
+    def empty() -> TrackedObstacle:
         return TrackedObstacle(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0))
 
     def absorb(self, keys: np.ndarray, sums: np.ndarray, counts: np.ndarray) -> None:
@@ -79,7 +79,7 @@ class TrackedObstacle:
         self.lo = np.minimum(self.lo, points.min(axis=0))
         self.hi = np.maximum(self.hi, points.max(axis=0))
 
-    def merge(self, other: "TrackedObstacle") -> None:
+    def merge(self, other: TrackedObstacle) -> None:
         self.absorb(other.keys, other.sums, other.counts)
         self.lo = np.minimum(self.lo, other.lo)
         self.hi = np.maximum(self.hi, other.hi)

@@ -7,20 +7,18 @@ Physics step: 1/240 s. Control (sensing + planner) runs at 20 Hz, every 12 physi
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from testbed.bullet import direct_client, quiet_native_output
 from testbed.errors import WorldError
-from testbed.robots import RobotSpec
-from testbed.world import BoxObstacle, CylinderObstacle, Obstacle, UrdfObstacle, World
+from testbed.scenario.obstacles import Obstacle
+from testbed.scenario.robots import RobotSpec
+from testbed.scenario.world import World
+from testbed.sim.bullet import direct_client, quiet_native_output
 
 PHYSICS_DT_S = 1.0 / 240.0
 CONTROL_DT_S = 1.0 / 20.0
@@ -56,37 +54,6 @@ class LidarScan:
         return np.column_stack([self.origin.x + r * np.cos(world_angles), self.origin.y + r * np.sin(world_angles)])
 
 
-def _primitive_urdf(obstacle: Obstacle) -> str:
-    if isinstance(obstacle, CylinderObstacle):
-        geometry = f'<cylinder radius="{obstacle.radius!r}" length="{obstacle.height!r}"/>'
-    elif isinstance(obstacle, BoxObstacle):
-        geometry = f'<box size="{obstacle.size[0]!r} {obstacle.size[1]!r} {obstacle.height!r}"/>'
-    else:
-        raise TypeError(obstacle)
-    z = obstacle.height / 2
-    return (
-        '<?xml version="1.0"?>\n<robot name="obstacle"><link name="body">'
-        '<inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>'
-        f'<visual><origin xyz="0 0 {z!r}"/><geometry>{geometry}</geometry>'
-        '<material name="grey"><color rgba="0.55 0.55 0.6 1"/></material></visual>'
-        f'<collision><origin xyz="0 0 {z!r}"/><geometry>{geometry}</geometry></collision>'
-        "</link></robot>\n"
-    )
-
-
-def cached_urdf(text: str) -> Path:
-    """Write URDF text once into a content-addressed cache; safe under parallel workers."""
-    folder = Path(tempfile.gettempdir()) / "testbed-urdf-cache"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / (hashlib.sha256(text.encode()).hexdigest()[:20] + ".urdf")
-    if not path.exists():
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    return path
-
-
 class Simulation:
     """A world with a wheeled robot in it. Queried through `pose()`, `scan()`, `clearance()`."""
 
@@ -95,7 +62,6 @@ class Simulation:
         self.robot = robot
         self.physics_dt_s = physics_dt_s
         self._client: Any = direct_client()
-        self.physics_steps = 0
         try:
             with quiet_native_output():
                 self._build()
@@ -145,12 +111,9 @@ class Simulation:
 
     def _load_obstacle(self, index: int, obstacle: Obstacle) -> int:
         c = self._client
-        orientation = c.getQuaternionFromEuler([0, 0, getattr(obstacle, "yaw", 0.0)])
+        orientation = c.getQuaternionFromEuler([0, 0, obstacle.yaw])
         position = [obstacle.xy[0], obstacle.xy[1], 0.0]
-        if isinstance(obstacle, UrdfObstacle):
-            path = obstacle.path
-        else:
-            path = cached_urdf(_primitive_urdf(obstacle))
+        path = obstacle.urdf_path()
         try:
             body = c.loadURDF(str(path), position, orientation, useFixedBase=True,
                               flags=c.URDF_USE_IMPLICIT_CYLINDER)
@@ -167,7 +130,7 @@ class Simulation:
             finally:
                 self._client = None
 
-    def __enter__(self) -> "Simulation":
+    def __enter__(self) -> Simulation:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -204,7 +167,6 @@ class Simulation:
         obstacles = self._obstacle_set
         for _ in range(n_steps):
             c.stepSimulation()
-            self.physics_steps += 1
             if not touched and obstacles:
                 # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
                 touched = any(p[2] in obstacles and p[8] <= 0.0 for p in c.getContactPoints(bodyA=self._robot_id))
@@ -220,10 +182,6 @@ class Simulation:
     def height_m(self) -> float:
         return float(self._client.getBasePositionAndOrientation(self._robot_id)[0][2])
 
-    def planar_speed_m_s(self) -> float:
-        linear, _ = self._client.getBaseVelocity(self._robot_id)
-        return math.hypot(linear[0], linear[1])
-
     def scan(self, rng: np.random.Generator) -> LidarScan:
         """Cast the lidar's rays from its mount; the robot's own body is never reported as a hit."""
         lidar = self.robot.lidar
@@ -235,11 +193,13 @@ class Simulation:
         world_angles = angles + pose.yaw
         z = lidar.mount_height_m
         starts = np.column_stack([np.full_like(angles, pose.x), np.full_like(angles, pose.y), np.full_like(angles, z)])
-        ends = starts + np.column_stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(angles)]) * lidar.range_m
+        directions = np.column_stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(angles)])
+        ends = starts + directions * lidar.range_m
         ranges = np.full(len(angles), np.inf)
         results = []
         for chunk in range(0, len(angles), 16000):  # rayTestBatch takes at most 16383 rays a call
-            results.extend(self._client.rayTestBatch(starts[chunk:chunk + 16000].tolist(), ends[chunk:chunk + 16000].tolist()))
+            batch = slice(chunk, chunk + 16000)
+            results.extend(self._client.rayTestBatch(starts[batch].tolist(), ends[batch].tolist()))
         body = np.fromiter((hit[0] for hit in results), dtype=np.int64, count=len(results))
         fraction = np.fromiter((hit[2] for hit in results), dtype=float, count=len(results))
         valid = (body >= 0) & (body != self._robot_id)

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import argparse
 import time
+from typing import Any
 
-from testbed.episode import run_episode
-from testbed.robots import get_robot
-from testbed.sim import CONTROL_DT_S, PHYSICS_DT_S, Simulation
+from testbed.episode.runner import run_episode
+from testbed.scenario.robots import get_robot
+from testbed.scenario.world import World
+from testbed.sim.simulation import PHYSICS_DT_S, Simulation
 
 
-def run_bench(world, planner: str, robot: str, seed: int) -> dict[str, float]:
+def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
     result = run_episode(world, planner, robot=robot, seed=seed)
     spec = get_robot(robot)
     steps = round(result.time_s / PHYSICS_DT_S)
@@ -28,17 +29,5 @@ def run_bench(world, planner: str, robot: str, seed: int) -> dict[str, float]:
         "control_steps": result.steps,
         "mean_planner_ms": result.mean_step_ms,
         "mean_estimate_ms": result.mean_estimate_ms,
-        "outcome": result.outcome,  # type: ignore[dict-item]
+        "outcome": result.outcome,
     }
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    from testbed.cli import _load
-
-    world = _load(args.world, args.robot)
-    figures = run_bench(world, args.planner, args.robot, args.seed)
-    print(f"{world.name} / {args.planner} / {args.robot} / seed {args.seed} "
-          f"(physics {1 / PHYSICS_DT_S:.0f} Hz, control {1 / CONTROL_DT_S:.0f} Hz)")
-    for key, value in figures.items():
-        print(f"  {key:26s} {value:.4g}" if isinstance(value, float) else f"  {key:26s} {value}")
-    return 0

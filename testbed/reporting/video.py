@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
+
+from planners.geometry import Circle
 
 FOURCC = "VP90"  # OpenCV's wheel has no H.264; VP9 WebM plays in browsers
 
@@ -41,7 +44,7 @@ class Camera:
     """A fixed camera that frames the world's bounds, and the projection of world points to pixels."""
 
     def __init__(self, bounds: Sequence[float], spec: VideoSpec) -> None:
-        from testbed.bullet import pybullet_module
+        from testbed.sim.bullet import pybullet_module
 
         client = pybullet_module()  # the matrix helpers need no physics server
         xmin, ymin, xmax, ymax = bounds
@@ -65,15 +68,13 @@ class Camera:
 
 
 class EpisodeVideo:
-    """Captures frames during a PyBullet episode and writes them to a WebM file."""
+    """Films a PyBullet episode as an observer of it (`run_episode(..., observers=[video])`)."""
 
-    def __init__(self, path: Path, render: Callable[[int, int, Any, Any], np.ndarray], world: Any,
-                 spec: VideoSpec = VideoSpec(), title: str = "") -> None:
+    def __init__(self, path: Path, world: Any, spec: VideoSpec = VideoSpec(), title: str = "") -> None:
         import cv2
 
         self.cv2 = cv2
         self.path = path
-        self.render = render  # (width, height, view, projection) -> RGB (H, W, 3) uint8
         self.world = world
         self.spec = spec
         self.title = title
@@ -88,11 +89,20 @@ class EpisodeVideo:
     def due(self, time_s: float) -> bool:
         return time_s + 1e-9 >= self._next_time_s
 
-    def capture(self, time_s: float, trajectory: np.ndarray, hits: np.ndarray, circles: tuple[np.ndarray, np.ndarray],
-                global_path: np.ndarray | None, status: str = "") -> None:
+    def on_step(self, env: Any, planner: Any, status: str = "", *, final: bool = False) -> None:
+        """A frame when one is due (every `frame_every_s` of simulated time), and always the last one."""
+        if not (final or self.due(env.time_s)):
+            return
+        trajectory = env.trajectory()
+        self.capture(env.camera_image, env.time_s, trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2)),
+                     env.last_hits, env.map.circles(), planner.overlay().get("global_path"), status)
+
+    def capture(self, render: Callable[[int, int, Any, Any], np.ndarray], time_s: float, trajectory: np.ndarray,
+                hits: np.ndarray, circles: tuple[np.ndarray, np.ndarray], global_path: np.ndarray | None,
+                status: str = "") -> None:
         started = time.perf_counter()
         self._next_time_s = time_s + self.spec.frame_every_s
-        rgb = self.render(self.spec.width, self.spec.height, self.camera.view, self.camera.projection)
+        rgb = render(self.spec.width, self.spec.height, self.camera.view, self.camera.projection)
         frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
         self._overlay(frame, time_s, trajectory, hits, circles, global_path, status)
         self.writer.write(frame)
@@ -106,7 +116,7 @@ class EpisodeVideo:
             cv2.polylines(frame, [cam.pixels(global_path)], False, _bgr((40, 170, 60)), 2, cv2.LINE_AA)
         centres, radii = circles
         for c, r in zip(centres, radii):
-            ring = c + r * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 24)), np.sin(np.linspace(0, 2 * np.pi, 24))])
+            ring = Circle(tuple(c), float(r)).outline(spacing_m=2 * np.pi * float(r) / 24)
             cv2.polylines(frame, [cam.pixels(ring, 1.0)], True, _bgr((255, 140, 0)), 1, cv2.LINE_AA)
         for p in cam.pixels(hits, 0.5) if len(hits) else []:
             cv2.circle(frame, tuple(int(v) for v in p), 1, _bgr((230, 30, 30)), -1)
@@ -121,24 +131,25 @@ class EpisodeVideo:
         cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
 
-    def close(self) -> int:
-        """Finish the file, read it back, and return its frame count (it must match)."""
+    def close(self) -> dict[str, Any]:
+        """Finish the file and read it back: its frame count must match, or the video is not counted."""
         self.writer.release()
         count = count_frames(self.path)
         if count != self.frames:
-            raise VideoError(f"{self.path}: wrote {self.frames} frames, read back {count}")
-        return count
+            return {"video_frames": 0, "render_s": self.render_s,
+                    "message": f"video: {self.path}: wrote {self.frames} frames, read back {count}"}
+        return {"video_frames": count, "render_s": self.render_s}
 
 
 def open_writer(path: Path, fps: float, size: tuple[int, int]) -> Any:
     """A VP9 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal."""
     import cv2
 
-    from testbed.bullet import quiet_native_output
+    from testbed.sim.bullet import quiet_native_output
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with quiet_native_output():
-        return cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*FOURCC), fps, size)
+        return cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*FOURCC), fps, size)
 
 
 def count_frames(path: Path) -> int:
@@ -172,10 +183,10 @@ def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> i
         while True:
             alive = False
             for i, (_, cap) in enumerate(captures):
-                ok, frame = cap.read()
+                ok, read = cap.read()
                 if ok:
                     alive = True
-                    last[i] = frame
+                    last[i] = read
             if not alive:
                 break
             shape = next(f.shape for f in last if f is not None)

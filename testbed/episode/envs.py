@@ -1,0 +1,291 @@
+"""Two models of the same task behind one small step interface (after Gymnasium).
+
+`PhysicsEnv`: the wheeled robot in PyBullet, sensing with its lidar; the planner sees the
+online obstacle estimate only. `PointMassEnv`: the paper's particle, moved a fixed step
+along the commanded direction among the true obstacles grown by the robot's radius.
+
+`reset(seed)` returns `(observation, info)`; `step(command)` returns a `Transition`
+`(observation, terminated, truncated, info)`. `terminated` (goal, collision, out of bounds)
+is kept apart from `truncated` (time limit); `info["outcome"]` says which. The rules that
+are not the world's own (no progress, the wall-clock limit) are wrappers (`wrappers.py`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from planners.base import Command, Observation
+from planners.geometry import Circle, GrownSet, GrownShape, nearest_point
+from planners.registry import Registry
+from testbed.scenario.robots import RobotSpec
+from testbed.scenario.shapes import world_shapes
+from testbed.scenario.world import World
+from testbed.sensing.estimation import ObstacleMap
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
+
+SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
+
+
+class Transition(NamedTuple):
+    observation: Observation
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]  # "outcome": None or why the episode ended; plus what the model offers
+
+
+def judge(obs: Observation, world: World, *, collided: bool, goal_radius_m: float,
+          out_of_time: bool) -> tuple[bool, bool, str | None]:
+    """The episode rules, the same in both models: (terminated, truncated, outcome)."""
+    x, y = obs.position_m
+    if collided:
+        return True, False, "collision"
+    if not world.inside_bounds(x, y):
+        return True, False, "out_of_bounds"
+    if math.dist((x, y), world.goal) <= goal_radius_m:
+        return True, False, "goal"
+    if out_of_time:
+        return False, True, "timeout"
+    return False, False, None
+
+
+class Env(Protocol):
+    model: str
+    world: World
+    time_s: float
+    collisions: int
+    stuck_window_s: float  # the no-progress rule's window and distance, in this model's terms
+    stuck_progress_m: float
+
+    def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]: ...
+    def step(self, command: Command) -> Transition: ...
+    def trajectory(self) -> np.ndarray: ...  # (T, 4): time_s, x, y, yaw
+    def min_clearance_m(self) -> float: ...
+    def estimation_errors_m(self) -> list[float]: ...
+    def estimate_ms(self) -> list[float]: ...
+    def close(self) -> None: ...
+
+
+class _Recording:
+    """The trajectory rows (time_s, x, y, yaw) and the smallest clearance seen so far."""
+
+    _rows: list[tuple[float, float, float, float]]
+    _clearance: float
+
+    def trajectory(self) -> np.ndarray:
+        return np.array(self._rows)
+
+    def min_clearance_m(self) -> float:
+        return self._clearance
+
+
+class PhysicsEnv(_Recording):
+    model = "pybullet"
+    stuck_window_s = 15.0
+    stuck_progress_m = 0.25
+
+    def __init__(self, world: World, robot: RobotSpec, *, stop_on_collision: bool = True) -> None:
+        self.world = world
+        self.robot = robot
+        self.stop_on_collision = stop_on_collision
+        self.substeps = int(round(CONTROL_DT_S / PHYSICS_DT_S))
+        self.sim: Simulation | None = None
+        circles = [s for s in world_shapes(world) if isinstance(s, Circle)]
+        self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
+        self._circle_radii = np.array([c.radius for c in circles], dtype=float)
+        self.time_s = 0.0
+        self.collisions = 0
+        self._rows = []
+        self._clearance = math.inf
+
+    def _start_episode(self, seed: int) -> None:
+        if self.sim is not None:
+            self.sim.close()
+        self.rng = np.random.default_rng(seed)
+        self.sim = Simulation(self.world, self.robot)
+        self.map = ObstacleMap()
+        self.time_s = 0.0
+        self.collisions = 0
+        self._in_contact = False
+        self._rows = []
+        self._clearance = math.inf
+        self._seen = np.zeros(len(self._circle_radii), dtype=bool)
+        self._estimate_ms: list[float] = []
+        self.last_hits = np.zeros((0, 2))
+
+    def _observe(self) -> tuple[Observation, dict[str, Any]]:
+        assert self.sim is not None
+        pose = self.sim.pose()
+        scan = self.sim.scan(self.rng)
+        started = time.perf_counter()
+        self.map.update(scan)
+        points = self.map.nearest_points(pose.xy)
+        estimate_ms = (time.perf_counter() - started) * 1e3
+        self._estimate_ms.append(estimate_ms)
+        self.last_hits = scan.hit_points()
+        if len(self._circle_radii) and len(self.last_hits):
+            gap = np.abs(np.linalg.norm(self.last_hits[:, None, :] - self._circle_centres[None], axis=2)
+                         - self._circle_radii[None])
+            self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
+        self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
+        self._clearance = min(self._clearance, self.sim.clearance_m())
+        info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
+        return Observation(pose.xy, pose.yaw, self.time_s, points), info
+
+    def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
+        """A fresh physics world (the robot placed at the start) and the first scan.
+
+        The seed drives the lidar noise (a numpy Generator); the physics itself is deterministic.
+        """
+        self._start_episode(0 if seed is None else seed)
+        return self._observe()
+
+    def step(self, command: Command) -> Transition:
+        assert self.sim is not None
+        self.sim.drive(command.linear_m_s, command.angular_rad_s)
+        touched = self.sim.step(self.substeps)
+        self.time_s = round(self.time_s + self.substeps * self.sim.physics_dt_s, 9)
+        if touched and not self._in_contact:
+            self.collisions += 1
+        self._in_contact = touched
+        obs, info = self._observe()
+        terminated, truncated, outcome = judge(
+            obs, self.world, collided=touched and self.stop_on_collision, goal_radius_m=self.world.goal_tolerance,
+            out_of_time=self.time_s >= self.world.time_limit_s - 1e-9)
+        info.update(outcome=outcome, touched=touched)
+        return Transition(obs, terminated, truncated, info)
+
+    def estimate_ms(self) -> list[float]:
+        return list(self._estimate_ms)
+
+    def estimation_errors_m(self) -> list[float]:
+        """Per seen true cylinder: distance from its centre to the centre of its estimate."""
+        errors = []
+        for centre, radius, seen in zip(self._circle_centres, self._circle_radii, self._seen):
+            if not seen:
+                continue
+            best = math.inf
+            for track in self.map.tracks:
+                near_surface = np.abs(np.linalg.norm(track.points - centre, axis=1) - radius) < SEEN_TOLERANCE_M
+                if near_surface.any():
+                    best = min(best, float(np.linalg.norm(track.centre - centre)))
+            if math.isfinite(best):
+                errors.append(best)
+        return errors
+
+    def camera_image(self, width: int, height: int, view: Any, projection: Any) -> np.ndarray:
+        assert self.sim is not None
+        return self.sim.camera_image(width, height, view, projection)
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+
+
+class PointMassEnv(_Recording):
+    """The paper's model: X <- X + l F/|F|; goal within one step; known, grown obstacles.
+
+    `kinematics="unicycle"` moves the particle by the command's (v, w) instead, over the time
+    one step takes at top speed: for controllers that only give velocities (the Gymnasium env).
+    """
+
+    model = "pointmass"
+    KINEMATICS = ("direction", "unicycle")
+
+    def __init__(self, world: World, robot: RobotSpec, *, step_m: float = 0.2, max_iterations: int = 200,
+                 stuck_window_steps: int = 25, kinematics: str = "direction") -> None:
+        if kinematics not in self.KINEMATICS:
+            raise ValueError(f"kinematics must be one of {self.KINEMATICS}, got {kinematics!r}")
+        self.world = world
+        self.robot = robot
+        self.step_m = step_m
+        self.max_iterations = max_iterations
+        self.kinematics = kinematics
+        self.nominal_speed_m_s = robot.max_speed_m_s
+        self.dt_s = step_m / self.nominal_speed_m_s
+        self.stuck_window_s = stuck_window_steps * self.dt_s
+        self.stuck_progress_m = step_m
+        self.shapes = world_shapes(world)
+        self.grown = GrownSet([GrownShape(s, robot.footprint_radius_m) for s in self.shapes])
+        circles = [s for s in self.shapes if isinstance(s, Circle)]
+        self._centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
+        self._radii = np.array([c.radius for c in circles], dtype=float)
+        self._others = [s for s in self.shapes if not isinstance(s, Circle)]
+        self.reset()
+
+    def _clearance_at(self, x: np.ndarray) -> float:
+        """Distance from the footprint circle at x to the nearest true obstacle."""
+        return float(self.grown.point_clearance(x[None])[0])
+
+    def _observe(self) -> Observation:
+        """The true obstacles' nearest points (the paper's known obstacles), circles first."""
+        offset = self.position[None] - self._centres
+        norm = np.maximum(np.linalg.norm(offset, axis=1), 1e-12)
+        on_circles = self._centres + self._radii[:, None] * offset / norm[:, None]
+        others = [nearest_point(s, self.position) for s in self._others]
+        points = np.vstack([on_circles, np.array(others).reshape(-1, 2)])
+        return Observation(self.position.copy(), self.yaw, self.time_s, points)
+
+    def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
+        """Back to the start; the particle has no noise, so the seed changes nothing."""
+        self.position = np.asarray(self.world.start, dtype=float)
+        self.yaw = self.world.start_yaw
+        self.iterations = 0
+        self.time_s = 0.0
+        self.collisions = 0
+        self._rows = [(0.0, *self.position, self.yaw)]
+        self._clearance = self._clearance_at(self.position)
+        return self._observe(), {}
+
+    def _move(self, command: Command) -> None:
+        if self.kinematics == "unicycle":
+            self.yaw = float((self.yaw + command.angular_rad_s * self.dt_s + math.pi) % (2 * math.pi) - math.pi)
+            distance = float(np.clip(command.linear_m_s, 0.0, self.nominal_speed_m_s)) * self.dt_s
+            self.position = self.position + distance * np.array([math.cos(self.yaw), math.sin(self.yaw)])
+            return
+        direction = np.asarray(command.direction, dtype=float)
+        norm = float(np.linalg.norm(direction))
+        if norm > 1e-12:
+            self.position = self.position + self.step_m * direction / norm
+            self.yaw = math.atan2(direction[1], direction[0])
+
+    def step(self, command: Command) -> Transition:
+        previous = self.position
+        self._move(command)
+        self.iterations += 1
+        self.time_s = self.iterations * self.dt_s
+        self._rows.append((self.time_s, *self.position, self.yaw))
+        self._clearance = min(self._clearance, self._clearance_at(self.position))
+        obs = self._observe()
+        collided = float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0
+        self.collisions += int(collided)
+        out_of_time = self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9
+        terminated, truncated, outcome = judge(obs, self.world, collided=collided,
+                                               goal_radius_m=max(self.step_m, self.world.goal_tolerance),
+                                               out_of_time=out_of_time)
+        return Transition(obs, terminated, truncated, {"outcome": outcome, "touched": collided})
+
+    def estimate_ms(self) -> list[float]:
+        return []
+
+    def estimation_errors_m(self) -> list[float]:
+        return []  # the particle knows the true obstacles
+
+    def close(self) -> None:
+        pass
+
+
+def model_registry() -> Registry[Callable[[World, RobotSpec], Env]]:
+    """The models an episode can run in, by name."""
+    models: Registry[Callable[[World, RobotSpec], Env]] = Registry("model")
+    models.add(PhysicsEnv.model, PhysicsEnv)
+    models.add(PointMassEnv.model, PointMassEnv)
+    return models
+
+
+MODELS = (PhysicsEnv.model, PointMassEnv.model)

@@ -1,0 +1,134 @@
+"""One episode: a world, a planner, a robot, a seed and a model in; an honest result out."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from planners.base import Planner, PlannerEntry, RobotLimits, Task
+from planners.catalogue import PluginError, planner_registry
+from planners.params import ParamError, params_dict, parse_params
+from testbed.episode.envs import Env, model_registry
+from testbed.episode.wrappers import StuckLimit, WallTimeLimit
+from testbed.errors import UsageError
+from testbed.evaluation.metrics import EpisodeRecord, compute_metrics
+from testbed.evaluation.result import EpisodeResult
+from testbed.evaluation.shortest_path import optimal_path
+from testbed.scenario.robots import RobotSpec, get_robot
+from testbed.scenario.shapes import check_placement, world_shapes
+from testbed.scenario.world import World
+
+MAX_SEED = 2**31 - 2  # OMPL's seed is a 32-bit value
+
+
+class EpisodeObserver(Protocol):
+    """Watches an episode without changing it (a video camera, say)."""
+
+    def on_step(self, env: Env, planner: Planner, status: str = "", *, final: bool = False) -> None: ...
+    def close(self) -> dict[str, Any]: ...  # figures for the record: video_frames, render_s; may add "message"
+
+
+def resolve_planner(name: str) -> PlannerEntry:
+    try:
+        return planner_registry().get(name)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None
+    except PluginError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def build_params(entry: PlannerEntry, assignments: Sequence[str]) -> Any:
+    try:
+        return parse_params(entry.params_type, assignments, entry.name)
+    except ParamError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def check_model(model: str) -> None:
+    if model not in model_registry():
+        raise UsageError(f"unknown model {model!r}; known: {', '.join(model_registry())}")
+
+
+def make_env(world: World, robot: RobotSpec, model: str) -> Env:
+    check_model(model)
+    return model_registry().get(model)(world, robot)
+
+
+def check_seed(seed: int, label: str = "seed") -> None:
+    if not 0 <= seed <= MAX_SEED:
+        raise UsageError(f"{label} must be an integer from 0 to {MAX_SEED}, got {seed}")
+
+
+def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int = 0, model: str = "pybullet",
+                params: Sequence[str] = (), max_wall_time_s: float | None = None,
+                observers: Sequence[EpisodeObserver] = ()) -> EpisodeResult:
+    """Run one episode to its end. Planner exceptions become outcome 'error', never a crash."""
+    started = time.perf_counter()
+    entry = resolve_planner(planner)
+    planner_params = build_params(entry, params)
+    spec = get_robot(robot)
+    check_model(model)
+    check_seed(seed)
+    check_placement(world, spec.footprint_radius_m, spec.name)
+    task = Task(
+        start_m=world.start, goal_m=world.goal, bounds=world.bounds, goal_tolerance_m=world.goal_tolerance,
+        robot=RobotLimits(spec.footprint_radius_m, spec.max_speed_m_s, spec.max_yaw_rate_rad_s), seed=seed,
+        known_obstacles=world_shapes(world) if entry.uses_map else None,
+    )
+    controller = entry.build(planner_params)
+    step_ms: list[float] = []
+    outcome, message = "error", ""
+    planning_time_s = 0.0
+    inner = make_env(world, spec, model)
+    env = WallTimeLimit(StuckLimit(inner), max_wall_time_s, started)
+
+    try:
+        t0 = time.perf_counter()
+        controller.reset(task)
+        planning_time_s = time.perf_counter() - t0
+        obs, _ = env.reset(seed)
+        for observer in observers:
+            observer.on_step(inner, controller)
+        while True:
+            t0 = time.perf_counter()
+            command = controller.act(obs)
+            step_ms.append((time.perf_counter() - t0) * 1e3)
+            obs, terminated, truncated, info = env.step(command)
+            if terminated or truncated:
+                outcome, message = info["outcome"], info.get("message", "")
+                break
+            for observer in observers:
+                observer.on_step(inner, controller)
+    except Exception as exc:  # a planner's failure is a result, not a crash
+        outcome, message = "error", f"{type(exc).__name__}: {exc}"
+    finally:
+        extra: dict[str, Any] = {}
+        for observer in observers:
+            try:
+                observer.on_step(inner, controller, outcome, final=True)
+            except Exception:  # noqa: BLE001 - the episode's result matters more than its last frame
+                pass
+            extra.update(observer.close())
+        record = EpisodeRecord(
+            outcome=outcome, trajectory=inner.trajectory(), time_s=inner.time_s, collisions=inner.collisions,
+            min_clearance_m=inner.min_clearance_m(),
+            optimal_length_m=optimal_path(world, spec.footprint_radius_m).length_m,
+            step_ms=step_ms, estimate_ms=inner.estimate_ms(), estimation_errors_m=inner.estimation_errors_m(),
+            planning_time_s=planning_time_s, wall_time_s=0.0, video_frames=int(extra.get("video_frames", 0)),
+            render_s=float(extra.get("render_s", 0.0)))
+        inner.close()
+
+    if extra.get("message"):
+        message = f"{message}; {extra['message']}".lstrip("; ")
+    metrics = compute_metrics(record)
+    metrics["wall_time_s"] = time.perf_counter() - started
+    overlay = controller.overlay()
+    return EpisodeResult(
+        world=world.name, planner=planner, robot=spec.name, seed=seed, model=model, outcome=outcome,
+        success=outcome == "goal", message=message, metrics=metrics, params=params_dict(planner_params),
+        planner_stats=dict(controller.stats()), trajectory=record.trajectory,
+        global_path=np.asarray(overlay.get("global_path", np.zeros((0, 2)))),
+    )

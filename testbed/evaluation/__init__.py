@@ -1,0 +1,1 @@
+"""What an episode is worth: the metrics table, the optimum, and the episode result."""

@@ -1,0 +1,195 @@
+"""Metrics, declared once: `METRICS` drives the episode result, `--json`, the store and the report.
+
+Adding a metric is one `Metric` row here (name, unit, how it aggregates per planner, whether
+the report's summary shows it, how it is computed from an `EpisodeRecord`) plus its test;
+the results store adds its column to an existing database when it opens it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+RESAMPLE_M = 0.1  # smoothness is measured on the path resampled at this arc-length spacing
+
+
+def path_length_m(xy: np.ndarray) -> float:
+    if len(xy) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+
+
+def resample(xy: np.ndarray, spacing_m: float = RESAMPLE_M) -> np.ndarray:
+    """Points every `spacing_m` of arc length along the polyline (its end included)."""
+    if len(xy) < 2:
+        return xy.copy()
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-9])
+    xy, s = xy[keep], np.concatenate([[0.0], np.cumsum(seg[seg > 1e-9])])
+    if s[-1] < spacing_m:
+        return xy[[0, -1]]
+    targets = np.append(np.arange(0.0, s[-1], spacing_m), s[-1])
+    return np.column_stack([np.interp(targets, s, xy[:, 0]), np.interp(targets, s, xy[:, 1])])
+
+
+def smoothness(xy: np.ndarray) -> tuple[float, float]:
+    """(mean absolute curvature 1/m, total absolute heading change per metre rad/m).
+
+    Curvature at each interior resampled point is the turning angle over the spacing; the
+    second figure is the sum of turning angles divided by the path length.
+    """
+    pts = resample(np.asarray(xy, dtype=float))
+    if len(pts) < 3:
+        return 0.0, 0.0
+    d = np.diff(pts, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)
+    spacing = np.linalg.norm(d, axis=1)
+    curvature = turn / ((spacing[:-1] + spacing[1:]) / 2)
+    length = float(np.sum(spacing))
+    return float(np.mean(curvature)), float(np.sum(turn) / length) if length > 0 else 0.0
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval for a binomial proportion."""
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    denom = 1 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+# --- the metrics table --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """The raw facts of a finished episode, from which every metric is computed."""
+
+    outcome: str
+    trajectory: np.ndarray  # (T, 4): time_s, x, y, yaw at the control rate
+    time_s: float
+    collisions: int
+    min_clearance_m: float
+    optimal_length_m: float  # inf: no path; nan: not computed
+    step_ms: Sequence[float]
+    estimate_ms: Sequence[float]
+    estimation_errors_m: Sequence[float]
+    planning_time_s: float
+    wall_time_s: float
+    video_frames: int = 0
+    render_s: float = 0.0
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "goal"
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.trajectory[:, 1:3] if len(self.trajectory) else np.zeros((0, 2))
+
+
+AGGREGATES = ("median_success", "median", "max", "sum")
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str
+    unit: str
+    description: str
+    compute: Callable[[EpisodeRecord], float | int | None]
+    aggregate: str = "median"  # per planner: median over successful episodes, over all, max, or sum
+    report: str = ""  # column heading in the report's summary; empty: not in the summary
+    timing: bool = False  # wall-clock: varies from run to run, never compared for reproducibility
+    kind: type = float  # float or int: the store's column type
+
+    def __post_init__(self) -> None:
+        if self.aggregate not in AGGREGATES:
+            raise ValueError(f"metric {self.name}: aggregate must be one of {AGGREGATES}")
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _length_ratio(r: EpisodeRecord) -> float | None:
+    optimal = r.optimal_length_m
+    if not r.success or not math.isfinite(optimal) or optimal <= 0:
+        return None
+    return path_length_m(r.xy) / optimal
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("time_s", "s", "simulated time", lambda r: r.time_s, "median_success", "median time s"),
+    Metric("steps", "", "control steps", lambda r: max(len(r.trajectory) - 1, 0), kind=int),
+    Metric("path_length_m", "m", "length of the base's trajectory sampled at the control rate",
+           lambda r: path_length_m(r.xy)),
+    Metric("optimal_length_m", "m", "shortest collision-free path for the robot's footprint radius",
+           lambda r: _finite_or_none(r.optimal_length_m)),
+    Metric("length_ratio", "", "path_length_m / optimal_length_m, for successful episodes", _length_ratio,
+           "median_success", "median length ratio"),
+    Metric("min_clearance_m", "m", "smallest true distance from the robot to an obstacle",
+           lambda r: _finite_or_none(r.min_clearance_m), "median", "median min clearance m"),
+    Metric("collisions", "", "contact events with obstacles", lambda r: r.collisions, "sum", kind=int),
+    Metric("mean_speed_m_s", "m/s", "path length / time",
+           lambda r: path_length_m(r.xy) / r.time_s if r.time_s > 0 else 0.0),
+    Metric("mean_abs_curvature_per_m", "1/m", "mean turning angle / spacing on the path resampled every 0.1 m",
+           lambda r: smoothness(r.xy)[0]),
+    Metric("heading_change_rad_per_m", "rad/m", "total turning / length on the resampled path",
+           lambda r: smoothness(r.xy)[1], "median_success", "median turning rad/m"),
+    Metric("estimation_error_mean_m", "m", "seen true cylinders: centre to the estimate's centre, mean",
+           lambda r: _mean(r.estimation_errors_m)),
+    Metric("estimation_error_max_m", "m", "seen true cylinders: centre to the estimate's centre, max",
+           lambda r: float(np.max(r.estimation_errors_m)) if len(r.estimation_errors_m) else None),
+    Metric("obstacles_seen", "", "true cylinders the lidar saw", lambda r: len(r.estimation_errors_m), kind=int),
+    Metric("planning_time_s", "s", "wall time in the planner's reset (global planning)",
+           lambda r: r.planning_time_s, "median", "median planning s", timing=True),
+    Metric("mean_step_ms", "ms", "planner compute per control step", lambda r: _mean(r.step_ms) or 0.0,
+           "median", "median step ms", timing=True),
+    Metric("max_step_ms", "ms", "slowest planner step", lambda r: float(np.max(r.step_ms)) if len(r.step_ms) else 0.0,
+           "max", "max step ms", timing=True),
+    Metric("mean_estimate_ms", "ms", "obstacle estimation per scan", lambda r: _mean(r.estimate_ms) or 0.0,
+           timing=True),
+    Metric("wall_time_s", "s", "wall time of the whole episode", lambda r: r.wall_time_s, timing=True),
+    Metric("video_frames", "", "frames filmed", lambda r: r.video_frames, "sum", kind=int),
+    Metric("render_s", "s", "wall time spent rendering video frames", lambda r: r.render_s, "sum", timing=True),
+)
+
+
+def metric_names() -> list[str]:
+    return [m.name for m in METRICS]
+
+
+def timing_metrics() -> list[str]:
+    return [m.name for m in METRICS if m.timing]
+
+
+def compute_metrics(record: EpisodeRecord) -> dict[str, float | int | None]:
+    out: dict[str, float | int | None] = {}
+    for metric in METRICS:
+        value = metric.compute(record)
+        out[metric.name] = None if value is None else metric.kind(value)
+    return out
+
+
+def aggregate(metric: Metric, rows: Sequence[Mapping[str, Any]]) -> float | None:
+    """One planner's figure for `metric` over its episodes (rows carry `success` and the metric)."""
+    pool = [r for r in rows if r.get("success")] if metric.aggregate == "median_success" else rows
+    values = [float(r[metric.name]) for r in pool if r.get(metric.name) is not None and math.isfinite(r[metric.name])]
+    if not values:
+        return None
+    if metric.aggregate == "max":
+        return max(values)
+    if metric.aggregate == "sum":
+        return float(sum(values))
+    return float(np.median(values))

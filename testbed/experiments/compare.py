@@ -1,0 +1,196 @@
+"""`testbed compare`: every planner on a suite of worlds, into a database and a report.
+
+Episodes run in spawned worker processes (testbed.experiments.pool); only this parent process writes
+the results database, one committed row per episode, so a run that is stopped at any
+moment and started again does just the episodes that are missing.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+from testbed.episode.runner import check_model, resolve_planner
+from testbed.errors import UsageError
+from testbed.experiments.jobs import (
+    EPISODE_WALL_LIMIT_S,
+    EpisodeJob,
+    error_row,
+    execute,
+    library_versions,
+    make_jobs,
+    video_name,
+)
+from testbed.experiments.pool import run_jobs
+from testbed.experiments.store import ResultsDB
+from testbed.scenario.library import PAPER_SCENES, bundled_worlds, resolve_world
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import check_placement
+from testbed.scenario.world import load_world
+
+DEFAULT_PLANNERS = ("apf", "apf-improved", "apf-tangential", "rrtstar")
+DEFAULT_SEEDS = 3
+VIDEO_MODES = ("all", "failures", "none")
+
+
+@dataclass(frozen=True)
+class CompareRequest:
+    """What `testbed compare` was asked to do (the command line's options, typed)."""
+
+    worlds: tuple[str, ...] = ()  # names or files; empty: the paper suite
+    planners: tuple[str, ...] = DEFAULT_PLANNERS
+    robot: str = "husky"
+    seeds: int = DEFAULT_SEEDS
+    workers: int = 1
+    model: str = "pybullet"
+    params: tuple[str, ...] = ()  # [PLANNER:]NAME=VALUE
+    out: Path = Path("reports/compare")
+    video: str = "failures"
+
+
+class Progress:
+    """A bar with counts and ETA on a terminal; plain lines in a log otherwise."""
+
+    def __init__(self, total: int, stream: Any = None) -> None:
+        self.total = total
+        self.done = 0
+        self.errors = 0
+        self.started = time.monotonic()
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def update(self, job: EpisodeJob, row: dict[str, Any]) -> None:
+        self.done += 1
+        self.errors += row.get("outcome") == "error"
+        elapsed = time.monotonic() - self.started
+        eta = elapsed / self.done * (self.total - self.done)
+        if self.tty:
+            width = 30
+            filled = int(width * self.done / max(self.total, 1))
+            self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} episodes, "
+                              f"{self.errors} errors, ETA {_duration(eta)}   ")
+            if self.done == self.total:
+                self.stream.write("\n")
+        else:
+            self.stream.write(f"[{self.done}/{self.total}] {job.world_name} {job.planner} seed {job.seed}: "
+                              f"{row.get('outcome')} ({row.get('wall_time_s') or 0:.1f} s wall; "
+                              f"ETA {_duration(eta)})\n")
+        self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 60}m{seconds % 60:02d}s"
+
+
+def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progress: Progress | None = None,
+              wall_limit_s: float = EPISODE_WALL_LIMIT_S,
+              function: Callable[[EpisodeJob], dict[str, Any]] = execute) -> list[EpisodeJob]:
+    """Run the jobs whose keys the database lacks; returns the jobs that were run."""
+    done = db.keys()
+    todo = [j for j in jobs if j.key not in done]
+    versions = library_versions()
+    if progress is not None:
+        progress.total = len(todo)
+    for outcome in run_jobs(function, todo, workers=workers, wall_limit_s=wall_limit_s):
+        job: EpisodeJob = outcome.job
+        row = outcome.value if outcome.ok else error_row(job, str(outcome.value).strip().splitlines()[0])
+        filmed = outcome.ok and bool(row.get("video_frames"))
+        extra = {"world_file": job.world_file, "world_sha256": job.world_sha256,
+                 "video": job.video if filmed else None, **versions}
+        db.insert(job.key, row, extra)
+        if progress is not None:
+            progress.update(job, row)
+    return todo
+
+
+def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int) -> int:
+    """Re-run failed, unfilmed PyBullet episodes with a camera: seeded episodes repeat exactly.
+
+    A stored row is replaced only by a filmed re-run that reproduced its outcome; anything
+    else (the re-run failed, or differed) leaves the stored result as it was.
+    """
+    rows = {r["key"]: r for r in db.rows()}
+    again = [replace(j, video=video_name(j.world_name, j.planner, j.seed, j.key)) for j in jobs
+             if j.key in rows and not rows[j.key]["success"] and not rows[j.key]["video"] and j.model == "pybullet"
+             and rows[j.key]["outcome"] != "error"]
+    if not again:
+        return 0
+    print(f"filming {len(again)} failed episodes again", file=sys.stderr)
+    versions = library_versions()
+    filmed = 0
+    progress = Progress(len(again))
+    for outcome in run_jobs(execute, again, workers=workers, wall_limit_s=EPISODE_WALL_LIMIT_S):
+        job: EpisodeJob = outcome.job
+        stored = rows[job.key]
+        progress.update(job, outcome.value if outcome.ok else error_row(job, str(outcome.value).splitlines()[0]))
+        if not outcome.ok or not outcome.value.get("video_frames") or outcome.value["outcome"] != stored["outcome"]:
+            got = outcome.value["outcome"] if outcome.ok else str(outcome.value).splitlines()[0]
+            print(f"  {job.world_name} {job.planner} seed {job.seed}: not filmed (stored {stored['outcome']}, "
+                  f"re-run {got})", file=sys.stderr)
+            continue
+        db.insert(job.key, outcome.value, {"world_file": job.world_file, "world_sha256": job.world_sha256,
+                                           "video": job.video, **versions})
+        filmed += 1
+    return filmed
+
+
+def run_compare(request: CompareRequest) -> int:
+    from testbed.reporting.report import write_report
+
+    names = list(request.planners)
+    for name in names:
+        resolve_planner(name)
+    if request.seeds < 1:
+        raise UsageError(f"--seeds must be at least 1, got {request.seeds}")
+    if request.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {request.workers}")
+    if request.video not in VIDEO_MODES:
+        raise UsageError(f"--video must be one of {', '.join(VIDEO_MODES)}")
+    check_model(request.model)
+    spec = get_robot(request.robot)
+    paths = ([resolve_world(w) for w in request.worlds] if request.worlds
+             else [bundled_worlds()[s] for s in PAPER_SCENES])
+    worlds = [load_world(p) for p in paths]
+    for world in worlds:
+        check_placement(world, spec.footprint_radius_m, spec.name)
+    params = planner_params(request.params, names)
+    out = request.out
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = make_jobs(worlds, names, params, spec.name, range(request.seeds), request.model, out, request.video)
+    started = time.monotonic()
+    with ResultsDB(out / "results.sqlite") as db:
+        before = len(db.keys() & {j.key for j in jobs})
+        print(f"{len(jobs)} episodes ({len(worlds)} worlds x {len(names)} planners x {request.seeds} seeds), "
+              f"{before} already in {out / 'results.sqlite'}; {request.workers} workers", file=sys.stderr)
+        ran = run_suite(jobs, db, workers=request.workers, progress=Progress(len(jobs)))
+        filmed = film_failures(jobs, db, request.workers) if request.video == "failures" else 0
+        print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
+              file=sys.stderr)
+        index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none")
+    wall = time.monotonic() - started
+    print(f"ran {len(ran)} episodes (+{filmed} filmed again) in {wall:.0f} s; report: {index}")
+    return 0
+
+
+def planner_params(assignments: Iterable[str], planners: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """`--param planner:name=value` for one planner, or `--param name=value` for every planner that has it."""
+    out: dict[str, list[str]] = {p: [] for p in planners}
+    for text in assignments:
+        target, _, assignment = text.partition(":") if ":" in text.split("=", 1)[0] else ("", "", text)
+        if target:
+            if target not in out:
+                raise UsageError(f"--param {text!r}: planner {target!r} is not in this comparison")
+            out[target].append(assignment)
+            continue
+        name = assignment.split("=", 1)[0].strip()
+        takers = [p for p in planners if name in {f.name for f in fields(resolve_planner(p).params_type)}]
+        if not takers:
+            raise UsageError(f"--param {text!r}: no planner in this comparison has a parameter {name!r}")
+        for p in takers:
+            out[p].append(assignment)
+    return {p: tuple(v) for p, v in out.items()}

@@ -1,0 +1,182 @@
+"""The testbed as a Gymnasium environment: `import testbed.gym`, then `gymnasium.make("testbed/Navigate-v0")`.
+
+    import gymnasium
+    import testbed.gym  # registers testbed/Navigate-v0
+
+    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact", model="pybullet")
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+Observation (a dict, float32):
+- `pose`: the robot's (x, y, yaw) in the world frame, metres and radians;
+- `goal`: the goal in the robot's frame (x ahead, y to the left), metres;
+- `obstacles`: the K nearest estimated obstacle points in the robot's frame, (K, 2), padded with
+  zeros; `obstacle_mask`: 1 where a row is a real point. In `pybullet` these come from the online
+  lidar estimate, in `pointmass` from the true obstacles (the paper's model);
+- `lidar` (with `lidar=True`, `pybullet` only): the scan's ranges, the sensor's range where no hit.
+
+Action: `(v, w)`, linear m/s in [0, top speed] and angular rad/s within the robot's yaw-rate limit.
+In `pybullet` the wheel motors are driven as in every episode; in `pointmass` the particle moves
+by unicycle kinematics over the 0.2 m-step time.
+
+Reward: progress towards the goal in metres each step (previous distance minus current), plus
+`goal_reward` (10) on reaching the goal, minus `collision_penalty` (10) on a collision or on
+leaving the bounds. `terminated` (goal, collision, out of bounds) and `truncated` (the world's
+time limit) follow the testbed's own episode rules; `info["outcome"]` says which.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from planners.base import Command
+from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv
+from testbed.episode.runner import MAX_SEED, check_model
+from testbed.errors import UsageError
+from testbed.scenario.library import resolve_world
+from testbed.scenario.robots import RobotSpec, get_robot
+from testbed.scenario.shapes import check_placement
+from testbed.scenario.world import World, load_world
+
+ENV_ID = "testbed/Navigate-v0"
+
+
+class NavigateEnv(gymnasium.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, world: str | World = "fig5a", robot: str = "husky", model: str = "pybullet", *,
+                 nearest_obstacles: int = 16, lidar: bool = False, goal_reward: float = 10.0,
+                 collision_penalty: float = 10.0, render_mode: str | None = None) -> None:
+        check_model(model)
+        if render_mode not in (None, "rgb_array"):
+            raise UsageError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        if lidar and model != "pybullet":
+            raise UsageError("lidar=True needs model='pybullet' (the particle has no sensor)")
+        if nearest_obstacles < 1:
+            raise UsageError(f"nearest_obstacles must be at least 1, got {nearest_obstacles}")
+        self.world = world if isinstance(world, World) else load_world(resolve_world(world))
+        self.robot_spec: RobotSpec = get_robot(robot)
+        check_placement(self.world, self.robot_spec.footprint_radius_m, self.robot_spec.name)
+        self.model = model
+        self.k = nearest_obstacles
+        self.lidar = lidar
+        self.goal_reward = goal_reward
+        self.collision_penalty = collision_penalty
+        self.render_mode = render_mode
+        self._inner: Env = (PhysicsEnv(self.world, self.robot_spec) if model == "pybullet"
+                            else PointMassEnv(self.world, self.robot_spec, kinematics="unicycle"))
+        s = self.robot_spec
+        self._action_low = np.array([0.0, -s.max_yaw_rate_rad_s], np.float32)
+        self._action_high = np.array([s.max_speed_m_s, s.max_yaw_rate_rad_s], np.float32)
+        self.action_space = spaces.Box(self._action_low, self._action_high, dtype=np.float32)
+        xmin, ymin, xmax, ymax = self.world.bounds
+        reach = math.hypot(xmax - xmin, ymax - ymin) + s.lidar.range_m  # no point seen or held lies further off
+        observation: dict[str, spaces.Space] = {
+            "pose": spaces.Box(np.array([xmin - reach, ymin - reach, -math.pi], np.float32),
+                               np.array([xmax + reach, ymax + reach, math.pi], np.float32), dtype=np.float32),
+            "goal": spaces.Box(-reach, reach, (2,), np.float32),
+            "obstacles": spaces.Box(-reach, reach, (self.k, 2), np.float32),
+            "obstacle_mask": spaces.MultiBinary(self.k),
+        }
+        if lidar:
+            observation["lidar"] = spaces.Box(0.0, s.lidar.range_m, (s.lidar.ray_count,), np.float32)
+        self.observation_space = spaces.Dict(observation)
+        self._distance = math.inf
+        self._renderer: Any = None
+        self._last_obs: Any = None
+        self._last_info: dict[str, Any] = {}
+
+    # --- the Gymnasium interface --------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, MAX_SEED))  # from the seeded generator: reproducible
+        obs, info = self._inner.reset(episode_seed)
+        self._distance = self._goal_distance(obs.position_m)
+        self._last_obs, self._last_info = obs, info
+        return self._observation(obs, info), {"outcome": None, "episode_seed": episode_seed}
+
+    def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
+        a = np.asarray(action, dtype=float).reshape(2)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        low, high = self._action_low, self._action_high
+        v, w = float(np.clip(a[0], low[0], high[0])), float(np.clip(a[1], low[1], high[1]))
+        obs, terminated, truncated, info = self._inner.step(Command(np.zeros(2), v, w))
+        distance = self._goal_distance(obs.position_m)
+        reward = self._distance - distance
+        self._distance = distance
+        outcome = info.get("outcome")
+        if outcome == "goal":
+            reward += self.goal_reward
+        elif outcome in ("collision", "out_of_bounds"):
+            reward -= self.collision_penalty
+        self._last_obs, self._last_info = obs, info
+        return self._observation(obs, info), float(reward), bool(terminated), bool(truncated), {"outcome": outcome}
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from testbed.reporting.topdown import TopDownRenderer
+
+        if self._renderer is None:
+            self._renderer = TopDownRenderer(self.world)
+        obs = self._last_obs
+        if obs is None:
+            pose = (*self.world.start, self.world.start_yaw)
+        else:
+            pose = (float(obs.position_m[0]), float(obs.position_m[1]), obs.yaw_rad)
+        trajectory = self._inner.trajectory()
+        inner: Any = self._inner
+        estimate = inner.map.circles() if isinstance(inner, PhysicsEnv) else None
+        return self._renderer.frame(pose, self.robot_spec.footprint_radius_m,
+                                    trail=trajectory[:, 1:3] if len(trajectory) > 1 else None,
+                                    hits=self._last_info.get("hits"), estimate=estimate,
+                                    text=f"t={self._inner.time_s:5.1f}s")
+
+    def close(self) -> None:
+        self._inner.close()
+
+    # --- observation --------------------------------------------------------------------
+
+    def _goal_distance(self, position: np.ndarray) -> float:
+        return float(np.linalg.norm(np.asarray(self.world.goal) - position))
+
+    def _to_robot_frame(self, points: np.ndarray, position: np.ndarray, yaw: float) -> np.ndarray:
+        c, s = math.cos(yaw), math.sin(yaw)
+        rel = np.asarray(points, dtype=float).reshape(-1, 2) - position
+        return np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+
+    def _observation(self, obs: Any, info: dict[str, Any]) -> dict[str, np.ndarray]:
+        position, yaw = np.asarray(obs.position_m, dtype=float), float(obs.yaw_rad)
+        wrapped_yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
+        points = np.asarray(obs.obstacle_points_m, dtype=float).reshape(-1, 2)
+        nearest = points[np.argsort(np.linalg.norm(points - position, axis=1), kind="stable")[:self.k]]
+        obstacles = np.zeros((self.k, 2), np.float32)
+        mask = np.zeros(self.k, np.int8)
+        obstacles[:len(nearest)] = self._to_robot_frame(nearest, position, yaw)
+        mask[:len(nearest)] = 1
+        out = {
+            "pose": np.array([position[0], position[1], wrapped_yaw], np.float32),
+            "goal": self._to_robot_frame(np.asarray(self.world.goal), position, yaw)[0].astype(np.float32),
+            "obstacles": obstacles,
+            "obstacle_mask": mask,
+        }
+        if self.lidar:
+            ranges = np.asarray(info.get("ranges_m", np.zeros(0)), dtype=float)
+            out["lidar"] = np.where(np.isfinite(ranges), ranges, self.robot_spec.lidar.range_m).astype(np.float32)
+        return out
+
+
+def register() -> None:
+    """Register `testbed/Navigate-v0` with Gymnasium (once)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="testbed.gym:NavigateEnv")
+
+
+register()  # importing this module is how Gymnasium users ask for the registration

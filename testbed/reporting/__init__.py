@@ -1,0 +1,1 @@
+"""What people look at: plots, videos and the HTML report."""

@@ -1,0 +1,158 @@
+"""Worlds are plain YAML files, one scenario each, loaded into frozen dataclasses.
+
+Every problem is reported as a WorldError naming the file, the field path
+(`obstacles[3].radius`) and what is wrong. Units: metres and radians.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from testbed.errors import WorldError
+from testbed.scenario.checks import Checker, kind_of, short
+from testbed.scenario.obstacles import Obstacle, parse_obstacle
+
+DEFAULT_GOAL_TOLERANCE_M = 0.3
+DEFAULT_TIME_LIMIT_S = 120.0
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]+")
+
+
+@dataclass(frozen=True)
+class World:
+    name: str
+    description: str
+    bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
+    start: tuple[float, float]
+    start_yaw: float
+    goal: tuple[float, float]
+    goal_tolerance: float
+    time_limit_s: float
+    obstacles: tuple[Obstacle, ...]
+    source: Path
+    content_sha256: str  # of the file and every URDF it names: the identity of the scenario
+
+    def inside_bounds(self, x: float, y: float) -> bool:
+        xmin, ymin, xmax, ymax = self.bounds
+        return xmin <= x <= xmax and ymin <= y <= ymax
+
+
+# --- YAML with duplicate keys refused -------------------------------------------------
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys and reads 1e3 as a number (YAML 1.2 floats)."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # '<<' merge keys are resolved by SafeLoader itself
+        if not isinstance(key_node, yaml.ScalarNode):
+            raise yaml.constructor.ConstructorError(None, None, "a key must be a plain name", key_node.start_mark)
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _parse_yaml(source: Path, text: str) -> Any:
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # SafeLoader underneath: no arbitrary objects
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown line"
+        problem = exc.problem or exc.context or "malformed YAML"
+        raise WorldError(source, "", f"YAML syntax error at {line}: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise WorldError(source, "", f"YAML error: {exc}") from None
+    except RecursionError:
+        raise WorldError(source, "", "YAML is nested too deeply") from None
+
+
+# --- the world --------------------------------------------------------------------------
+
+_REQUIRED = {"name", "bounds", "start", "goal", "obstacles"}
+_OPTIONAL = {"description", "start_yaw", "goal_tolerance", "time_limit_s"}
+
+
+def load_world(path: Path | str) -> World:
+    """Read and validate a world file. Placement against a robot: `check_placement`."""
+    source = Path(path)
+    try:
+        special = source.exists() and not source.is_dir() and not source.is_file()
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
+    if special:
+        raise WorldError(source, "", "is not a regular file")
+    try:
+        data = source.read_bytes()
+    except FileNotFoundError:
+        raise WorldError(source, "", "no such world file") from None
+    except IsADirectoryError:
+        raise WorldError(source, "", "is a folder, not a world file") from None
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise WorldError(source, "", "is not UTF-8 text") from None
+    raw = _parse_yaml(source, text)
+    c = Checker(source)
+    c.mapping(raw, "", _REQUIRED, _OPTIONAL)
+
+    name = c.text(raw["name"], "name")
+    if not NAME_PATTERN.fullmatch(name):
+        c.fail("name", f"{short(name)} may hold only ASCII letters, digits, '-' and '_'")
+    description = c.text(raw.get("description", ""), "description").strip()
+    bounds = c.vector(raw["bounds"], "bounds", 4)
+    if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+        c.fail("bounds", f"must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax, got {list(bounds)}")
+    start = c.vector(raw["start"], "start", 2)
+    goal = c.vector(raw["goal"], "goal", 2)
+    for field, point in (("start", start), ("goal", goal)):
+        if not (bounds[0] <= point[0] <= bounds[2] and bounds[1] <= point[1] <= bounds[3]):
+            c.fail(field, f"{list(point)} lies outside the bounds {list(bounds)}")
+    if math.dist(start, goal) == 0:
+        c.fail("goal", "is the same point as the start")
+    if "start_yaw" in raw:
+        start_yaw = c.number(raw["start_yaw"], "start_yaw")
+    else:
+        start_yaw = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    goal_tolerance = c.number(raw.get("goal_tolerance", DEFAULT_GOAL_TOLERANCE_M), "goal_tolerance", positive=True)
+    time_limit_s = c.number(raw.get("time_limit_s", DEFAULT_TIME_LIMIT_S), "time_limit_s", positive=True)
+    if math.dist(start, goal) <= goal_tolerance:
+        c.fail("goal_tolerance", f"{goal_tolerance} m: the start is already within it of the goal")
+
+    if not isinstance(raw["obstacles"], list):
+        c.fail("obstacles", f"must be a list (may be empty: []), got {kind_of(raw['obstacles'])}")
+    folder = source.parent
+    obstacles = tuple(parse_obstacle(c, o, f"obstacles[{i}]", folder) for i, o in enumerate(raw["obstacles"]))
+
+    digest = hashlib.sha256(data)
+    for i, o in enumerate(obstacles):
+        try:
+            digest.update(o.identity_bytes())
+        except OSError as exc:
+            c.fail(f"obstacles[{i}]", f"cannot be read: {exc.strerror}")
+    return World(
+        name=name, description=description, bounds=bounds,  # type: ignore[arg-type]
+        start=start, start_yaw=start_yaw, goal=goal, goal_tolerance=goal_tolerance,  # type: ignore[arg-type]
+        time_limit_s=time_limit_s, obstacles=obstacles, source=source, content_sha256=digest.hexdigest(),
+    )

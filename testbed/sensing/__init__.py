@@ -1,0 +1,1 @@
+"""From lidar scans to the obstacle estimate a controller sees."""

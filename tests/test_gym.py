@@ -1,0 +1,71 @@
+"""The Gymnasium environment: registered, conformant in both models, reproducible, rendered."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import testbed.gym  # noqa: F401 - registers testbed/Navigate-v0
+from testbed.errors import UsageError
+
+
+@pytest.mark.parametrize("model", ["pointmass", "pybullet"])
+def test_check_env_passes(model):
+    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact", model=model,
+                         render_mode="rgb_array", lidar=model == "pybullet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Gymnasium's advice to normalise the (v, w) action box
+        check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+def _rollout(env, seed: int, steps: int = 30) -> list[np.ndarray]:
+    obs, _ = env.reset(seed=seed)
+    seen = [obs["pose"].copy()]
+    action = np.array([0.8, 0.3], np.float32)
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(action)
+        seen.append(np.concatenate([obs["pose"], [reward]]))
+        if terminated or truncated:
+            break
+    return seen
+
+
+def test_reset_with_a_seed_is_reproducible_in_pybullet():
+    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact")
+    a, b = _rollout(env, seed=5), _rollout(env, seed=5)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    env.close()
+
+
+def test_observation_is_in_the_robot_frame_and_reward_is_progress():
+    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="husky", model="pointmass")
+    obs, _ = env.reset(seed=0)
+    world = env.unwrapped.world
+    yaw = world.start_yaw
+    dx, dy = np.subtract(world.goal, world.start)
+    ahead = np.cos(yaw) * dx + np.sin(yaw) * dy
+    assert obs["goal"][0] == pytest.approx(ahead, rel=1e-5) and abs(obs["goal"][1]) < 1e-4
+    assert obs["obstacle_mask"].sum() == 1  # fig5a has one obstacle, the rest is padding
+    _, reward, *_ = env.step(np.array([1.0, 0.0], np.float32))
+    assert reward == pytest.approx(0.2, rel=1e-6)  # straight at the goal: 0.2 m nearer in one step
+    env.close()
+
+
+def test_render_returns_rgb_frames():
+    env = gymnasium.make("testbed/Navigate-v0", world="fig1a", model="pointmass", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    env.close()
+
+
+def test_bad_arguments_are_usage_errors():
+    with pytest.raises(UsageError, match="lidar=True needs"):
+        gymnasium.make("testbed/Navigate-v0", model="pointmass", lidar=True)
+    with pytest.raises(UsageError, match="unknown model"):
+        gymnasium.make("testbed/Navigate-v0", model="gazebo")

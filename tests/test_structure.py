@@ -1,0 +1,370 @@
+"""The project's shape: no import cycles, types and metrics declared once, plugins, discovery."""
+
+from __future__ import annotations
+
+import ast
+import json
+import sqlite3
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from planners.geometry import Circle, GrownShape, Rectangle
+from testbed.cli import main
+from testbed.evaluation.metrics import METRICS, EpisodeRecord, compute_metrics, metric_names
+from testbed.experiments.store import ResultsDB
+from testbed.scenario.obstacles import obstacle_types
+from testbed.scenario.shapes import world_shapes
+from testbed.scenario.world import load_world
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, modules: set[str]) -> set[str]:
+    """Project modules a file imports, at the top or inside functions (`from a import b` may name a module)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        else:
+            continue
+        for name in names:
+            while name and name not in modules:
+                name = name.rpartition(".")[0]
+            if name:
+                found.add(name)
+    return found
+
+
+def test_no_import_cycles():
+    files = [p for top in ("testbed", "planners") for p in (REPO / top).rglob("*.py")]
+    modules = {_module_name(p): p for p in files}
+    graph = {m: _imports(p, set(modules)) - {m} for m, p in modules.items()}
+    # Tarjan's strongly connected components: any component of more than one module is a cycle.
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    assert len(modules) > 30 and cycles == []
+
+
+def test_the_cycle_finder_finds_a_cycle(tmp_path):
+    (tmp_path / "a.py").write_text("def f():\n    from b import g\n")
+    (tmp_path / "b.py").write_text("import a\n")
+    modules = {"a", "b"}
+    assert _imports(tmp_path / "a.py", modules) == {"b"} and _imports(tmp_path / "b.py", modules) == {"a"}
+
+
+# --- obstacle types -------------------------------------------------------------------------
+
+ALL_TYPES = """
+name: every-type
+bounds: [-1, -3, 12, 3]
+start: [0, 0]
+goal: [10, 0]
+obstacles:
+  - {type: cylinder, xy: [3, 1.5], radius: 0.4}
+  - {type: box, xy: [6, -1.5], size: [1.0, 0.6], yaw: 0.5}
+  - {type: urdf, path: crate.urdf, xy: [8, 1.8], yaw: 0.3}
+"""
+
+CRATE = """<?xml version="1.0"?>
+<robot name="crate"><link name="body">
+<inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+<collision><origin xyz="0 0 0.25"/><geometry><box size="0.6 0.4 0.5"/></geometry></collision>
+</link></robot>
+"""
+
+
+@pytest.fixture
+def every_type_world(tmp_path):
+    (tmp_path / "crate.urdf").write_text(CRATE)
+    path = tmp_path / "every.yaml"
+    path.write_text(ALL_TYPES)
+    return load_world(path)
+
+
+def test_every_obstacle_type_declares_each_part_once(every_type_world):
+    types = obstacle_types()
+    assert sorted(types) == ["box", "cylinder", "urdf"]
+    for obstacle in every_type_world.obstacles:
+        cls = types.get(obstacle.kind)
+        assert isinstance(obstacle, cls)
+        assert Path(obstacle.urdf_path()).is_file()
+        assert obstacle.to_data()["type"] == obstacle.kind
+    shapes = world_shapes(every_type_world)
+    assert shapes[0] == Circle((3.0, 1.5), 0.4)
+    assert shapes[1] == Rectangle((6.0, -1.5), (0.5, 0.3), 0.5)
+    assert isinstance(shapes[2], Rectangle) and shapes[2].half_extents == pytest.approx((0.3, 0.2), abs=2e-3)  # AABB margin
+
+
+def test_to_data_writes_a_world_that_loads_back_the_same(every_type_world, tmp_path):
+    import yaml
+
+    data = {"name": "again", "bounds": list(every_type_world.bounds), "start": list(every_type_world.start),
+            "goal": list(every_type_world.goal), "obstacles": [o.to_data() for o in every_type_world.obstacles]}
+    path = tmp_path / "again.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert load_world(path).obstacles == every_type_world.obstacles
+
+
+def test_outlines_lie_on_the_shapes_boundaries():
+    from planners.geometry import signed_distance
+
+    for shape in (Circle((1.0, 2.0), 0.5), Rectangle((0.0, 0.0), (1.0, 0.4), 0.7)):
+        assert np.max(np.abs(signed_distance(shape, shape.outline()))) < 1e-12
+        grown = GrownShape(shape, 0.3)
+        assert np.max(np.abs(grown.signed_distance(grown.outline()))) < 1e-12
+
+
+def test_every_consumer_takes_every_type(every_type_world, tmp_path):
+    """The point-mass model, the plots, the top-down view and an episode in PyBullet, on one world of each type."""
+    from testbed.episode.runner import run_episode
+    from testbed.reporting import plots
+    from testbed.reporting.topdown import TopDownRenderer
+
+    result = run_episode(every_type_world, "apf-tangential", robot="compact", model="pointmass")
+    assert result.outcome == "goal"
+    fig, ax = plots.figure()
+    plots.draw_world(ax, every_type_world, 0.34)
+    plots.save(fig, tmp_path / "world.png")
+    frame = TopDownRenderer(every_type_world).frame((0.0, 0.0, 0.0), 0.34)
+    assert frame.shape == (480, 640, 3) and (frame < 128).any()
+
+
+# --- metrics --------------------------------------------------------------------------------
+
+
+def _record(**overrides) -> EpisodeRecord:
+    trajectory = np.array([[0.0, 0, 0, 0], [1.0, 3, 0, 0], [2.0, 3, 4, 0]])
+    values = dict(outcome="goal", trajectory=trajectory, time_s=2.0, collisions=0, min_clearance_m=0.5,
+                  optimal_length_m=5.0, step_ms=[1.0, 3.0], estimate_ms=[2.0], estimation_errors_m=[0.1, 0.3],
+                  planning_time_s=0.25, wall_time_s=1.5)
+    values.update(overrides)
+    return EpisodeRecord(**values)
+
+
+def test_metrics_from_a_hand_made_record():
+    m = compute_metrics(_record())
+    assert set(m) == set(metric_names())
+    assert m["path_length_m"] == pytest.approx(7.0) and m["length_ratio"] == pytest.approx(1.4)
+    assert m["steps"] == 2 and m["mean_speed_m_s"] == pytest.approx(3.5)
+    assert m["mean_step_ms"] == 2.0 and m["max_step_ms"] == 3.0
+    assert m["estimation_error_mean_m"] == pytest.approx(0.2) and m["obstacles_seen"] == 2
+    failed = compute_metrics(_record(outcome="collision", optimal_length_m=float("inf")))
+    assert failed["length_ratio"] is None and failed["optimal_length_m"] is None
+
+
+def test_the_metrics_table_drives_json_store_and_export(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "testbed", "run", "fig5a", "--model", "pointmass", "--json"],
+                         capture_output=True, text=True, cwd=REPO, check=True)
+    data = json.loads(out.stdout)
+    assert all(name in data for name in metric_names())
+    with ResultsDB(tmp_path / "results.sqlite") as db:
+        columns = {row[1] for row in db.conn.execute("PRAGMA table_info(episodes)")}
+    assert set(metric_names()) <= columns
+    assert {"numpy_version", "opencv_version", "pybullet_version", "ompl_version"} <= columns
+    report_columns = [m.report for m in METRICS if m.report]
+    assert "median length ratio" in report_columns
+
+
+OLD_SCHEMA = """CREATE TABLE episodes (key TEXT PRIMARY KEY, world_file TEXT, world_sha256 TEXT, project_version TEXT,
+pybullet_version TEXT, ompl_version TEXT, video TEXT, created_at TEXT, world, planner, robot, seed, model, outcome,
+success, message, time_s, steps, path_length_m, optimal_length_m, length_ratio, min_clearance_m, collisions,
+mean_speed_m_s, mean_abs_curvature_per_m, heading_change_rad_per_m, mean_step_ms, max_step_ms, mean_estimate_ms,
+estimation_error_mean_m, estimation_error_max_m, obstacles_seen, planning_time_s, wall_time_s, params, planner_stats,
+trajectory BLOB, global_path BLOB, video_frames, render_s);
+CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT);
+INSERT INTO meta VALUES ('schema_version', '1');
+INSERT INTO episodes (key, world, planner, robot, seed, model, outcome, success, message, time_s, params,
+planner_stats) VALUES ('k-old', 'fig5a', 'apf', 'husky', 0, 'pointmass', 'goal', 1, '', 13.6, '{}', '{}');
+"""
+
+
+def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_path):
+    """The schema of the paper-suite release (before numpy/opencv versions): columns are added, rows kept."""
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as conn:
+        conn.executescript(OLD_SCHEMA)
+    with ResultsDB(path) as db:
+        assert set(db.added_columns) == {"numpy_version", "opencv_version"}
+        assert db.keys() == {"k-old"}
+        assert next(db.rows())["time_s"] == 13.6
+        db.insert("k-new", {"world": "fig5a", "outcome": "goal", "success": True, "time_s": 1.0, "params": {},
+                            "planner_stats": {}}, {"numpy_version": "2"})
+    with ResultsDB(path) as db:
+        assert db.added_columns == [] and db.keys() == {"k-old", "k-new"}
+
+
+# --- discovery and plugins ------------------------------------------------------------------
+
+
+def test_planners_robots_and_version(capsys):
+    assert main(["planners", "--json"]) == 0
+    listed = {p["name"]: p for p in json.loads(capsys.readouterr().out)}
+    assert {"apf", "apf-improved", "apf-tangential", "rrtstar"} <= set(listed)
+    assert listed["apf-tangential"]["params"]["rho_0_m"] == 1.5 and listed["rrtstar"]["uses_map"]
+    assert main(["robots"]) == 0
+    assert "compact" in capsys.readouterr().out
+    assert main(["--version"]) == 0
+    from testbed import __version__
+
+    assert capsys.readouterr().out.strip() == f"testbed {__version__}"
+    assert main(["run", "--help"]) == 0
+    help_text = capsys.readouterr().out
+    assert "apf-tangential" in help_text and "husky, compact" in help_text and "default" in help_text
+
+
+PLUGIN = '''
+from dataclasses import dataclass
+from planners.base import Command, Planner, PlannerEntry
+import numpy as np
+
+@dataclass(frozen=True)
+class P:
+    speed: float = 0.5
+
+class Straight(Planner):
+    def act(self, obs):
+        d = np.asarray(self.task.goal_m) - obs.position_m
+        return Command(d / np.linalg.norm(d), self.params.speed, 0.0)
+
+def entries():
+    return [PlannerEntry(NAME, "drives straight at the goal", P, Straight, False)]
+'''
+
+
+def _plugin_site(tmp_path: Path, name: str) -> Path:
+    """A folder with a plugin module and an installed distribution's metadata naming it as an entry point."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "my_plugin.py").write_text(textwrap.dedent(PLUGIN).replace("NAME", repr(name)))
+    info = site / "my_plugin-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-plugin\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[testbed.planners]\nstraight = my_plugin\n")
+    return site
+
+
+def _testbed(site: Path, *argv: str, env_modules: str = "") -> subprocess.CompletedProcess:
+    import os
+
+    env = dict(os.environ, PYTHONPATH=str(site), TESTBED_PLANNER_MODULES=env_modules)
+    return subprocess.run([sys.executable, "-m", "testbed", *argv], capture_output=True, text=True, cwd=REPO, env=env)
+
+
+def test_a_planner_plugin_through_an_entry_point(tmp_path):
+    site = _plugin_site(tmp_path, "straight")
+    listed = _testbed(site, "planners")
+    assert listed.returncode == 0 and "straight: drives straight at the goal" in listed.stdout
+    run = _testbed(site, "run", "fig2", "--planner", "straight", "--model", "pointmass", "--param", "speed=0.7",
+                   "--json")
+    assert run.returncode in (0, 1), run.stderr
+    assert json.loads(run.stdout)["params"] == {"speed": 0.7}
+
+
+@pytest.mark.parametrize("name, problem", [("apf", "is a built-in planner's"), ("Bad Name!", "must be 1-40 of")])
+def test_plugin_names_are_validated(tmp_path, name, problem):
+    proc = _testbed(_plugin_site(tmp_path, name), "planners")
+    assert proc.returncode == 2 and problem in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_missing_plugin_module_is_one_line(tmp_path):
+    site = tmp_path / "empty"
+    site.mkdir()
+    proc = _testbed(site, "run", "fig2", env_modules="no_such_module")
+    assert proc.returncode == 2 and "no_such_module" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# --- the env contract and its wrappers ------------------------------------------------------
+
+
+def _pointmass_env(world_name: str = "fig5a"):
+    from testbed.episode.envs import PointMassEnv
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.robots import get_robot
+
+    return PointMassEnv(load_world(bundled_worlds()[world_name]), get_robot("husky"))
+
+
+def test_reset_and_step_follow_gymnasium_shapes():
+    from planners.base import Command
+
+    env = _pointmass_env()
+    obs, info = env.reset(seed=3)
+    assert isinstance(info, dict) and obs.position_m.tolist() == list(env.world.start)
+    obs, terminated, truncated, info = env.step(Command(np.array([1.0, 0.0]), 1.0, 0.0))
+    assert not terminated and not truncated and info["outcome"] is None
+    assert obs.position_m[0] == pytest.approx(env.world.start[0] + 0.2)
+
+
+def test_stuck_limit_ends_a_vanishing_force_at_once_and_no_progress_after_its_window():
+    from planners.base import Command
+    from testbed.episode.wrappers import StuckLimit
+
+    env = StuckLimit(_pointmass_env())
+    env.reset(seed=0)
+    obs, terminated, truncated, info = env.step(Command(np.zeros(2), 0.0, 0.0))
+    assert (terminated, truncated, info["outcome"]) == (False, True, "stuck") and "vanishing" in info["message"]
+    assert env.time_s == 0.0  # the inner env was never stepped
+
+    env.reset(seed=0)
+    steps = 0
+    while True:  # back and forth: the particle moves but never gets nearer the goal
+        steps += 1
+        direction = np.array([0.0, 1.0]) if steps % 2 else np.array([0.0, -1.0])
+        _, terminated, truncated, info = env.step(Command(direction, 1.0, 0.0))
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "stuck" and steps == 26  # the window is 25 steps; the 26th passes it
+
+
+def test_wall_time_limit_is_a_wrapper():
+    from planners.base import Command
+    from testbed.episode.wrappers import WallTimeLimit
+
+    env = WallTimeLimit(_pointmass_env(), limit_s=0.0, started=0.0)
+    env.reset(seed=0)
+    _, terminated, truncated, info = env.step(Command(np.array([1.0, 0.0]), 1.0, 0.0))
+    assert truncated and info["outcome"] == "error" and "wall-time limit" in info["message"]
+
+
+def test_planner_stats_is_on_the_base_class():
+    from planners.apf import ApfParams, ClassicApf
+    from planners.base import Planner
+
+    assert Planner.stats is ClassicApf.stats and ClassicApf(ApfParams()).stats() == {}

@@ -1,0 +1,1 @@
+"""The bundled world files: package data of `testbed.worlds` (this folder, mapped in pyproject.toml)."""
