@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup browser test compare clean
+.PHONY: setup browser test compare barn clean
 
 setup: $(STAMP)
 
@@ -29,5 +29,9 @@ test: setup browser
 compare: setup
 	$(BIN)/testbed compare --out reports/compare
 
+# Every planner on BARN's 50 test worlds, the compact (Jackal-sized) robot, one seed, no video.
+barn: setup
+	$(BIN)/testbed compare --suite barn-test --robot compact --seeds 1 --video none --out reports/barn
+
 clean:
-	rm -rf $(VENV) reports/compare reports/paper
+	rm -rf $(VENV) reports/compare reports/paper reports/barn

@@ -51,12 +51,17 @@ def _format_value(value: object) -> str:
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
-    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.library import bundled_worlds, resolve_world, suite_registry, suite_worlds
     from testbed.scenario.world import load_world
 
-    for name, path in bundled_worlds().items():
-        world = load_world(path)
-        print(f"{name:10s} {world.description}")
+    if args.suite is None:
+        for name, path in bundled_worlds().items():
+            print(f"{name:10s} {load_world(path).description}")
+        print("suites (testbed worlds --suite NAME, testbed compare --suite NAME): " + ", ".join(suite_registry()))
+        return 0
+    for reference in suite_worlds(args.suite):
+        world = load_world(resolve_world(reference))
+        print(f"{reference:10s} {world.description}")
     return 0
 
 
@@ -112,9 +117,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from testbed.experiments.compare import DEFAULT_PLANNERS, CompareRequest, run_compare
+    from testbed.scenario.library import suite_worlds
 
     planners = tuple(n.strip() for n in args.planners.split(",")) if args.planners else DEFAULT_PLANNERS
-    request = CompareRequest(worlds=tuple(args.worlds), planners=planners, robot=args.robot, seeds=args.seeds,
+    worlds = tuple(args.worlds)
+    if args.suite is not None:
+        worlds += tuple(suite_worlds(args.suite))
+    request = CompareRequest(worlds=worlds, planners=planners, robot=args.robot, seeds=args.seeds,
                              workers=args.workers, model=args.model, params=tuple(args.param), out=args.out,
                              video=args.video)
     return run_compare(request)
@@ -143,6 +152,40 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     reproduction = Reproduction(args.out, args.robot, args.seeds)
     reproduction.run(args.workers)
     print(f"report: {reproduction.write()}")
+    return 0
+
+
+def _point(text: str | None, option: str) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{option} {text!r}: expected X,Y (two numbers, e.g. -2.25,3)") from None
+    if not all(map(lambda v: abs(v) < 1e6, (x, y))):
+        raise UsageError(f"{option} {text!r}: expected finite numbers below 1e6 in magnitude")
+    return x, y
+
+
+def cmd_import_sdf(args: argparse.Namespace) -> int:
+    from testbed.scenario.sdf import import_sdf
+
+    start, goal = _point(args.start, "--start"), _point(args.goal, "--goal")
+    if args.barn and (start or goal):
+        raise UsageError("--barn sets BARN's start and goal: give either --barn or --start and --goal")
+    if not args.barn and (start is None or goal is None):
+        raise UsageError("give --barn (BARN's start, goal and rules) or both --start X,Y and --goal X,Y")
+    out = import_sdf(Path(args.file), Path(args.out), barn=args.barn, start=start, goal=goal)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from testbed.scenario.generators import generate
+
+    paths = generate(args.kind, args.count, args.seed, args.robot, Path(args.out), tuple(args.param))
+    print(f"wrote {len(paths)} {args.kind} worlds to {args.out} (seed {args.seed}, robot {args.robot})")
     return 0
 
 
@@ -215,7 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"testbed {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("worlds", help="list the bundled worlds")
+    from testbed.scenario.library import suite_registry
+
+    suites = suite_registry().names()
+    p = sub.add_parser("worlds", help="list the bundled worlds, or the worlds of a suite")
+    p.add_argument("--suite", default=None, choices=suites, help=f"a suite: {', '.join(suites)}")
     p.set_defaults(func=cmd_worlds)
 
     p = sub.add_parser("planners", help="list the planners with their parameters and defaults")
@@ -226,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_robots)
 
     p = sub.add_parser("run", help="run one episode", formatter_class=formatter)
-    p.add_argument("world", help="a bundled world's name or a path to a world file")
+    p.add_argument("world", help="a bundled world's name, barn:N, or a path to a world file")
     p.add_argument("--planner", default=DEFAULT_PLANNER, type=_one_of("planner", _planner_names),
                    help=f"planner: {', '.join(planners)}")
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
@@ -242,7 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report",
                        formatter_class=formatter)
-    p.add_argument("worlds", nargs="*", help="world names or files (default: the paper's scenes)")
+    p.add_argument("worlds", nargs="*", help="world names, barn:N or files (default: the paper's scenes)")
+    p.add_argument("--suite", default=None, choices=suites,
+                   help=f"add a suite's worlds: {', '.join(suites)} (no worlds and no suite: paper)")
     p.add_argument("--planners", default=None,
                    help=f"comma-separated, of: {', '.join(planners)} (default: {','.join(DEFAULT_PLANNERS)})")
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
@@ -268,6 +317,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
     p.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("import-sdf", help="a Gazebo SDF world file (static cylinders and boxes) into a world file")
+    p.add_argument("file", help="the .world / .sdf file")
+    p.add_argument("--barn", action="store_true", help="BARN's start, goal and rules (world_N.world: its index)")
+    p.add_argument("--start", metavar="X,Y", help="the start, in metres")
+    p.add_argument("--goal", metavar="X,Y", help="the goal, in metres")
+    p.add_argument("--out", required=True, metavar="FILE.yaml", help="the world file to write")
+    p.set_defaults(func=cmd_import_sdf)
+
+    from testbed.scenario.generators import describe_params, generator_registry
+
+    kinds = generator_registry().names()
+    epilog = "parameters (--param NAME=VALUE):\n" + "\n".join(
+        f"  {kind}:\n" + "\n".join(f"    {line}" for line in describe_params(kind).splitlines()) for kind in kinds)
+    p = sub.add_parser("generate", help="seeded worlds of a kind, each checked valid and solvable for the robot",
+                       epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("kind", choices=kinds, help=f"the kind of world: {', '.join(kinds)}")
+    p.add_argument("--count", type=int, default=10, help="how many worlds (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="the same seed writes byte-identical files (default 0)")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a parameter of the kind")
+    p.add_argument("--out", required=True, metavar="DIR", help="the folder to write into")
+    p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("bench", help="wall time of one episode against simulated time and bare physics",
                        formatter_class=formatter)

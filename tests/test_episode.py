@@ -37,7 +37,9 @@ def test_optimal_length_one_cylinder_is_hand_computed(write_world):
     # Robot radius 0.62 (husky): grown radius R = 1.62 at distance d = 5 from start and goal.
     # Two tangents of sqrt(d^2 - R^2) and the arc between the tangent points, R (pi - 2 acos(R/d)).
     R, d = 1.62, 5.0
-    expected = 2 * math.sqrt(d * d - R * R) + R * (math.pi - 2 * math.acos(R / d))
+    # The episode ends on the goal disc the model judges by (the particle: max(0.2 m step, 0.3 m tolerance)),
+    # reached along the last tangent, which points at the goal: that much shorter.
+    expected = 2 * math.sqrt(d * d - R * R) + R * (math.pi - 2 * math.acos(R / d)) - 0.3
     result = run_episode(world, "apf", robot="husky", model="pointmass")
     assert result.optimal_length_m == pytest.approx(expected, rel=1e-9)
 

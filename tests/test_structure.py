@@ -171,7 +171,8 @@ def test_every_consumer_takes_every_type(every_type_world, tmp_path):
 def _record(**overrides) -> EpisodeRecord:
     trajectory = np.array([[0.0, 0, 0, 0], [1.0, 3, 0, 0], [2.0, 3, 4, 0]])
     values = dict(outcome="goal", trajectory=trajectory, time_s=2.0, collisions=0, min_clearance_m=0.5,
-                  optimal_length_m=5.0, step_ms=[1.0, 3.0], estimate_ms=[2.0], estimation_errors_m=[0.1, 0.3],
+                  optimal_length_m=5.0, step_ms=[1.0, 3.0], estimate_ms=[2.0],
+                  estimation={"centre_errors_m": [0.1, 0.3], "coverage": 0.5},
                   planning_time_s=0.25, wall_time_s=1.5)
     values.update(overrides)
     return EpisodeRecord(**values)
@@ -184,8 +185,15 @@ def test_metrics_from_a_hand_made_record():
     assert m["steps"] == 2 and m["mean_speed_m_s"] == pytest.approx(3.5)
     assert m["mean_step_ms"] == 2.0 and m["max_step_ms"] == 3.0
     assert m["estimation_error_mean_m"] == pytest.approx(0.2) and m["obstacles_seen"] == 2
+    assert m["estimate_coverage"] == 0.5 and m["surface_error_mean_m"] is None
+    assert m["spl"] == pytest.approx(5.0 / 7.0) and m["barn_score"] is None
+    barn = compute_metrics(_record(benchmark_optimal_time_s=0.5))  # time 2.0 = 4 x reference: 0.5 / 2.0
+    assert barn["barn_score"] == pytest.approx(0.25)
+    fast = compute_metrics(_record(benchmark_optimal_time_s=2.0))  # faster than 2 x reference counts as 2x
+    assert fast["barn_score"] == pytest.approx(0.5)
     failed = compute_metrics(_record(outcome="collision", optimal_length_m=float("inf")))
-    assert failed["length_ratio"] is None and failed["optimal_length_m"] is None
+    assert failed["length_ratio"] is None and failed["optimal_length_m"] is None and failed["spl"] is None
+    assert compute_metrics(_record(outcome="timeout", benchmark_optimal_time_s=1.0))["barn_score"] == 0.0
 
 
 def test_the_metrics_table_drives_json_store_and_export(tmp_path):
@@ -215,12 +223,14 @@ planner_stats) VALUES ('k-old', 'fig5a', 'apf', 'husky', 0, 'pointmass', 'goal',
 
 
 def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_path):
-    """The schema of the paper-suite release (before numpy/opencv versions): columns are added, rows kept."""
+    """The schema of the paper-suite release: the columns added since are added, the rows kept."""
     path = tmp_path / "results.sqlite"
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        assert set(db.added_columns) == {"numpy_version", "opencv_version"}
+        # Since then: two version columns and five metrics (SPL, BARN's score, surface error, coverage).
+        assert set(db.added_columns) == {"numpy_version", "opencv_version", "spl", "barn_score",
+                                         "surface_error_mean_m", "surface_error_p95_m", "estimate_coverage"}
         assert db.keys() == {"k-old"}
         assert next(db.rows())["time_s"] == 13.6
         db.insert("k-new", {"world": "fig5a", "outcome": "goal", "success": True, "time_s": 1.0, "params": {},

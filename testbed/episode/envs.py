@@ -20,15 +20,17 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from planners.base import Command, Observation
-from planners.geometry import Circle, GrownSet, GrownShape, nearest_point
+from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import world_shapes
 from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap
+from testbed.sensing.quality import estimate_quality
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
+ISOLATED_M = 0.5  # a cylinder counts as isolated (its centre error means something) this far from any other obstacle
 
 
 class Transition(NamedTuple):
@@ -60,12 +62,13 @@ class Env(Protocol):
     collisions: int
     stuck_window_s: float  # the no-progress rule's window and distance, in this model's terms
     stuck_progress_m: float
+    goal_radius_m: float  # the goal is reached within this distance of it
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]: ...
     def step(self, command: Command) -> Transition: ...
     def trajectory(self) -> np.ndarray: ...  # (T, 4): time_s, x, y, yaw
     def min_clearance_m(self) -> float: ...
-    def estimation_errors_m(self) -> list[float]: ...
+    def estimation_figures(self) -> dict[str, Any]: ...  # see PhysicsEnv.estimation_figures
     def estimate_ms(self) -> list[float]: ...
     def close(self) -> None: ...
 
@@ -92,9 +95,11 @@ class PhysicsEnv(_Recording):
         self.world = world
         self.robot = robot
         self.stop_on_collision = stop_on_collision
+        self.goal_radius_m = world.goal_tolerance
         self.substeps = int(round(CONTROL_DT_S / PHYSICS_DT_S))
         self.sim: Simulation | None = None
-        circles = [s for s in world_shapes(world) if isinstance(s, Circle)]
+        self._shapes = world_shapes(world)
+        circles = [s for s in self._shapes if isinstance(s, Circle) and _isolated(s, self._shapes)]
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([c.radius for c in circles], dtype=float)
         self.time_s = 0.0
@@ -154,7 +159,7 @@ class PhysicsEnv(_Recording):
         self._in_contact = touched
         obs, info = self._observe()
         terminated, truncated, outcome = judge(
-            obs, self.world, collided=touched and self.stop_on_collision, goal_radius_m=self.world.goal_tolerance,
+            obs, self.world, collided=touched and self.stop_on_collision, goal_radius_m=self.goal_radius_m,
             out_of_time=self.time_s >= self.world.time_limit_s - 1e-9)
         info.update(outcome=outcome, touched=touched)
         return Transition(obs, terminated, truncated, info)
@@ -162,8 +167,17 @@ class PhysicsEnv(_Recording):
     def estimate_ms(self) -> list[float]:
         return list(self._estimate_ms)
 
-    def estimation_errors_m(self) -> list[float]:
-        """Per seen true cylinder: distance from its centre to the centre of its estimate."""
+    def estimation_figures(self) -> dict[str, Any]:
+        """Surface error and coverage of the estimate (testbed.sensing.quality), and `centre_errors_m`:
+        per seen isolated true cylinder, the distance from its centre to the centre of its estimate."""
+        tracks = [t.points for t in self.map.tracks]
+        figures: dict[str, Any] = estimate_quality(np.vstack(tracks) if tracks else np.zeros((0, 2)), self._shapes,
+                                                   self.trajectory()[:, 1:3] if self._rows else np.zeros((0, 2)),
+                                                   self.robot.lidar.range_m)
+        figures["centre_errors_m"] = self._centre_errors_m()
+        return figures
+
+    def _centre_errors_m(self) -> list[float]:
         errors = []
         for centre, radius, seen in zip(self._circle_centres, self._circle_radii, self._seen):
             if not seen:
@@ -206,6 +220,7 @@ class PointMassEnv(_Recording):
         self.step_m = step_m
         self.max_iterations = max_iterations
         self.kinematics = kinematics
+        self.goal_radius_m = max(step_m, world.goal_tolerance)  # the paper's particle stops within one step
         self.nominal_speed_m_s = robot.max_speed_m_s
         self.dt_s = step_m / self.nominal_speed_m_s
         self.stuck_window_s = stuck_window_steps * self.dt_s
@@ -266,18 +281,26 @@ class PointMassEnv(_Recording):
         self.collisions += int(collided)
         out_of_time = self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9
         terminated, truncated, outcome = judge(obs, self.world, collided=collided,
-                                               goal_radius_m=max(self.step_m, self.world.goal_tolerance),
+                                               goal_radius_m=self.goal_radius_m,
                                                out_of_time=out_of_time)
         return Transition(obs, terminated, truncated, {"outcome": outcome, "touched": collided})
 
     def estimate_ms(self) -> list[float]:
         return []
 
-    def estimation_errors_m(self) -> list[float]:
-        return []  # the particle knows the true obstacles
+    def estimation_figures(self) -> dict[str, Any]:
+        return {}  # the particle knows the true obstacles
 
     def close(self) -> None:
         pass
+
+
+def _isolated(circle: Circle, shapes: tuple[Shape, ...]) -> bool:
+    others = [s for s in shapes if s is not circle]
+    if not others:
+        return True
+    distances = [float(signed_distance(s, np.asarray(circle.centre))) for s in others]
+    return min(distances) - circle.radius > ISOLATED_M
 
 
 def model_registry() -> Registry[Callable[[World, RobotSpec], Env]]:

@@ -80,11 +80,12 @@ class EpisodeRecord:
     optimal_length_m: float  # inf: no path; nan: not computed
     step_ms: Sequence[float]
     estimate_ms: Sequence[float]
-    estimation_errors_m: Sequence[float]
+    estimation: Mapping[str, Any]  # the env's estimation figures (surface error, coverage, centre_errors_m)
     planning_time_s: float
     wall_time_s: float
     video_frames: int = 0
     render_s: float = 0.0
+    benchmark_optimal_time_s: float | None = None  # a benchmark world's reference time (BARN's score)
 
     @property
     def success(self) -> bool:
@@ -95,7 +96,7 @@ class EpisodeRecord:
         return self.trajectory[:, 1:3] if len(self.trajectory) else np.zeros((0, 2))
 
 
-AGGREGATES = ("median_success", "median", "max", "sum")
+AGGREGATES = ("median_success", "median", "mean", "max", "sum")
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,28 @@ def _length_ratio(r: EpisodeRecord) -> float | None:
     return path_length_m(r.xy) / optimal
 
 
+def _spl(r: EpisodeRecord) -> float | None:
+    """Success weighted by path length (Anderson et al. 2018): success x optimal / max(path, optimal)."""
+    optimal = r.optimal_length_m
+    if not math.isfinite(optimal):
+        return None
+    if not r.success:
+        return 0.0
+    return optimal / max(path_length_m(r.xy), optimal) if optimal > 0 else 1.0
+
+
+def _barn_score(r: EpisodeRecord) -> float | None:
+    """BARN's score: success x optimal_time / clip(time, 2 x optimal_time, 8 x optimal_time); at most 0.5."""
+    reference = r.benchmark_optimal_time_s
+    if reference is None:
+        return None
+    return float(r.success) * reference / float(np.clip(r.time_s, 2 * reference, 8 * reference))
+
+
+def _centre_errors(r: EpisodeRecord) -> Sequence[float]:
+    return r.estimation.get("centre_errors_m", ())
+
+
 def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if len(values) else None
 
@@ -134,10 +157,13 @@ METRICS: tuple[Metric, ...] = (
     Metric("steps", "", "control steps", lambda r: max(len(r.trajectory) - 1, 0), kind=int),
     Metric("path_length_m", "m", "length of the base's trajectory sampled at the control rate",
            lambda r: path_length_m(r.xy)),
-    Metric("optimal_length_m", "m", "shortest collision-free path for the robot's footprint radius",
+    Metric("optimal_length_m", "m", "shortest collision-free path to the goal disc for the footprint radius",
            lambda r: _finite_or_none(r.optimal_length_m)),
     Metric("length_ratio", "", "path_length_m / optimal_length_m, for successful episodes", _length_ratio,
            "median_success", "median length ratio"),
+    Metric("spl", "", "success x optimal / max(path length, optimal)", _spl, "mean", "mean SPL"),
+    Metric("barn_score", "", "BARN's score: success x optimal time / clip(time, 2x, 8x optimal time)", _barn_score,
+           "mean", "mean BARN score"),
     Metric("min_clearance_m", "m", "smallest true distance from the robot to an obstacle",
            lambda r: _finite_or_none(r.min_clearance_m), "median", "median min clearance m"),
     Metric("collisions", "", "contact events with obstacles", lambda r: r.collisions, "sum", kind=int),
@@ -147,11 +173,17 @@ METRICS: tuple[Metric, ...] = (
            lambda r: smoothness(r.xy)[0]),
     Metric("heading_change_rad_per_m", "rad/m", "total turning / length on the resampled path",
            lambda r: smoothness(r.xy)[1], "median_success", "median turning rad/m"),
-    Metric("estimation_error_mean_m", "m", "seen true cylinders: centre to the estimate's centre, mean",
-           lambda r: _mean(r.estimation_errors_m)),
-    Metric("estimation_error_max_m", "m", "seen true cylinders: centre to the estimate's centre, max",
-           lambda r: float(np.max(r.estimation_errors_m)) if len(r.estimation_errors_m) else None),
-    Metric("obstacles_seen", "", "true cylinders the lidar saw", lambda r: len(r.estimation_errors_m), kind=int),
+    Metric("surface_error_mean_m", "m", "estimated surface samples to the nearest true surface, mean",
+           lambda r: r.estimation.get("surface_error_mean_m")),
+    Metric("surface_error_p95_m", "m", "estimated surface samples to the nearest true surface, 95th percentile",
+           lambda r: r.estimation.get("surface_error_p95_m"), report="median surface error p95 m"),
+    Metric("estimate_coverage", "", "share of the true surface within sensor range (facing the robot) estimated",
+           lambda r: r.estimation.get("coverage"), report="median coverage"),
+    Metric("estimation_error_mean_m", "m", "seen isolated cylinders: centre to the estimate's centre, mean",
+           lambda r: _mean(_centre_errors(r))),
+    Metric("estimation_error_max_m", "m", "seen isolated cylinders: centre to the estimate's centre, max",
+           lambda r: float(np.max(_centre_errors(r))) if len(_centre_errors(r)) else None),
+    Metric("obstacles_seen", "", "isolated cylinders the lidar saw", lambda r: len(_centre_errors(r)), kind=int),
     Metric("planning_time_s", "s", "wall time in the planner's reset (global planning)",
            lambda r: r.planning_time_s, "median", "median planning s", timing=True),
     Metric("mean_step_ms", "ms", "planner compute per control step", lambda r: _mean(r.step_ms) or 0.0,
@@ -192,4 +224,6 @@ def aggregate(metric: Metric, rows: Sequence[Mapping[str, Any]]) -> float | None
         return max(values)
     if metric.aggregate == "sum":
         return float(sum(values))
+    if metric.aggregate == "mean":
+        return float(np.mean(values))
     return float(np.median(values))

@@ -10,17 +10,22 @@ Approximations: arcs are checked at 1 cm spacing, and the world's bounds are ign
 
 from __future__ import annotations
 
+import hashlib
 import heapq
+import json
 import math
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
 from planners.geometry import GrownSet, GrownShape
 from testbed.scenario.shapes import grown_shapes
 from testbed.scenario.world import World
+from testbed.scenario.writer import write_atomically
 
 TOLERANCE_M = 1e-6
 ARC_STEP_M = 0.01
@@ -73,18 +78,89 @@ def _bitangents(centres: np.ndarray, radii: np.ndarray):
             np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts]))
 
 
-def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence[GrownShape]) -> ShortestPath:
-    """Exact shortest path; length nan (not computed) beyond MAX_DISCS boundary discs."""
+SMALL_WORK = 200_000  # queries x discs below which plain vectorised distances beat trees and culling
+
+
+class _FreeSpace:
+    """Which points and segments keep clear of every grown obstacle.
+
+    Points: per radius class of boundary discs, a k-d tree's nearest centre (exact, in C);
+    rectangles one by one. Segments: GrownSet's exact vectorised distances.
+    """
+
+    def __init__(self, grown: Sequence[GrownShape]) -> None:
+        from scipy.spatial import cKDTree
+
+        self.obstacles = GrownSet(grown)
+        self.others = self.obstacles.others
+        centres, radii = self.obstacles.centres, self.obstacles.radii
+        self.classes = []
+        for radius in np.unique(np.round(radii, 9)):
+            members = np.abs(radii - radius) < 5e-10
+            self.classes.append((float(radii[members].min()), cKDTree(centres[members])))
+        self.brute = len(self.classes) > 32  # many different radii: trees would not pay
+
+    def points_free(self, points: np.ndarray, tolerance_m: float) -> np.ndarray:
+        if len(points) == 0:
+            return np.zeros(0, dtype=bool)
+        if self.brute or len(points) * len(self.obstacles.radii) < SMALL_WORK:
+            return self.obstacles.point_clearance(points) >= -tolerance_m
+        free = np.ones(len(points), dtype=bool)
+        for radius, tree in self.classes:
+            d, _ = tree.query(points, k=1, distance_upper_bound=radius + 1.0)  # farther: free anyway
+            free &= d - radius >= -tolerance_m
+        for g in self.others:
+            free &= g.signed_distance(points) >= -tolerance_m
+        return free
+
+    def segments_free(self, a: np.ndarray, b: np.ndarray, tolerance_m: float) -> np.ndarray:
+        """Exact. Segments with a sample point inside an obstacle are blocked (a cheap tree query);
+        the rest are tested against the discs a few at a time, dropping each segment once it is blocked."""
+        free = np.ones(len(a), dtype=bool)
+        if len(a) == 0:
+            return free
+        if len(a) * len(self.obstacles.radii) < SMALL_WORK:
+            return self.obstacles.segment_clearance(a, b) >= -tolerance_m
+        for t in (0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875):
+            alive = np.flatnonzero(free)
+            free[alive] = self.points_free(a[alive] + t * (b[alive] - a[alive]), tolerance_m)
+        centres, radii = self.obstacles.centres, self.obstacles.radii
+        for lo in range(0, len(radii), 16):
+            alive = np.flatnonzero(free)
+            if len(alive) == 0:
+                break
+            sa, ab = a[alive], b[alive] - a[alive]
+            c, r = centres[lo:lo + 16], radii[lo:lo + 16]
+            denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+            ap = c[None] - sa[:, None]  # (S, K, 2)
+            t = np.clip(np.einsum("skd,sd->sk", ap, ab) / denom[:, None], 0.0, 1.0)
+            gap = np.linalg.norm(sa[:, None] + t[..., None] * ab[:, None] - c[None], axis=2) - r[None]
+            free[alive] = np.all(gap >= -tolerance_m, axis=1)
+        for g in self.others:
+            alive = np.flatnonzero(free)
+            free[alive] = g.segment_distance(a[alive], b[alive]) >= -tolerance_m
+        return free
+
+
+def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence[GrownShape],
+                  goal_radius_m: float = 0.0) -> ShortestPath:
+    """Exact shortest path from `start` to the disc of `goal_radius_m` about `goal` (0: the point).
+
+    Length nan (not computed) beyond MAX_DISCS boundary discs, inf where there is no path.
+    """
     start_p = np.asarray(start, dtype=float)
     goal_p = np.asarray(goal, dtype=float)
-    obstacles = GrownSet(grown)
     discs = [d for g in grown for d in g.corner_discs()]
     if len(discs) > MAX_DISCS:
         return ShortestPath(math.nan, np.zeros((0, 2)))
+    if math.dist(start, goal) <= goal_radius_m:
+        return ShortestPath(0.0, np.array([start_p]))
+    space = _FreeSpace(grown)
     centres = np.array([d.centre for d in discs], dtype=float).reshape(-1, 2)
     radii = np.array([d.radius for d in discs], dtype=float)
 
-    # Candidate segments: start-goal, start/goal to each disc, disc to disc.
+    # Candidate segments: start-goal, start/goal to each disc, disc to disc. Code -1 is the start,
+    # -2 the goal point; with a goal disc the goal's tangents only make nodes, the disc is reached radially.
     seg_a, seg_b, disc_a, disc_b = [start_p[None]], [goal_p[None]], [np.array([-1])], [np.array([-2])]
     for endpoint, code in ((start_p, -1), (goal_p, -2)):
         idx, pts = _point_tangents(endpoint, centres, radii)
@@ -101,7 +177,10 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
     a, b = np.concatenate(seg_a), np.concatenate(seg_b)
     da, db = np.concatenate(disc_a), np.concatenate(disc_b)
     if grown:
-        valid = obstacles.segment_clearance(a, b) >= -TOLERANCE_M
+        # A tangent point inside another grown obstacle is on no free boundary: drop it before the costly test.
+        on_boundary = space.points_free(a, TOLERANCE_M) & space.points_free(b, TOLERANCE_M)
+        a, b, da, db = a[on_boundary], b[on_boundary], da[on_boundary], db[on_boundary]
+        valid = space.segments_free(a, b, TOLERANCE_M)
         a, b, da, db = a[valid], b[valid], da[valid], db[valid]
 
     # Nodes: 0 start, 1 goal, then every endpoint of a valid segment that lies on a disc.
@@ -120,11 +199,16 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
     lengths = np.linalg.norm(b - a, axis=1)
     edges: list[list[tuple[int, float]]] = [[] for _ in nodes]
     for i, j, w in zip(ends[0].tolist(), ends[1].tolist(), lengths.tolist()):
+        if goal_radius_m > 0 and 1 in (i, j):
+            continue  # the goal point itself is not the target: the disc is (radial edges below)
         edges[i].append((j, w))
         edges[j].append((i, w))
+    radial_end = None
+    if goal_radius_m > 0:
+        radial_end = _radial_edges(node_xy, goal_p, goal_radius_m, space, edges)
 
     # Arcs between angularly neighbouring nodes of each disc.
-    arcs = _arcs(node_xy, node_disc_arr, centres, radii, obstacles)
+    arcs = _arcs(node_xy, node_disc_arr, centres, radii, space)
     for i, j, length in zip(arcs["i"].tolist(), arcs["j"].tolist(), arcs["length"].tolist()):
         edges[i].append((j, length))
         edges[j].append((i, length))
@@ -132,10 +216,38 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
     dist, prev = _dijkstra(edges, 0, 1)
     if not math.isfinite(dist[1]):
         return ShortestPath(math.inf, np.zeros((0, 2)))
-    return ShortestPath(float(dist[1]), _waypoints(prev, dist, node_xy, arcs, centres, radii))
+    waypoints = _waypoints(prev, dist, node_xy, arcs, centres, radii)
+    if radial_end is not None:
+        waypoints[-1] = radial_end[int(prev[1])]
+    return ShortestPath(float(dist[1]), waypoints)
 
 
-def _arcs(node_xy, node_disc, centres, radii, obstacles: GrownSet) -> dict[str, np.ndarray]:
+def _radial_edges(node_xy: np.ndarray, goal: np.ndarray, radius_m: float, space: _FreeSpace,
+                  edges: list[list[tuple[int, float]]]) -> dict[int, np.ndarray]:
+    """Edges from every node (but the goal point) straight towards the goal to its disc, where free.
+
+    The nearest point of a disc from outside lies on the line to its centre, so a path that ends
+    on the disc ends with such a segment. Returns each source node's point on the disc.
+    """
+    offsets = node_xy - goal
+    distance = np.linalg.norm(offsets, axis=1)
+    candidates = np.flatnonzero(np.arange(len(node_xy)) != 1)
+    outside = distance[candidates] > radius_m
+    inside = candidates[~outside]
+    candidates = candidates[outside]
+    targets = goal + radius_m * offsets[candidates] / distance[candidates, None]
+    free = space.segments_free(node_xy[candidates], targets, TOLERANCE_M)
+    ends: dict[int, np.ndarray] = {}
+    for k, target in zip(candidates[free].tolist(), targets[free]):
+        edges[k].append((1, float(distance[k] - radius_m)))
+        ends[k] = target
+    for k in inside.tolist():  # already on the disc (a tangent point within it): reached
+        edges[k].append((1, 0.0))
+        ends[k] = node_xy[k]
+    return ends
+
+
+def _arcs(node_xy, node_disc, centres, radii, space: _FreeSpace) -> dict[str, np.ndarray]:
     on = np.flatnonzero(node_disc >= 0)
     empty = {k: np.zeros(0, dtype=int if k in "ij" else float) for k in ("i", "j", "disc", "a0", "sweep", "length")}
     if len(on) < 2:
@@ -154,12 +266,12 @@ def _arcs(node_xy, node_disc, centres, radii, obstacles: GrownSet) -> dict[str, 
     i, j = on[keep], on[nxt[keep]]
     d, a0 = disc[keep], angle[keep]
     sweep = (angle[nxt[keep]] - a0) % (2 * math.pi)
-    free = _arcs_free(centres[d], radii[d], a0, sweep, obstacles)
+    free = _arcs_free(centres[d], radii[d], a0, sweep, space)
     return {"i": i[free], "j": j[free], "disc": d[free], "a0": a0[free], "sweep": sweep[free],
             "length": (radii[d] * sweep)[free]}
 
 
-def _arcs_free(centre, radius, a0, sweep, obstacles: GrownSet) -> np.ndarray:
+def _arcs_free(centre, radius, a0, sweep, space: _FreeSpace) -> np.ndarray:
     """For each arc, whether its points (every 1 cm) stay outside every grown obstacle."""
     if len(a0) == 0:
         return np.zeros(0, bool)
@@ -168,7 +280,7 @@ def _arcs_free(centre, radius, a0, sweep, obstacles: GrownSet) -> np.ndarray:
     offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     angles = a0[owner] + sweep[owner] * offsets / (counts[owner] - 1)
     pts = centre[owner] + radius[owner, None] * np.column_stack([np.cos(angles), np.sin(angles)])
-    ok = obstacles.point_clearance(pts) >= -1e-4
+    ok = space.points_free(pts, 1e-4)
     return np.logical_and.reduceat(ok, np.cumsum(counts) - counts)
 
 
@@ -218,11 +330,31 @@ def _waypoints(prev, dist, node_xy, arcs, centres, radii) -> np.ndarray:
     return np.array(points)
 
 
+ALGORITHM_VERSION = 2  # part of the cache key: raise it when the optimum's definition changes
+
+
 @lru_cache(maxsize=128)
-def _optimal(world: World, radius_m: float) -> ShortestPath:
-    return shortest_path(world.start, world.goal, grown_shapes(world, radius_m))
+def _optimal(world: World, radius_m: float, goal_radius_m: float) -> ShortestPath:
+    key = json.dumps([world.content_sha256, radius_m, goal_radius_m, ALGORITHM_VERSION])
+    path = Path(tempfile.gettempdir()) / "testbed-optimum-cache" / (hashlib.sha256(key.encode()).hexdigest()[:24]
+                                                                   + ".json")
+    try:
+        data = json.loads(path.read_text())
+        return ShortestPath(float(data["length_m"]), np.array(data["waypoints"], dtype=float).reshape(-1, 2))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # not there yet, or unreadable: compute it again
+    result = shortest_path(world.start, world.goal, grown_shapes(world, radius_m), goal_radius_m)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps({"length_m": result.length_m if math.isfinite(result.length_m) else str(result.length_m),
+                       "waypoints": result.waypoints.tolist()})
+    write_atomically(path, text)
+    return result
 
 
-def optimal_path(world: World, footprint_radius_m: float) -> ShortestPath:
-    """Cached per world (its content hash is part of it) and footprint radius."""
-    return _optimal(world, footprint_radius_m)
+def optimal_path(world: World, footprint_radius_m: float, goal_radius_m: float = 0.0) -> ShortestPath:
+    """The optimum for a disc robot of `footprint_radius_m` to the goal disc of `goal_radius_m`.
+
+    Computed once per world content, footprint and goal radius: kept in memory per process and
+    on disk in the temp folder, so every worker and every later run reuses it.
+    """
+    return _optimal(world, float(footprint_radius_m), float(goal_radius_m))

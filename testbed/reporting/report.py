@@ -44,6 +44,48 @@ def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
     return "–" if value is None else f"{value:.{digits}f}{unit}"
 
 
+# The benchmark's published baseline on its test split (its README): ROS move_base with DWA, in Gazebo.
+BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "score": 0.1693}
+
+
+def barn_summary(rows: Sequence[dict[str, Any]]) -> dict[str, float] | None:
+    """Success, collision and timeout rates, mean score and SPL over a planner's BARN episodes."""
+    barn = [r for r in rows if r.get("barn_score") is not None]
+    if not barn:
+        return None
+    n = len(barn)
+    return {"episodes": n, "success": sum(r["success"] for r in barn) / n,
+            "collision": sum(r["outcome"] == "collision" for r in barn) / n,
+            "timeout": sum(r["outcome"] == "timeout" for r in barn) / n,
+            "other": sum(r["outcome"] not in ("goal", "collision", "timeout") for r in barn) / n,
+            "score": float(np.mean([r["barn_score"] for r in barn])),
+            "spl": float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0]))}
+
+
+def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) -> list[str]:
+    from testbed.reporting import plots
+
+    summaries = {p: barn_summary(by_planner.get(p, [])) for p in planners}
+    shown = {p: s for p, s in summaries.items() if s is not None}
+    if not shown:
+        return []
+    out = ["<h2>BARN</h2><p class='sub'>BARN's rules: start (-2.25, 3), goal (-2.25, 13), 1 m tolerance, 100 s, any "
+           "collision ends the episode. Score per episode: success x optimal time / clip(time, 2x, 8x optimal time), "
+           "optimal time from the benchmark's own reference path at 2 m/s (the best possible is 0.5).</p>",
+           "<table><tr><th class='l'>planner</th><th>episodes</th><th>success</th><th>collision</th><th>timeout</th>"
+           "<th>other failures</th><th>mean score</th><th>mean SPL</th></tr>"]
+    for p, s in shown.items():
+        out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
+                   f"{html.escape(p)}</td><td>{int(s['episodes'])}</td><td>{s['success']:.3f}</td>"
+                   f"<td>{s['collision']:.3f}</td><td>{s['timeout']:.3f}</td><td>{s['other']:.3f}</td>"
+                   f"<td>{s['score']:.4f}</td><td>{s['spl']:.3f}</td></tr>")
+    d = BARN_PUBLISHED_DWA
+    out.append(f"<tr class='reference'><td class='l'><i>DWA, published (ROS move_base, Gazebo, 10 runs per world, "
+               f"test split)</i></td><td>–</td><td>{d['success']:.3f}</td><td>{d['collision']:.3f}</td>"
+               f"<td>{d['timeout']:.3f}</td><td>–</td><td>{d['score']:.4f}</td><td>–</td></tr></table>")
+    return out
+
+
 def planner_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     successes = sum(r["success"] for r in rows)
@@ -167,6 +209,8 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
         by_world[r["world_sha256"]].append(r)  # two files may share a name; their content cannot
     figures = _plots(out, by_planner, planners)
 
+    summaries = {p: planner_summary(by_planner[p]) for p in planners if by_planner.get(p)}
+    shown_metrics = [m for m in SUMMARY_METRICS if any(s["metrics"][m.name] is not None for s in summaries.values())]
     render_s = sum(r["render_s"] or 0.0 for r in rows)
     frames = sum(int(r["video_frames"] or 0) for r in rows)
     parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Comparison: {html.escape(robot.name)}"
@@ -177,20 +221,22 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
              f"{html.escape(_versions_line(rows))}</p>",
              "<h2>Summary per planner</h2><table><tr><th class='l'>planner</th><th>success</th><th>95% interval</th>"
              + "".join(f"<th>{o}</th>" for o in OUTCOMES[1:])
-             + "".join(f"<th>{html.escape(m.report)}</th>" for m in SUMMARY_METRICS) + "</tr>"]
+             + "".join(f"<th>{html.escape(m.report)}</th>" for m in shown_metrics) + "</tr>"]
     for p in planners:
         if not by_planner.get(p):
             continue
-        s = planner_summary(by_planner[p])
+        s = summaries[p]
         parts.append(
             f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>{html.escape(p)}</td>"
             f"<td>{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)</td>"
             f"<td>{100 * s['wilson'][0]:.0f}–{100 * s['wilson'][1]:.0f}%</td>"
             + "".join(f"<td>{s['counts'].get(o, 0)}</td>" for o in OUTCOMES[1:])
-            + "".join(f"<td>{_fmt(s['metrics'][m.name], 3)}</td>" for m in SUMMARY_METRICS) + "</tr>")
-    parts.append("</table><p class='sub'>Length ratio: path length over the exact shortest path for the robot's "
-                 "footprint (successful episodes). Planning: time in a planner's one-off global planning (RRT*). "
+            + "".join(f"<td>{_fmt(s['metrics'][m.name], 3)}</td>" for m in shown_metrics) + "</tr>")
+    parts.append("</table><p class='sub'>Length ratio: path length over the exact shortest path to the goal disc "
+                 "for the robot's footprint radius (successful episodes). SPL: success x optimal / max(path, optimal). "
+                 "Planning: time in a planner's one-off global planning (RRT*). "
                  "Step: planner compute per 20 Hz control step.</p>")
+    parts.extend(_barn_section(by_planner, planners))
 
     parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
                  "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")

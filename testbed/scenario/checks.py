@@ -87,3 +87,21 @@ def _describe(value: Any) -> str:
     if isinstance(value, list):
         return f"a list of {len(value)}"
     return kind_of(value)
+
+
+def read_source(source: Path, what: str, a_what: str) -> bytes:
+    """A data file's bytes, or a WorldError saying why not ("no such world file", "is a folder, not a ...")."""
+    try:
+        special = source.exists() and not source.is_dir() and not source.is_file()
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
+    if special:
+        raise WorldError(source, "", "is not a regular file")
+    try:
+        return source.read_bytes()
+    except FileNotFoundError:
+        raise WorldError(source, "", f"no such {what}") from None
+    except IsADirectoryError:
+        raise WorldError(source, "", f"is a folder, not {a_what}") from None
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None

@@ -10,10 +10,7 @@ file it depends on to the world's content hash, and `to_data()` writes it back a
 from __future__ import annotations
 
 import difflib
-import hashlib
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -23,21 +20,13 @@ from planners.geometry import Circle, Rectangle, Shape
 from planners.registry import Registry
 from testbed.errors import WorldError
 from testbed.scenario.checks import Checker, kind_of, short
+from testbed.scenario.writer import cached_file
 
 DEFAULT_OBSTACLE_HEIGHT_M = 1.0
 
 
 def cached_urdf(text: str) -> Path:
-    """Write URDF text once into a content-addressed cache; safe under parallel workers."""
-    folder = Path(tempfile.gettempdir()) / "testbed-urdf-cache"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / (hashlib.sha256(text.encode()).hexdigest()[:20] + ".urdf")
-    if not path.exists():
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    return path
+    return cached_file("testbed-urdf-cache", "", ".urdf", text)
 
 
 def primitive_urdf(geometry: str, height_m: float) -> str:

@@ -16,12 +16,21 @@ from typing import Any
 import yaml
 
 from testbed.errors import WorldError
-from testbed.scenario.checks import Checker, kind_of, short
+from testbed.scenario.checks import Checker, kind_of, read_source, short
 from testbed.scenario.obstacles import Obstacle, parse_obstacle
 
 DEFAULT_GOAL_TOLERANCE_M = 0.3
 DEFAULT_TIME_LIMIT_S = 120.0
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]+")
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    """Where a world comes from, when it is a published benchmark's (its score needs its reference time)."""
+
+    name: str
+    index: int
+    optimal_time_s: float  # the benchmark's own reference time (BARN: its A* path at 2 m/s)
 
 
 @dataclass(frozen=True)
@@ -37,6 +46,7 @@ class World:
     obstacles: tuple[Obstacle, ...]
     source: Path
     content_sha256: str  # of the file and every URDF it names: the identity of the scenario
+    benchmark: Benchmark | None = None
 
     def inside_bounds(self, x: float, y: float) -> bool:
         xmin, ymin, xmax, ymax = self.bounds
@@ -89,26 +99,13 @@ def _parse_yaml(source: Path, text: str) -> Any:
 # --- the world --------------------------------------------------------------------------
 
 _REQUIRED = {"name", "bounds", "start", "goal", "obstacles"}
-_OPTIONAL = {"description", "start_yaw", "goal_tolerance", "time_limit_s"}
+_OPTIONAL = {"description", "start_yaw", "goal_tolerance", "time_limit_s", "benchmark"}
 
 
 def load_world(path: Path | str) -> World:
     """Read and validate a world file. Placement against a robot: `check_placement`."""
     source = Path(path)
-    try:
-        special = source.exists() and not source.is_dir() and not source.is_file()
-    except OSError as exc:
-        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
-    if special:
-        raise WorldError(source, "", "is not a regular file")
-    try:
-        data = source.read_bytes()
-    except FileNotFoundError:
-        raise WorldError(source, "", "no such world file") from None
-    except IsADirectoryError:
-        raise WorldError(source, "", "is a folder, not a world file") from None
-    except OSError as exc:
-        raise WorldError(source, "", f"cannot be read: {exc.strerror}") from None
+    data = read_source(source, "world file", "a world file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -145,6 +142,15 @@ def load_world(path: Path | str) -> World:
     folder = source.parent
     obstacles = tuple(parse_obstacle(c, o, f"obstacles[{i}]", folder) for i, o in enumerate(raw["obstacles"]))
 
+    benchmark = None
+    if "benchmark" in raw:
+        b = c.mapping(raw["benchmark"], "benchmark", {"name", "index", "optimal_time_s"}, set())
+        index = c.number(b["index"], "benchmark.index", non_negative=True)
+        if index != int(index):
+            c.fail("benchmark.index", f"must be a whole number, got {b['index']!r}")
+        benchmark = Benchmark(c.text(b["name"], "benchmark.name"), int(index),
+                              c.number(b["optimal_time_s"], "benchmark.optimal_time_s", positive=True))
+
     digest = hashlib.sha256(data)
     for i, o in enumerate(obstacles):
         try:
@@ -155,4 +161,5 @@ def load_world(path: Path | str) -> World:
         name=name, description=description, bounds=bounds,  # type: ignore[arg-type]
         start=start, start_yaw=start_yaw, goal=goal, goal_tolerance=goal_tolerance,  # type: ignore[arg-type]
         time_limit_s=time_limit_s, obstacles=obstacles, source=source, content_sha256=digest.hexdigest(),
+        benchmark=benchmark,
     )

@@ -1,0 +1,503 @@
+"""Seeded world generators: random fields of cylinders or boxes, walls with gaps, U-traps.
+
+A kind's `make` draws one candidate world from the numpy Generator it is given; `generate` writes
+only candidates that load, fit the robot and have a finite exact shortest path that stays inside
+the bounds, so a generated suite never holds an impossible world. World i of a run draws from
+`default_rng([seed, i])`: a file depends only on (kind, parameters, robot, seed, i), not on the
+count or on the other files, and the same inputs write the same bytes.
+
+Layout, the same for every kind: start (0, 0) facing +x, the goal on the x axis beyond the
+obstacles, bounds around everything with BOUNDS_MARGIN_M to spare (walls: the bounds' height is
+the walls' length, so the only way through is a gap). No obstacle comes nearer than the robot's
+footprint radius + CLEARANCE_M to the start or the goal.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planners.geometry import GrownShape, Rectangle
+from planners.params import ParamError, params_dict, parse_params
+from planners.registry import Registry
+from testbed.errors import UsageError
+from testbed.evaluation.shortest_path import ShortestPath, shortest_path
+from testbed.scenario.obstacles import DEFAULT_OBSTACLE_HEIGHT_M
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import check_placement, grown_shapes
+from testbed.scenario.world import World, load_world
+from testbed.scenario.writer import dump_world
+
+CLEARANCE_M = 0.2  # free ring around start and goal beyond the footprint radius: room to turn and to stop
+BOUNDS_MARGIN_M = 2.0  # free border around the obstacles, wider than the largest robot's footprint diameter
+MAX_ATTEMPTS = 200  # candidates per world before giving up
+PLACEMENT_TRIES = 100  # positions drawn per obstacle before the candidate is given up
+MAX_COUNT = 10_000
+# Obstacle caps that keep the exact shortest path (O(discs^2); a box is 4 discs) under half a second
+# (measured: 15 cylinders 0.12 s, 64 0.45 s, 119 1.3 s; 15 boxes 0.15 s, 25 0.4 s, 39 0.93 s).
+MAX_CYLINDERS = 64
+MAX_BOXES = 24
+MAX_WALLS = 8
+MAX_TRAPS = 8
+OVERSHOOT = 1.25  # a draw holding more than this times the cap (the cap bounds the expected count) is redrawn
+FENCE_THICKNESS_M = 1.0
+
+
+class DrawRejected(Exception):
+    """Raised by a `make` when this draw cannot be completed (no free place left); generate draws again."""
+
+
+class ParamsUnsuitable(ValueError):
+    """Raised by a `make` when valid parameters cannot work for this robot (a gap too wide for the walls)."""
+
+
+@dataclass(frozen=True)
+class Generator:
+    name: str
+    description: str
+    params_type: type
+    make: Callable[[Any, np.random.Generator, float], dict[str, Any]]  # (params, rng, footprint radius) -> data
+
+
+def _help(text: str) -> Any:
+    return {"help": text}
+
+
+def _in_range(name: str, value: float, lo: float, hi: float) -> None:
+    if not lo <= value <= hi:
+        raise ValueError(f"{name} must be from {lo:g} to {hi:g}, got {value!r}")
+
+
+# --- parameters ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CylinderParams:
+    density: float = field(default=0.10, metadata=_help("share of the field's area the cylinders cover (0 to 0.35)"))
+    min_radius_m: float = field(default=0.2, metadata=_help("smallest cylinder radius, m"))
+    max_radius_m: float = field(default=0.5, metadata=_help("largest cylinder radius, m (radii drawn uniformly)"))
+    length_m: float = field(default=10.0, metadata=_help("field length along x, m; the goal is at (length_m, 0)"))
+    width_m: float = field(default=6.0, metadata=_help("field width across, m, centred on the start-goal line"))
+
+    def __post_init__(self) -> None:
+        _in_range("density", self.density, 0.0, 0.35)
+        _in_range("min_radius_m", self.min_radius_m, 0.05, 2.0)
+        _in_range("max_radius_m", self.max_radius_m, self.min_radius_m, 2.0)
+        _in_range("length_m", self.length_m, 2.0, 40.0)
+        _in_range("width_m", self.width_m, 1.0, 40.0)
+        if 2 * self.max_radius_m >= min(self.length_m, self.width_m):
+            raise ValueError(f"max_radius_m={self.max_radius_m!r}: a cylinder must fit inside the "
+                             f"{self.length_m:g} x {self.width_m:g} m field")
+        mean_area = math.pi * (self.min_radius_m ** 2 + self.min_radius_m * self.max_radius_m
+                               + self.max_radius_m ** 2) / 3
+        expected = self.density * self.length_m * self.width_m / mean_area
+        if expected > MAX_CYLINDERS:
+            raise ValueError(f"density {self.density!r} of a {self.length_m:g} x {self.width_m:g} m field needs about "
+                             f"{expected:.0f} cylinders, more than {MAX_CYLINDERS} (the solvability check grows as "
+                             "the square); lower density or the field size, or raise the radii")
+
+
+@dataclass(frozen=True)
+class BoxParams:
+    density: float = field(default=0.10, metadata=_help("share of the field's area the boxes cover (0 to 0.3)"))
+    min_size_m: float = field(default=0.3, metadata=_help("shortest box side, m"))
+    max_size_m: float = field(default=1.0, metadata=_help("longest box side, m (each side drawn uniformly)"))
+    length_m: float = field(default=10.0, metadata=_help("field length along x, m; the goal is at (length_m, 0)"))
+    width_m: float = field(default=6.0, metadata=_help("field width across, m, centred on the start-goal line"))
+
+    def __post_init__(self) -> None:
+        _in_range("density", self.density, 0.0, 0.3)
+        _in_range("min_size_m", self.min_size_m, 0.05, 3.0)
+        _in_range("max_size_m", self.max_size_m, self.min_size_m, 3.0)
+        _in_range("length_m", self.length_m, 2.0, 40.0)
+        _in_range("width_m", self.width_m, 1.0, 40.0)
+        if self.max_size_m * math.sqrt(2) >= min(self.length_m, self.width_m):
+            raise ValueError(f"max_size_m={self.max_size_m!r}: a box turned any way must fit inside the "
+                             f"{self.length_m:g} x {self.width_m:g} m field")
+        mean_area = ((self.min_size_m + self.max_size_m) / 2) ** 2
+        expected = self.density * self.length_m * self.width_m / mean_area
+        if expected > MAX_BOXES:
+            raise ValueError(f"density {self.density!r} of a {self.length_m:g} x {self.width_m:g} m field needs about "
+                             f"{expected:.0f} boxes, more than {MAX_BOXES} (the solvability check grows as the "
+                             "square); lower density or the field size, or raise the sizes")
+
+
+@dataclass(frozen=True)
+class WallParams:
+    walls: int = field(default=3, metadata=_help(f"walls across the way from start to goal (1 to {MAX_WALLS})"))
+    gap_margin_m: float = field(default=0.3, metadata=_help(
+        "each wall's one gap is the robot's footprint diameter plus this, m"))
+    thickness_m: float = field(default=0.2, metadata=_help("wall thickness along x, m"))
+    spacing_m: float = field(default=3.0, metadata=_help("distance start-wall, wall-wall and wall-goal along x, m"))
+    width_m: float = field(default=6.0, metadata=_help("wall length across, m: also the height of the bounds"))
+
+    def __post_init__(self) -> None:
+        _in_range("walls", self.walls, 1, MAX_WALLS)
+        _in_range("gap_margin_m", self.gap_margin_m, 0.05, 5.0)
+        _in_range("thickness_m", self.thickness_m, 0.05, 1.0)
+        _in_range("spacing_m", self.spacing_m, 1.0, 10.0)
+        _in_range("width_m", self.width_m, 2.0, 40.0)
+
+
+@dataclass(frozen=True)
+class TrapParams:
+    traps: int = field(default=3, metadata=_help(f"U-traps between start and goal (1 to {MAX_TRAPS})"))
+    size_m: float = field(default=1.5, metadata=_help("inner width and depth of each U, m"))
+    thickness_m: float = field(default=0.15, metadata=_help("wall thickness of the U, m"))
+    length_m: float = field(default=12.0, metadata=_help("field length along x, m; the goal is at (length_m, 0)"))
+    width_m: float = field(default=6.0, metadata=_help("field width across, m, centred on the start-goal line"))
+
+    def __post_init__(self) -> None:
+        _in_range("traps", self.traps, 1, MAX_TRAPS)
+        _in_range("size_m", self.size_m, 0.3, 5.0)
+        _in_range("thickness_m", self.thickness_m, 0.05, 1.0)
+        _in_range("length_m", self.length_m, 2.0, 40.0)
+        _in_range("width_m", self.width_m, 2.0, 40.0)
+        reach = 2 * _trap_radius(self)
+        if reach >= min(self.length_m, self.width_m):
+            raise ValueError(f"size_m={self.size_m!r}, thickness_m={self.thickness_m!r}: a trap turned any way "
+                             f"({reach:.2f} m across) must fit inside the {self.length_m:g} x {self.width_m:g} m field")
+
+
+def _trap_radius(p: TrapParams) -> float:
+    """Radius of the circle about the cavity's centre that holds the whole U, at any angle."""
+    return (p.size_m / 2 + p.thickness_m) * math.sqrt(2)
+
+
+# --- shared layout --------------------------------------------------------------------------------
+
+
+def _world(description: str, length_m: float, bounds: Sequence[float], obstacles: list[dict[str, Any]]) -> dict:
+    """World data with the fixed layout; `name` is a placeholder that generate replaces."""
+    return {"name": "generated", "description": description, "bounds": [float(b) for b in bounds],
+            "start": [0.0, 0.0], "start_yaw": 0.0, "goal": [float(length_m), 0.0], "obstacles": obstacles}
+
+
+def _field_bounds(length_m: float, width_m: float) -> tuple[float, float, float, float]:
+    m = BOUNDS_MARGIN_M
+    return (-m, -width_m / 2 - m, length_m + m, width_m / 2 + m)
+
+
+def _box(x: float, y: float, sx: float, sy: float, yaw: float) -> dict[str, Any]:
+    return {"type": "box", "xy": [float(x), float(y)], "size": [float(sx), float(sy)], "yaw": float(yaw),
+            "height": DEFAULT_OBSTACLE_HEIGHT_M}
+
+
+def _first(mask: np.ndarray) -> int:
+    """Index of the first True, or DrawRejected when there is none."""
+    hits = np.flatnonzero(mask)
+    if len(hits) == 0:
+        raise DrawRejected
+    return int(hits[0])
+
+
+def _box_distance(local: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distance from points in a box's own frame (..., 2) to the box (negative inside)."""
+    q = np.abs(local) - half
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
+
+
+def _corners(centre: np.ndarray, half: np.ndarray, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * half
+    return local @ np.array([[c, s], [-s, c]]) + centre
+
+
+def _overlaps(corners: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Separating-axis test of one rectangle (4, 2) against many (n, 4, 2): which ones it meets."""
+    if len(others) == 0:
+        return np.zeros(0, bool)
+    edges = np.concatenate([np.repeat((corners[[1, 2]] - corners[[0, 1]])[None], len(others), axis=0),
+                            others[:, [1, 2]] - others[:, [0, 1]]], axis=1)  # (n, 4, 2): two edge directions each
+    own = np.einsum("nkd,cd->nkc", edges, corners)
+    theirs = np.einsum("nkd,ncd->nkc", edges, others)
+    apart = (own.max(-1) < theirs.min(-1)) | (theirs.max(-1) < own.min(-1))
+    return ~apart.any(-1)
+
+
+# --- the kinds ------------------------------------------------------------------------------------
+
+
+def make_cylinders(p: CylinderParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    """Non-overlapping cylinders inside the field until they cover `density` of its area."""
+    ends = np.array([[0.0, 0.0], [p.length_m, 0.0]])
+    keep = footprint_radius_m + CLEARANCE_M
+    target = p.density * p.length_m * p.width_m
+    centres = np.zeros((0, 2))
+    radii = np.zeros(0)
+    covered = 0.0
+    while covered < target:
+        r = float(rng.uniform(p.min_radius_m, p.max_radius_m))
+        xy = np.column_stack([rng.uniform(r, p.length_m - r, PLACEMENT_TRIES),
+                              rng.uniform(-p.width_m / 2 + r, p.width_m / 2 - r, PLACEMENT_TRIES)])
+        clear = np.linalg.norm(xy[:, None] - ends[None], axis=2).min(axis=1) >= r + keep
+        apart = (np.linalg.norm(xy[:, None] - centres[None], axis=2) >= r + radii[None]).all(axis=1)
+        k = _first(clear & apart)
+        centres = np.vstack([centres, xy[k]])
+        radii = np.append(radii, r)
+        covered += math.pi * r * r
+        if len(radii) > OVERSHOOT * MAX_CYLINDERS:
+            raise DrawRejected
+    obstacles = [{"type": "cylinder", "xy": [float(x), float(y)], "radius": float(r),
+                  "height": DEFAULT_OBSTACLE_HEIGHT_M} for (x, y), r in zip(centres, radii)]
+    share = covered / (p.length_m * p.width_m)
+    description = (f"Generated: {len(obstacles)} cylinders of radius {p.min_radius_m:g}-{p.max_radius_m:g} m covering "
+                   f"{share:.1%} of a {p.length_m:g} x {p.width_m:g} m field between start and goal.")
+    return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), obstacles)
+
+
+def make_boxes(p: BoxParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    """Non-overlapping boxes of random sides and yaw inside the field until they cover `density` of it."""
+    ends = np.array([[0.0, 0.0], [p.length_m, 0.0]])
+    keep = footprint_radius_m + CLEARANCE_M
+    target = p.density * p.length_m * p.width_m
+    placed: list[np.ndarray] = []
+    obstacles: list[dict[str, Any]] = []
+    covered = 0.0
+    while covered < target:
+        size = rng.uniform(p.min_size_m, p.max_size_m, 2)
+        yaw = float(rng.uniform(0.0, math.pi))
+        half = size / 2
+        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+        reach = np.array([half[0] * c + half[1] * s, half[0] * s + half[1] * c])  # half extents of its AABB
+        xy = np.column_stack([rng.uniform(reach[0], p.length_m - reach[0], PLACEMENT_TRIES),
+                              rng.uniform(-p.width_m / 2 + reach[1], p.width_m / 2 - reach[1], PLACEMENT_TRIES)])
+        rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+        local = (ends[None] - xy[:, None]) @ rot  # start and goal in each candidate's frame
+        clear = _box_distance(local, half).min(axis=1) >= keep
+        others = np.array(placed).reshape(-1, 4, 2)
+        for k in np.flatnonzero(clear):
+            corners = _corners(xy[k], half, yaw)
+            if not _overlaps(corners, others).any():
+                break
+        else:
+            raise DrawRejected
+        placed.append(corners)
+        obstacles.append(_box(xy[k][0], xy[k][1], size[0], size[1], yaw))
+        covered += float(size[0] * size[1])
+        if len(placed) > OVERSHOOT * MAX_BOXES:
+            raise DrawRejected
+    share = covered / (p.length_m * p.width_m)
+    description = (f"Generated: {len(obstacles)} boxes, sides {p.min_size_m:g}-{p.max_size_m:g} m at random yaw, "
+                   f"covering {share:.1%} of a {p.length_m:g} x {p.width_m:g} m field between start and goal.")
+    return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), obstacles)
+
+
+MIN_WALL_PIECE_M = 0.3  # a gap never reaches the bounds: the wall keeps at least this much on either side
+WALL_OVERHANG_M = 0.05  # walls run this far past the bounds, so no sliver opens there when the file rounds
+
+
+def wall_gap_m(p: WallParams, footprint_radius_m: float) -> float:
+    """Width of every gap: the robot's footprint diameter plus the margin."""
+    return 2 * footprint_radius_m + p.gap_margin_m
+
+
+def make_walls(p: WallParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    """Walls across the whole bounds at x = spacing, 2 spacing, ..., each two boxes around one random gap.
+
+    The bounds' height is the walls' length: an episode ends when the robot leaves the bounds, and
+    the solvability check fences them, so the only way on is through the gaps.
+    """
+    gap = wall_gap_m(p, footprint_radius_m)
+    half = p.width_m / 2
+    room = half - gap / 2 - MIN_WALL_PIECE_M  # how far from the axis a gap's centre may lie
+    if room < 0:
+        raise ParamsUnsuitable(f"width_m={p.width_m!r} is too narrow for a {gap:.2f} m gap (footprint diameter + "
+                         f"gap_margin_m) and {MIN_WALL_PIECE_M} m of wall either side")
+    if p.spacing_m - p.thickness_m < 2 * (footprint_radius_m + CLEARANCE_M):
+        raise ParamsUnsuitable(f"spacing_m={p.spacing_m!r} leaves less than the footprint diameter + "
+                         f"{2 * CLEARANCE_M:g} m between walls (thickness {p.thickness_m:g} m)")
+    obstacles = []
+    gaps = []
+    for k in range(1, p.walls + 1):
+        x = k * p.spacing_m
+        y = float(rng.uniform(-room, room))
+        low, high = y - gap / 2, y + gap / 2
+        end = half + WALL_OVERHANG_M
+        obstacles.append(_box(x, (-end + low) / 2, p.thickness_m, low + end, 0.0))
+        obstacles.append(_box(x, (high + end) / 2, p.thickness_m, end - high, 0.0))
+        gaps.append(f"{y:.2f}")
+    length = (p.walls + 1) * p.spacing_m
+    m = BOUNDS_MARGIN_M
+    description = (f"Generated: {p.walls} walls {p.spacing_m:g} m apart across the {p.width_m:g} m bounds, each with "
+                   f"one {gap:.2f} m gap, centred at y = {', '.join(gaps)} m.")
+    return _world(description, length, (-m, -half, length + m, half), obstacles)
+
+
+def trap_boxes(x: float, y: float, angle: float, size_m: float, thickness_m: float) -> list[dict[str, Any]]:
+    """A U of three boxes around a size_m x size_m cavity centred at (x, y), open toward `angle`."""
+    c, s = math.cos(angle), math.sin(angle)
+    t = thickness_m
+    parts = (((-size_m / 2 - t / 2, 0.0), (t, size_m + 2 * t)),  # the back, opposite the opening
+             ((0.0, size_m / 2 + t / 2), (size_m, t)),  # the two sides
+             ((0.0, -size_m / 2 - t / 2), (size_m, t)))
+    return [_box(x + c * u - s * v, y + s * u + c * v, sx, sy, angle) for (u, v), (sx, sy) in parts]
+
+
+def make_traps(p: TrapParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    """U-traps inside the field at random places and opening angles, far enough apart to pass between."""
+    ends = np.array([[0.0, 0.0], [p.length_m, 0.0]])
+    reach = _trap_radius(p)
+    keep = footprint_radius_m + CLEARANCE_M
+    apart_m = 2 * reach + 2 * footprint_radius_m + CLEARANCE_M
+    centres = np.zeros((0, 2))
+    obstacles: list[dict[str, Any]] = []
+    stated = []
+    for _ in range(p.traps):
+        angle = float(rng.uniform(-math.pi, math.pi))
+        xy = np.column_stack([rng.uniform(reach, p.length_m - reach, PLACEMENT_TRIES),
+                              rng.uniform(-p.width_m / 2 + reach, p.width_m / 2 - reach, PLACEMENT_TRIES)])
+        clear = np.linalg.norm(xy[:, None] - ends[None], axis=2).min(axis=1) >= reach + keep
+        apart = (np.linalg.norm(xy[:, None] - centres[None], axis=2) >= apart_m).all(axis=1)
+        x, y = (float(v) for v in xy[_first(clear & apart)])
+        centres = np.vstack([centres, [x, y]])
+        obstacles.extend(trap_boxes(x, y, angle, p.size_m, p.thickness_m))
+        stated.append(f"[{x:.3f}, {y:.3f}, {angle:.4f}]")
+    description = (f"Generated: {p.traps} U-traps (three boxes each, inner {p.size_m:g} m, walls {p.thickness_m:g} m) "
+                   f"in a {p.length_m:g} x {p.width_m:g} m field; cavity centre and opening angle "
+                   f"(rad, 0 = +x) of each: {', '.join(stated)}.")
+    return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), obstacles)
+
+
+def generator_registry() -> Registry[Generator]:
+    """The world kinds by name (a fresh registry: no import-time state)."""
+    kinds: Registry[Generator] = Registry("generator")
+    kinds.add("cylinders", Generator("cylinders", "a random field of cylinders between start and goal",
+                                     CylinderParams, make_cylinders))
+    kinds.add("boxes", Generator("boxes", "rotated boxes of mixed sizes between start and goal",
+                                 BoxParams, make_boxes))
+    kinds.add("walls", Generator("walls", "walls across the way, each with one gap a little wider than the robot",
+                                 WallParams, make_walls))
+    kinds.add("traps", Generator("traps", "U-traps of three boxes opening at random angles between start and goal",
+                                 TrapParams, make_traps))
+    return kinds
+
+
+# --- checking and writing ---------------------------------------------------------------------------
+
+
+def bounds_fence(bounds: Sequence[float], footprint_radius_m: float) -> list[GrownShape]:
+    """Four boxes just outside the bounds, grown by the footprint radius to end exactly at the bounds.
+
+    shortest_path ignores bounds, but an episode ends when the robot's centre leaves them; with
+    the fence the exact path also stays inside them (and cannot go round a wall's end).
+    """
+    xmin, ymin, xmax, ymax = bounds
+    r, t = footprint_radius_m, FENCE_THICKNESS_M
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    hx, hy = (xmax - xmin) / 2 + r + t, (ymax - ymin) / 2 + r + t
+    boxes = [Rectangle((cx, ymax + r + t / 2), (hx, t / 2)), Rectangle((cx, ymin - r - t / 2), (hx, t / 2)),
+             Rectangle((xmax + r + t / 2, cy), (t / 2, hy)), Rectangle((xmin - r - t / 2, cy), (t / 2, hy))]
+    return [GrownShape(b, r) for b in boxes]
+
+
+def bounded_shortest_path(world: World, footprint_radius_m: float) -> ShortestPath:
+    """The exact shortest path for the footprint that keeps the robot's centre inside the bounds."""
+    grown = list(grown_shapes(world, footprint_radius_m)) + bounds_fence(world.bounds, footprint_radius_m)
+    return shortest_path(world.start, world.goal, grown)
+
+
+def _lookup(kind: str) -> Generator:
+    try:
+        return generator_registry().get(kind)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None
+
+
+def describe_params(kind: str) -> str:
+    """`name=default  meaning` lines of a kind's parameters, for --help."""
+    params = fields(_lookup(kind).params_type)
+    pairs = [(f"{f.name}={f.default!r}", f.metadata.get("help", "")) for f in params]
+    width = max(len(left) for left, _ in pairs)
+    return "\n".join(f"{left:<{width}}  {meaning}" for left, meaning in pairs)
+
+
+def _whole(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _params_text(params: Any) -> str:
+    return " ".join(f"{k}={v!r}" for k, v in params_dict(params).items())
+
+
+def _write_checked(path: Path, text: str, footprint_radius_m: float, robot: str) -> bool:
+    """Write `text` to `path` atomically if it is a valid world the robot can solve; False if it cannot."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        world = load_world(tmp)
+        check_placement(world, footprint_radius_m, robot)
+        length = bounded_shortest_path(world, footprint_radius_m).length_m
+        if math.isnan(length):
+            raise UsageError(f"{path.name}: too many obstacles for the exact solvability check")
+        if math.isinf(length):
+            return False
+        os.replace(tmp, path)
+        return True
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def generate(kind: str, count: int, seed: int, robot: str, out_dir: Path,
+             assignments: Sequence[str] = ()) -> list[Path]:
+    """Write `count` solvable worlds `{kind}-{seed}-{i:03d}.yaml` into out_dir; their paths in order."""
+    gen = _lookup(kind)
+    if not _whole(count) or not 1 <= count <= MAX_COUNT:
+        raise UsageError(f"count must be a whole number from 1 to {MAX_COUNT}, got {count!r}")
+    if not _whole(seed) or seed < 0:
+        raise UsageError(f"seed must be a whole number >= 0, got {seed!r}")
+    spec = get_robot(robot)
+    radius = spec.footprint_radius_m
+    try:
+        given = [assignments] if isinstance(assignments, str) else list(assignments)
+        params = parse_params(gen.params_type, given, kind, owner="generator")
+    except ParamError as exc:
+        message = str(exc)
+        raise UsageError(message if repr(kind) in message else f"generator {kind!r}: {message}") from None
+    described = _params_text(params)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output folder {out} is an existing file")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the output folder {out}: {exc.strerror}") from None
+
+    paths = []
+    for i in range(count):
+        name = f"{kind}-{seed}-{i:03d}"
+        header = (f"Generated by testbed.scenario.generators: kind {kind}, seed {seed}, world index {i}, robot "
+                  f"{robot} (footprint radius {radius:g} m).\nParameters: {described}\n"
+                  f"World i draws from numpy default_rng([seed, i]): the same kind, parameters, robot, seed and "
+                  f"index give this file byte for byte.")
+        rng = np.random.default_rng([seed, i])
+        path = out / f"{name}.yaml"
+        for _ in range(MAX_ATTEMPTS):
+            try:
+                data = gen.make(params, rng, radius)
+            except DrawRejected:
+                continue
+            except ParamsUnsuitable as exc:
+                raise UsageError(f"generator {kind!r} for robot {robot!r}: {exc}") from None
+            data["name"] = name
+            try:
+                written = _write_checked(path, dump_world(data, header=header), radius, robot)
+            except OSError as exc:
+                raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+            if written:
+                break
+        else:
+            raise UsageError(f"generator {kind!r} ({described}), robot {robot!r}, seed {seed}: could not make a "
+                             f"solvable world in {MAX_ATTEMPTS} attempts (world {i}); lower the density or the "
+                             "obstacle count, or widen the field")
+        paths.append(path)
+    return paths
