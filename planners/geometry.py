@@ -21,7 +21,7 @@ class Circle:
 
     def outline(self, spacing_m: float = 0.05) -> np.ndarray:
         """Boundary polygon (K, 2), for drawing: vertices at most `spacing_m` apart (at least 16)."""
-        count = max(16, int(math.ceil(2 * math.pi * self.radius / spacing_m)))
+        count = max(16, int(math.ceil(2 * math.pi * self.radius / max(spacing_m, 1e-6))))
         angles = np.linspace(0.0, 2 * math.pi, count, endpoint=False)
         return np.asarray(self.centre) + self.radius * np.column_stack([np.cos(angles), np.sin(angles)])
 

@@ -201,10 +201,20 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(figures))
         return 0
-    print(f"{world.name} / {args.planner} / {args.robot} / seed {args.seed} "
+    print(f"{world.name} / {args.planner} / {args.robot} / seed {args.seed}: {figures['outcome']} "
           f"(physics {1 / PHYSICS_DT_S:.0f} Hz, control {1 / CONTROL_DT_S:.0f} Hz)")
-    for key, value in figures.items():
-        print(f"  {key:26s} {value:.4g}" if isinstance(value, float) else f"  {key:26s} {value}")
+    print(f"  episode {figures['episode_wall_s']:.3f} s wall for {figures['simulated_s']:.2f} s simulated "
+          f"({figures['control_steps']} control steps); bare physics {figures['bare_physics_wall_s']:.3f} s")
+    print(f"  overhead ratio {figures['overhead_ratio']:.2f} (episode less its one-off costs, over bare physics)")
+    print(f"  one-off: setup {figures['setup_s']:.3f} s, planning {figures['planning_s']:.3f} s, "
+          f"optimum {figures['optimal_length_s']:.3f} s (uncached)")
+    print(f"  per control step: scan {figures['mean_scan_ms']:.3f} ms, estimate {figures['mean_estimate_ms']:.3f} ms, "
+          f"planner {figures['mean_planner_ms']:.3f} ms, metrics {figures['mean_metrics_ms']:.3f} ms, "
+          f"physics {figures['loop_physics_s'] / max(figures['control_steps'], 1) * 1e3:.3f} ms, "
+          f"other {figures['other_per_step_ms']:.3f} ms")
+    print(f"  video: {figures['render_ms_per_frame']:.1f} ms a frame at the report's size (top-down), "
+          f"{figures['render_ms_per_frame_1280x720']:.1f} ms at 1280x720, "
+          f"{figures['render_ms_per_frame_camera']:.1f} ms with PyBullet's TinyRenderer camera")
     return 0
 
 

@@ -73,8 +73,9 @@ def test_episode_video_frame_count_is_as_expected(tmp_path):
     spec = VideoSpec(width=160, height=120)
     world = load_world(bundled_worlds()["fig1a"])
     result = run_episode(world, "apf-tangential", observers=[EpisodeVideo(tmp_path / "v.webm", world, spec)])
-    # A frame at t = 0 and every 0.25 s of simulated time after it, and one more at the end.
-    expected = int(result.time_s / spec.frame_every_s + 1e-9) + 2
+    # A frame at t = 0 and every 0.25 s of simulated time after it while the episode runs (the last control
+    # step before the end is at time_s - 0.05), and one more at the end.
+    expected = int((result.time_s - 0.05) / spec.frame_every_s + 1e-9) + 2
     assert result.video_frames == expected
     assert count_frames(tmp_path / "v.webm") == expected
 

@@ -118,3 +118,46 @@ def test_circle_fit_is_exact_on_exact_points():
     pts = np.column_stack([2 + 0.7 * np.cos(t), -1 + 0.7 * np.sin(t)])
     centre, radius = fit_circle(pts, 3.0)
     assert np.allclose(centre, [2, -1]) and radius == pytest.approx(0.7)
+
+
+def _grazing(origin, angle, shapes, tolerance_m=0.005) -> bool:
+    """Does the ray pass within `tolerance_m` of a circle's rim, or near a box corner (where casts disagree)?"""
+    from planners.geometry import Circle
+
+    direction = np.array([math.cos(angle), math.sin(angle)])
+    for s in shapes:
+        points = [np.asarray(s.centre)] if isinstance(s, Circle) else list(s.corners())
+        for p in points:
+            offset = p - np.asarray(origin)
+            across = abs(offset[0] * direction[1] - offset[1] * direction[0])
+            rim = s.radius if isinstance(s, Circle) else 0.0
+            if offset @ direction > 0 and abs(across - rim) < tolerance_m:
+                return True
+    return False
+
+
+@pytest.mark.parametrize("world_name, robot", [("barn:60", "compact"), ("fig5c", "compact"), ("fig67", "husky")])
+def test_closed_form_rays_agree_with_bullets(world_name, robot):
+    """Cylinders and boxes are cast in closed form; Bullet's convex cast agrees to 1 cm except on grazing rays."""
+    from testbed.scenario.library import resolve_world
+    from testbed.scenario.shapes import world_shapes
+
+    world = load_world(resolve_world(world_name))
+    spec = get_robot(robot)
+    spec = replace(spec, lidar=replace(spec.lidar, noise_std_m=0.0))
+    shapes = world_shapes(world)
+    compared = 0
+    with Simulation(world, spec) as ours, Simulation(world, spec, engine_rays_only=True) as bullet:
+        for _ in range(4):
+            for sim in (ours, bullet):
+                sim.drive(0.8 * spec.max_speed_m_s, 0.4)
+                sim.step(60)
+            a, b = ours.scan(np.random.default_rng(0)), bullet.scan(np.random.default_rng(0))
+            assert a.origin == b.origin
+            for i in range(len(a.angles_rad)):
+                ra, rb = a.ranges_m[i], b.ranges_m[i]
+                same = (math.isinf(ra) and math.isinf(rb)) or abs(ra - rb) <= 0.01
+                if not same:
+                    assert _grazing((a.origin.x, a.origin.y), a.angles_rad[i] + a.origin.yaw, shapes), (i, ra, rb)
+                compared += 1
+    assert compared > 1000

@@ -30,6 +30,7 @@ from testbed.sensing.quality import estimate_quality
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
+COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
 ISOLATED_M = 0.5  # a cylinder counts as isolated (its centre error means something) this far from any other obstacle
 
 
@@ -99,7 +100,7 @@ class PhysicsEnv(_Recording):
         self.substeps = int(round(CONTROL_DT_S / PHYSICS_DT_S))
         self.sim: Simulation | None = None
         self._shapes = world_shapes(world)
-        circles = [s for s in self._shapes if isinstance(s, Circle) and _isolated(s, self._shapes)]
+        circles = _isolated_circles(self._shapes)
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([c.radius for c in circles], dtype=float)
         self.time_s = 0.0
@@ -108,10 +109,12 @@ class PhysicsEnv(_Recording):
         self._clearance = math.inf
 
     def _start_episode(self, seed: int) -> None:
+        started = time.perf_counter()
         if self.sim is not None:
             self.sim.close()
         self.rng = np.random.default_rng(seed)
         self.sim = Simulation(self.world, self.robot)
+        setup_s = time.perf_counter() - started
         self.map = ObstacleMap()
         self.time_s = 0.0
         self.collisions = 0
@@ -121,15 +124,19 @@ class PhysicsEnv(_Recording):
         self._seen = np.zeros(len(self._circle_radii), dtype=bool)
         self._estimate_ms: list[float] = []
         self.last_hits = np.zeros((0, 2))
+        self.cost_s = dict.fromkeys(COST_PARTS, 0.0)  # wall time spent in each part of the loop
+        self.cost_s["setup"] = setup_s  # building the simulation: once per episode
 
     def _observe(self) -> tuple[Observation, dict[str, Any]]:
         assert self.sim is not None
+        t0 = time.perf_counter()
         pose = self.sim.pose()
         scan = self.sim.scan(self.rng)
-        started = time.perf_counter()
+        t1 = time.perf_counter()
         self.map.update(scan)
         points = self.map.nearest_points(pose.xy)
-        estimate_ms = (time.perf_counter() - started) * 1e3
+        t2 = time.perf_counter()
+        estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
         self.last_hits = scan.hit_points()
         if len(self._circle_radii) and len(self.last_hits):
@@ -138,6 +145,10 @@ class PhysicsEnv(_Recording):
             self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
         self._clearance = min(self._clearance, self.sim.clearance_m())
+        t3 = time.perf_counter()
+        self.cost_s["scan"] += t1 - t0
+        self.cost_s["estimate"] += t2 - t1
+        self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
         return Observation(pose.xy, pose.yaw, self.time_s, points), info
 
@@ -151,8 +162,10 @@ class PhysicsEnv(_Recording):
 
     def step(self, command: Command) -> Transition:
         assert self.sim is not None
+        started = time.perf_counter()
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
         touched = self.sim.step(self.substeps)
+        self.cost_s["physics"] += time.perf_counter() - started
         self.time_s = round(self.time_s + self.substeps * self.sim.physics_dt_s, 9)
         if touched and not self._in_contact:
             self.collisions += 1
@@ -295,12 +308,20 @@ class PointMassEnv(_Recording):
         pass
 
 
-def _isolated(circle: Circle, shapes: tuple[Shape, ...]) -> bool:
-    others = [s for s in shapes if s is not circle]
-    if not others:
-        return True
-    distances = [float(signed_distance(s, np.asarray(circle.centre))) for s in others]
-    return min(distances) - circle.radius > ISOLATED_M
+def _isolated_circles(shapes: tuple[Shape, ...]) -> list[Circle]:
+    """The circles farther than ISOLATED_M from every other obstacle (their centre error means something)."""
+    circles = [s for s in shapes if isinstance(s, Circle)]
+    if not circles:
+        return []
+    centres = np.array([c.centre for c in circles], dtype=float)
+    radii = np.array([float(c.radius) for c in circles])
+    gap = np.linalg.norm(centres[:, None] - centres[None], axis=2) - radii[None] - radii[:, None]
+    np.fill_diagonal(gap, np.inf)
+    nearest = gap.min(axis=1)
+    for s in shapes:
+        if not isinstance(s, Circle):
+            nearest = np.minimum(nearest, signed_distance(s, centres) - radii)
+    return [c for c, g in zip(circles, nearest) if g > ISOLATED_M]
 
 
 def model_registry() -> Registry[Callable[[World, RobotSpec], Env]]:

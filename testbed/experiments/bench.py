@@ -1,33 +1,106 @@
-"""`testbed bench`: what an episode costs, against the bare physics of the same scene."""
+"""`testbed bench`: what an episode costs, against the bare physics of the same scene.
+
+`overhead_ratio` = (episode wall time - its one-off costs) / the wall time of the same number of
+physics steps with no sensing, estimation, planning or metrics: 1.0 would be a control loop that
+costs nothing beside the physics. One-off costs are reported apart: building the simulation,
+global planning (`planning_s`) and the optimum (`optimal_length_s`, computed here without caches).
+"""
 
 from __future__ import annotations
 
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
+from testbed.episode.envs import COST_PARTS
 from testbed.episode.runner import run_episode
+from testbed.evaluation.shortest_path import optimal_path, shortest_path
+from testbed.reporting.video import VideoSpec
 from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import grown_shapes
 from testbed.scenario.world import World
-from testbed.sim.simulation import PHYSICS_DT_S, Simulation
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
+
+
+class _Costs:
+    """An observer that keeps the env's own cost accounting at the end of the episode."""
+
+    def __init__(self) -> None:
+        self.cost_s: dict[str, float] = {}
+        self.observations = 0
+
+    def on_step(self, env: Any, planner: Any, status: str = "", *, final: bool = False) -> None:
+        if final:
+            self.cost_s = dict(getattr(env, "cost_s", {}))
+            self.observations = len(env.trajectory())
+
+    def close(self) -> dict[str, Any]:
+        return {}
+
+
+def render_ms_per_frame(world: World, robot: str, spec: Any = None, frames: int = 20) -> float:
+    """One frame of an episode video (drawing, overlays, VP9 encoding), on the first scan of an episode."""
+    from planners.base import Planner
+    from testbed.episode.envs import PhysicsEnv
+    from testbed.reporting.video import EpisodeVideo, VideoSpec
+
+    env = PhysicsEnv(world, get_robot(robot))
+    try:
+        env.reset(0)
+        with tempfile.TemporaryDirectory() as folder:
+            video = EpisodeVideo(Path(folder) / "bench.webm", world, spec or VideoSpec())
+            planner = Planner(None)
+            started = time.perf_counter()
+            for _ in range(frames):
+                video.on_step(env, planner, final=True)
+            elapsed = time.perf_counter() - started
+            video.close()
+    finally:
+        env.close()
+    return elapsed / frames * 1e3
 
 
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
-    result = run_episode(world, planner, robot=robot, seed=seed)
     spec = get_robot(robot)
+    started = time.perf_counter()
+    shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
+    optimal_length_s = time.perf_counter() - started
+    optimal_path(world, spec.footprint_radius_m, world.goal_tolerance)  # warm: the episode's own look-up is free
+
+    costs = _Costs()
+    result = run_episode(world, planner, robot=robot, seed=seed, observers=[costs])
     steps = round(result.time_s / PHYSICS_DT_S)
     with Simulation(world, spec) as sim:
         sim.drive(0.3 * spec.max_speed_m_s, 0.1)
         started = time.perf_counter()
         sim.step(steps)
         bare_s = time.perf_counter() - started
+    cost = {part: costs.cost_s.get(part, 0.0) for part in (*COST_PARTS, "setup")}
+    one_off_s = result.planning_time_s + cost["setup"]
+    observations = max(costs.observations, 1)
+    control_steps = max(result.steps, 1)
     return {
+        "world": world.name, "planner": planner, "robot": robot, "seed": seed, "outcome": result.outcome,
         "simulated_s": result.time_s,
+        "control_steps": result.steps,
         "episode_wall_s": result.wall_time_s,
         "real_time_factor": result.time_s / result.wall_time_s,
         "bare_physics_wall_s": bare_s,
         "bare_physics_us_per_step": bare_s / max(steps, 1) * 1e6,
-        "control_steps": result.steps,
+        "overhead_ratio": (result.wall_time_s - one_off_s) / bare_s if bare_s > 0 else None,
+        "setup_s": cost["setup"],
+        "planning_s": result.planning_time_s,
+        "optimal_length_s": optimal_length_s,
+        "loop_physics_s": cost["physics"],
+        "mean_scan_ms": cost["scan"] / observations * 1e3,
+        "mean_estimate_ms": cost["estimate"] / observations * 1e3,
         "mean_planner_ms": result.mean_step_ms,
-        "mean_estimate_ms": result.mean_estimate_ms,
-        "outcome": result.outcome,
+        "mean_metrics_ms": cost["metrics"] / observations * 1e3,
+        "other_per_step_ms": max(0.0, result.wall_time_s - one_off_s - sum(cost[p] for p in COST_PARTS)
+                                 - result.mean_step_ms * control_steps / 1e3) / control_steps * 1e3,
+        "render_ms_per_frame": render_ms_per_frame(world, robot),
+        "render_ms_per_frame_1280x720": render_ms_per_frame(world, robot, VideoSpec(width=1280, height=720)),
+        "render_ms_per_frame_camera": render_ms_per_frame(world, robot, VideoSpec(view="camera")),
+        "physics_hz": 1 / PHYSICS_DT_S, "control_hz": 1 / CONTROL_DT_S,
     }

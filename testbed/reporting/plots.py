@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: never opens a window
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
@@ -26,11 +27,12 @@ def colour(planner: str) -> str:
 
 def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> None:
     """Obstacles (filled), their growth by the robot's radius (dashed), start, goal, bounds."""
-    for shape in world_shapes(world):
-        ax.add_patch(Polygon(shape.outline(), closed=True, color="0.35", zorder=2))
-        if robot_radius_m:
-            grown = GrownShape(shape, robot_radius_m).outline()
-            ax.add_patch(Polygon(grown, closed=True, fill=False, ls="--", lw=0.7, color="0.5", zorder=2))
+    shapes = world_shapes(world)  # one collection each: hundreds of obstacles draw in one call
+    ax.add_collection(PatchCollection([Polygon(s.outline(), closed=True) for s in shapes], color="0.35", zorder=2))
+    if robot_radius_m:
+        grown = [Polygon(GrownShape(s, robot_radius_m).outline(), closed=True) for s in shapes]
+        ax.add_collection(PatchCollection(grown, facecolor="none", edgecolor="0.5", linestyle="--", linewidth=0.7,
+                                          zorder=2))
     ax.plot(*world.start, marker="o", color="k", ms=6, zorder=5)
     ax.plot(*world.goal, marker="*", color="gold", mec="k", ms=14, zorder=5)
     ax.add_patch(CirclePatch(world.goal, world.goal_tolerance, fill=False, color="goldenrod", lw=0.8, zorder=4))

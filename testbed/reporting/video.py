@@ -22,14 +22,23 @@ from planners.geometry import Circle
 FOURCC = "VP90"  # OpenCV's wheel has no H.264; VP9 WebM plays in browsers
 
 
+VIEWS = ("topdown", "camera")
+
+
 @dataclass(frozen=True)
 class VideoSpec:
     width: int = 400
     height: int = 300
     frame_every_s: float = 0.25  # simulated seconds between frames
     fps: float = 8.0  # playback: twice real time at the defaults
-    pitch_deg: float = -80.0
+    pitch_deg: float = -80.0  # the camera view's
     fov_deg: float = 50.0
+    # "topdown": an exact orthographic drawing (OpenCV, a few ms a frame); "camera": PyBullet's TinyRenderer in 3D
+    view: str = "topdown"
+
+    def __post_init__(self) -> None:
+        if self.view not in VIEWS:
+            raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {self.view!r}")
 
 
 class VideoError(RuntimeError):
@@ -79,6 +88,11 @@ class EpisodeVideo:
         self.spec = spec
         self.title = title
         self.camera = Camera(world.bounds, spec)
+        self.topdown: Any = None
+        if spec.view == "topdown":
+            from testbed.reporting.topdown import TopDownRenderer, TopDownView
+
+            self.topdown = TopDownRenderer(world, TopDownView(spec.width, spec.height))
         self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
         if not self.writer.isOpened():
             raise VideoError(f"OpenCV cannot write {FOURCC} to {path}")
@@ -94,8 +108,20 @@ class EpisodeVideo:
         if not (final or self.due(env.time_s)):
             return
         trajectory = env.trajectory()
+        global_path = planner.overlay().get("global_path")
+        if self.topdown is not None:
+            started = time.perf_counter()
+            self._next_time_s = env.time_s + self.spec.frame_every_s
+            pose = trajectory[-1, 1:4] if len(trajectory) else (*self.world.start, self.world.start_yaw)
+            rgb = self.topdown.frame(pose, env.robot.footprint_radius_m, trail=trajectory[:, 1:3],
+                                     hits=env.last_hits, estimate=env.map.circles(), path=global_path,
+                                     text=f"{self.title}  t={env.time_s:5.1f}s  {status}".strip())
+            self.writer.write(np.ascontiguousarray(rgb[:, :, ::-1]))
+            self.frames += 1
+            self.render_s += time.perf_counter() - started
+            return
         self.capture(env.camera_image, env.time_s, trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2)),
-                     env.last_hits, env.map.circles(), planner.overlay().get("global_path"), status)
+                     env.last_hits, env.map.circles(), global_path, status)
 
     def capture(self, render: Callable[[int, int, Any, Any], np.ndarray], time_s: float, trajectory: np.ndarray,
                 hits: np.ndarray, circles: tuple[np.ndarray, np.ndarray], global_path: np.ndarray | None,
@@ -116,7 +142,7 @@ class EpisodeVideo:
             cv2.polylines(frame, [cam.pixels(global_path)], False, _bgr((40, 170, 60)), 2, cv2.LINE_AA)
         centres, radii = circles
         for c, r in zip(centres, radii):
-            ring = Circle(tuple(c), float(r)).outline(spacing_m=2 * np.pi * float(r) / 24)
+            ring = Circle(tuple(c), float(r)).outline(spacing_m=max(2 * np.pi * float(r) / 24, 1e-3))
             cv2.polylines(frame, [cam.pixels(ring, 1.0)], True, _bgr((255, 140, 0)), 1, cv2.LINE_AA)
         for p in cam.pixels(hits, 0.5) if len(hits) else []:
             cv2.circle(frame, tuple(int(v) for v in p), 1, _bgr((230, 30, 30)), -1)

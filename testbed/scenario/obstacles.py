@@ -3,7 +3,8 @@
 Adding a type is one class here (and its tests): `kind` is its `type:` in the world file,
 `parse` reads and validates its fields, `shape()` is its footprint in the ground plane (used
 by placement checks, the optimum, the point-mass model, RRT*, plots and video, which draw
-a shape's `outline()`), `urdf_path()` is what PyBullet loads, `identity_bytes()` adds any
+a shape's `outline()`), `prism_height_m()` says whether it is a vertical prism over that shape
+(the lidar then casts against the shape exactly), `urdf_path()` is what PyBullet loads, `identity_bytes()` adds any
 file it depends on to the world's content hash, and `to_data()` writes it back as YAML data.
 """
 
@@ -65,6 +66,10 @@ class CylinderObstacle:
     def shape(self) -> Shape:
         return Circle(self.xy, self.radius)
 
+    def prism_height_m(self) -> float | None:
+        """Height of the vertical prism over `shape()` this obstacle is, or None where it is not one."""
+        return self.height
+
     def urdf_path(self) -> Path:
         return cached_urdf(primitive_urdf(f'<cylinder radius="{self.radius!r}" length="{self.height!r}"/>',
                                           self.height))
@@ -96,6 +101,9 @@ class BoxObstacle:
 
     def shape(self) -> Shape:
         return Rectangle(self.xy, (self.size[0] / 2, self.size[1] / 2), self.yaw)
+
+    def prism_height_m(self) -> float | None:
+        return self.height
 
     def urdf_path(self) -> Path:
         return cached_urdf(primitive_urdf(f'<box size="{self.size[0]!r} {self.size[1]!r} {self.height!r}"/>',
@@ -187,6 +195,9 @@ class UrdfObstacle:
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         centre = (self.xy[0] + c * cx - s * cy, self.xy[1] + s * cx + c * cy)
         return Rectangle(centre, half, self.yaw)
+
+    def prism_height_m(self) -> float | None:
+        return None  # its own geometry: only the physics engine knows where a ray meets it
 
     def urdf_path(self) -> Path:
         return self.path

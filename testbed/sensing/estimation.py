@@ -8,7 +8,8 @@ with a circle fitted to them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,37 +43,67 @@ def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, flo
     return centroid, radius
 
 
+KEY_OFFSET = 2**31  # keys = (cx << 32) + cy + offset: sorted keys hold each column's cells in order of cy
+
+
 def _cell_keys(points: np.ndarray) -> np.ndarray:
     cells = np.floor(points / CELL_M).astype(np.int64)
-    return (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
+    return (cells[:, 0] << 32) + (cells[:, 1] + KEY_OFFSET)
 
 
-@dataclass
 class TrackedObstacle:
-    keys: np.ndarray  # (K,) int64 grid-cell keys
-    sums: np.ndarray  # (K, 2) sum of the points that fell in each cell
-    counts: np.ndarray  # (K,)
-    centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    radius: float = 0.0
-    lo: np.ndarray = field(default_factory=lambda: np.full(2, np.inf))  # bounding box of the samples
-    hi: np.ndarray = field(default_factory=lambda: np.full(2, -np.inf))
+    """One estimated obstacle: its surface samples on a 5 cm grid, averaged per cell, and a fitted circle.
+
+    Cell keys are kept sorted, so new samples find their cells by binary search; the points and
+    the circle are computed when first asked for after a change (the circle only where it is used).
+    """
+
+    def __init__(self, max_radius_m: float) -> None:
+        self.keys = np.zeros(0, dtype=np.int64)  # (K,) sorted grid-cell keys
+        self.sums = np.zeros((0, 2))  # (K, 2) sum of the points that fell in each cell
+        self.counts = np.zeros(0)  # (K,)
+        self.lo = np.full(2, np.inf)  # bounding box of the samples
+        self.hi = np.full(2, -np.inf)
+        self.max_radius_m = max_radius_m
+        self._points: np.ndarray | None = None
+        self._circle: tuple[np.ndarray, float] | None = None
 
     @property
     def points(self) -> np.ndarray:
-        return self.sums / self.counts[:, None]
+        if self._points is None:
+            self._points = self.sums / self.counts[:, None]
+        return self._points
 
-    @staticmethod
-    def empty() -> TrackedObstacle:
-        return TrackedObstacle(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0))
+    @property
+    def centre(self) -> np.ndarray:
+        return self._fitted()[0]
+
+    @property
+    def radius(self) -> float:
+        return self._fitted()[1]
+
+    def _fitted(self) -> tuple[np.ndarray, float]:
+        if self._circle is None:
+            self._circle = fit_circle(self.points, self.max_radius_m)
+        return self._circle
 
     def absorb(self, keys: np.ndarray, sums: np.ndarray, counts: np.ndarray) -> None:
         """Add per-cell sums and counts; cells already held are averaged together."""
-        unique, inverse = np.unique(np.concatenate([self.keys, keys]), return_inverse=True)
-        all_sums = np.concatenate([self.sums, sums])
-        self.sums = np.column_stack([np.bincount(inverse, weights=all_sums[:, i], minlength=len(unique))
-                                     for i in range(2)])
-        self.counts = np.bincount(inverse, weights=np.concatenate([self.counts, counts]), minlength=len(unique))
-        self.keys = unique
+        unique, inverse = np.unique(keys, return_inverse=True)
+        add_sums = np.column_stack([np.bincount(inverse, weights=sums[:, i], minlength=len(unique)) for i in range(2)])
+        add_counts = np.bincount(inverse, weights=counts, minlength=len(unique))
+        at = np.searchsorted(self.keys, unique)
+        held = at < len(self.keys)
+        held[held] = self.keys[at[held]] == unique[held]
+        self.sums[at[held]] += add_sums[held]
+        self.counts[at[held]] += add_counts[held]
+        new = ~held
+        if new.any():
+            self.keys = np.insert(self.keys, at[new], unique[new])
+            self.sums = np.insert(self.sums, at[new], add_sums[new], axis=0)
+            self.counts = np.insert(self.counts, at[new], add_counts[new])
+        self._points = None
+        self._circle = None
 
     def add_points(self, points: np.ndarray) -> None:
         self.absorb(_cell_keys(points), points, np.ones(len(points)))
@@ -125,19 +156,23 @@ class ObstacleMap:
     def _associate(self, group: np.ndarray) -> TrackedObstacle:
         reach = self.params.association_m
         lo, hi = group.min(axis=0) - reach, group.max(axis=0) + reach
+        overlapping: list[int] = []
+        if self.tracks:
+            boxes = np.array([np.concatenate([t.lo, t.hi]) for t in self.tracks])
+            overlap = np.all(boxes[:, :2] <= hi, axis=1) & np.all(lo <= boxes[:, 2:], axis=1)
+            overlapping = np.flatnonzero(overlap).tolist()
         matched = [
-            i for i, t in enumerate(self.tracks)
-            if np.all(t.lo <= hi) and np.all(lo <= t.hi) and (
-                _min_distance(group, t.points) < reach or _on_circle(group, t.centre, t.radius, reach / 2))
+            i for i in overlapping
+            if _near(group, self.tracks[i], reach)
+            or _on_circle(group, self.tracks[i].centre, self.tracks[i].radius, reach / 2)
         ]
         if not matched:
-            self.tracks.append(TrackedObstacle.empty())
+            self.tracks.append(TrackedObstacle(self.params.max_circle_radius_m))
             matched = [len(self.tracks) - 1]
         keep = self.tracks[matched[0]]
         for i in matched[1:]:
             keep.merge(self.tracks[i])
         keep.add_points(group)
-        keep.centre, keep.radius = fit_circle(keep.points, self.params.max_circle_radius_m)
         for i in reversed(matched[1:]):
             del self.tracks[i]
         return keep
@@ -162,6 +197,36 @@ class ObstacleMap:
 def _on_circle(points: np.ndarray, centre: np.ndarray, radius: float, tolerance_m: float) -> bool:
     """Does any point lie on the circle estimate (grazing rays of an already-tracked cylinder)?"""
     return bool(np.any(np.abs(np.linalg.norm(points - centre, axis=1) - radius) < tolerance_m))
+
+
+def _near(group: np.ndarray, track: TrackedObstacle, reach_m: float) -> bool:
+    """Is any of a track's samples closer than `reach_m` to the group?
+
+    A sample lies in its cell, so only samples in cells within `reach_m` (plus one cell) of a group
+    point's cell can be; the sorted keys give each column's run of such cells by binary search.
+    """
+    cells = np.unique(np.floor(group / CELL_M).astype(np.int64), axis=0)
+    if 2 * math.sqrt(2) * CELL_M < reach_m:  # a sample in a neighbouring cell is near for certain
+        starts, ends = _cell_runs(track.keys, cells, 1)
+        if np.any(ends > starts):
+            return True
+    starts, ends = _cell_runs(track.keys, cells, int(np.ceil(reach_m / CELL_M)) + 1)
+    counts = ends - starts
+    total = int(counts.sum())
+    if total == 0:
+        return False
+    first = np.repeat(starts - np.cumsum(counts) + counts, counts)
+    candidates = np.unique(first + np.arange(total))
+    return _min_distance(group, track.points[candidates]) < reach_m
+
+
+def _cell_runs(keys: np.ndarray, cells: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index ranges [start, end) of the sorted keys in the (2 span + 1)^2 cells about each cell."""
+    dx = np.arange(-span, span + 1)
+    column = ((cells[:, 0][:, None] + dx[None, :]) << 32).ravel()
+    cy = np.repeat(cells[:, 1], len(dx)) + KEY_OFFSET
+    return (np.searchsorted(keys, column + cy - span, side="left"),
+            np.searchsorted(keys, column + cy + span, side="right"))
 
 
 def _min_distance(a: np.ndarray, b: np.ndarray) -> float:

@@ -42,12 +42,13 @@ def _surface_samples(shapes: Sequence[Shape], union: GrownSet) -> tuple[np.ndarr
 
 
 def _densify(polygon: np.ndarray, spacing_m: float) -> np.ndarray:
-    closed = np.vstack([polygon, polygon[:1]])
-    out = []
-    for a, b in zip(closed[:-1], closed[1:]):
-        count = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing_m)))
-        out.append(a + (b - a) * (np.arange(count)[:, None] / count))
-    return np.vstack(out)
+    """The closed polygon's edges sampled at most `spacing_m` apart (each edge's start included)."""
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    counts = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / spacing_m).astype(int))
+    edge = np.repeat(np.arange(len(a)), counts)
+    step = (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)) / counts[edge]
+    return a[edge] + (b[edge] - a[edge]) * step[:, None]
 
 
 def estimate_quality(estimated_m: np.ndarray, shapes: Sequence[Shape], trajectory_xy: np.ndarray,

@@ -19,6 +19,7 @@ from testbed.scenario.obstacles import Obstacle
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
 from testbed.sim.bullet import direct_client, quiet_native_output
+from testbed.sim.raycast import PlanarRayCaster
 
 PHYSICS_DT_S = 1.0 / 240.0
 CONTROL_DT_S = 1.0 / 20.0
@@ -57,9 +58,12 @@ class LidarScan:
 class Simulation:
     """A world with a wheeled robot in it. Queried through `pose()`, `scan()`, `clearance()`."""
 
-    def __init__(self, world: World, robot: RobotSpec, *, physics_dt_s: float = PHYSICS_DT_S) -> None:
+    def __init__(self, world: World, robot: RobotSpec, *, physics_dt_s: float = PHYSICS_DT_S,
+                 engine_rays_only: bool = False) -> None:
+        """`engine_rays_only`: every lidar ray cast by Bullet (for checking the closed-form casts)."""
         self.world = world
         self.robot = robot
+        self.engine_rays_only = engine_rays_only
         self.physics_dt_s = physics_dt_s
         self._client: Any = direct_client()
         try:
@@ -88,6 +92,12 @@ class Simulation:
             self._obstacle_centres.append(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2))
             self._obstacle_radii.append(math.hypot(hi[0] - lo[0], hi[1] - lo[1]) / 2)
         self._obstacle_set = frozenset(self._obstacle_ids)
+        # Vertical prisms taller than the lidar are cast in closed form; the engine casts only if something else is.
+        mount = self.robot.lidar.mount_height_m
+        heights = [o.prism_height_m() for o in self.world.obstacles]
+        prisms = [o.shape() for o, h in zip(self.world.obstacles, heights) if h is not None and h > mount]
+        self._planar_rays = PlanarRayCaster([] if self.engine_rays_only else prisms)
+        self._engine_rays = self.engine_rays_only or any(h is None for h in heights)
         self._centres = np.array(self._obstacle_centres).reshape(-1, 2)
         self._radii = np.array(self._obstacle_radii)
 
@@ -196,14 +206,17 @@ class Simulation:
         directions = np.column_stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(angles)])
         ends = starts + directions * lidar.range_m
         ranges = np.full(len(angles), np.inf)
-        results = []
-        for chunk in range(0, len(angles), 16000):  # rayTestBatch takes at most 16383 rays a call
-            batch = slice(chunk, chunk + 16000)
-            results.extend(self._client.rayTestBatch(starts[batch].tolist(), ends[batch].tolist()))
-        body = np.fromiter((hit[0] for hit in results), dtype=np.int64, count=len(results))
-        fraction = np.fromiter((hit[2] for hit in results), dtype=float, count=len(results))
-        valid = (body >= 0) & (body != self._robot_id)
-        ranges[valid] = fraction[valid] * lidar.range_m
+        if self._engine_rays:
+            results = []
+            for chunk in range(0, len(angles), 16000):  # rayTestBatch takes at most 16383 rays a call
+                batch = slice(chunk, chunk + 16000)
+                results.extend(self._client.rayTestBatch(starts[batch].tolist(), ends[batch].tolist()))
+            body = np.fromiter((hit[0] for hit in results), dtype=np.int64, count=len(results))
+            fraction = np.fromiter((hit[2] for hit in results), dtype=float, count=len(results))
+            valid = (body >= 0) & (body != self._robot_id)
+            ranges[valid] = fraction[valid] * lidar.range_m
+        if len(self._planar_rays):
+            ranges = np.minimum(ranges, self._planar_rays.ranges(pose.xy, world_angles, lidar.range_m))
         if lidar.noise_std_m > 0:
             hit = np.isfinite(ranges)
             noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
