@@ -205,3 +205,84 @@ class GrownSet:
             for g in self.others:
                 best[lo:lo + CHUNK] = np.minimum(best[lo:lo + CHUNK], g.segment_distance(sa, sb))
         return best
+
+
+class ClearanceGrid:
+    """Exact free-space tests for many single points and segments (a sampling planner's motion checks).
+
+    The clearance at every cell centre of a grid over the bounds is computed once. Clearance is
+    1-Lipschitz, so at a point it lies within half a cell diagonal of its cell's value: a segment whose
+    samples all keep more than that plus half the sample spacing is free, one with a sample certainly
+    inside is blocked, and only the rest (near a boundary) are measured exactly. The answers are the
+    exact test's, to the last decision.
+    """
+
+    def __init__(self, grown: GrownSet, bounds: Sequence[float], cell_m: float = 0.05, margin_m: float = 0.5) -> None:
+        xmin, ymin, xmax, ymax = bounds
+        self.grown = grown
+        self.cell_m = cell_m
+        self.origin = np.array([xmin - margin_m, ymin - margin_m])
+        self.shape = (int(math.ceil((xmax - xmin + 2 * margin_m) / cell_m)) + 1,
+                      int(math.ceil((ymax - ymin + 2 * margin_m) / cell_m)) + 1)
+        xs = self.origin[0] + cell_m * np.arange(self.shape[0])
+        ys = self.origin[1] + cell_m * np.arange(self.shape[1])
+        centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        self.clearance = grown.point_clearance(centres).reshape(self.shape)
+        self.slack_m = cell_m * math.sqrt(2) / 2  # the farthest a point lies from its cell's centre
+        self._rows = self.clearance.tolist()  # plain floats: scalar look-ups without numpy's per-call cost
+        self._x0, self._y0 = float(self.origin[0]), float(self.origin[1])
+        self._per_cell = 1.0 / cell_m
+        self._nx, self._ny = self.shape
+
+    def point_free(self, point: np.ndarray) -> bool:
+        """Clearance > 0 (strictly outside every grown obstacle)."""
+        value = self._value(float(point[0]), float(point[1]))
+        if value is not None and value > self.slack_m:
+            return True
+        if value is not None and value < -self.slack_m:
+            return False
+        return bool(self.grown.point_clearance(np.asarray(point, dtype=float).reshape(1, 2))[0] > 0.0)
+
+    def _value(self, x: float, y: float) -> float | None:
+        """The clearance at the centre of the cell nearest to (x, y); None off the grid."""
+        ix = math.floor((x - self._x0) * self._per_cell + 0.5)
+        iy = math.floor((y - self._y0) * self._per_cell + 0.5)
+        if 0 <= ix < self._nx and 0 <= iy < self._ny:
+            return self._rows[ix][iy]
+        return None
+
+    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Segment clearance > 0, as `GrownSet.segment_clearance(a, b) > 0`.
+
+        Bisection: a piece is free when the free discs about its ends (radius: a lower bound of the
+        clearance there) cover it; a midpoint certainly inside blocks it; a piece shorter than a
+        quarter cell still uncovered lies at a boundary, and the exact test decides.
+        """
+        slack, shortest = self.slack_m, self.cell_m / 4
+        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+        va, vb = self._value(ax, ay), self._value(bx, by)
+        if va is None or vb is None:
+            return self._exact(a, b)
+        if va + slack < 0 or vb + slack < 0:
+            return False
+        pieces = [(ax, ay, va - slack, bx, by, vb - slack)]
+        while pieces:
+            ax, ay, ca, bx, by, cb = pieces.pop()
+            length = math.hypot(bx - ax, by - ay)
+            if max(ca, 0.0) + max(cb, 0.0) > length:
+                continue
+            if length < shortest:
+                return self._exact(a, b)
+            mx, my = (ax + bx) / 2, (ay + by) / 2
+            vm = self._value(mx, my)
+            if vm is None:
+                return self._exact(a, b)
+            if vm + slack < 0:
+                return False
+            pieces.append((ax, ay, ca, mx, my, vm - slack))
+            pieces.append((mx, my, vm - slack, bx, by, cb))
+        return True
+
+    def _exact(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return bool(self.grown.segment_clearance(np.asarray(a, float).reshape(1, 2),
+                                                 np.asarray(b, float).reshape(1, 2))[0] > 0.0)

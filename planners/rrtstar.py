@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from planners.base import Command, Observation, Planner, PlannerEntry, Task
-from planners.geometry import GrownSet, GrownShape
+from planners.geometry import ClearanceGrid, GrownSet, GrownShape
 from planners.pursuit import PathFollower, PursuitParams
 
 
@@ -78,6 +78,7 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
 
     clearance_m = task.robot.footprint_radius_m + params.margin_m
     grown = GrownSet([GrownShape(s, clearance_m) for s in task.known_obstacles])
+    free_space = ClearanceGrid(grown, task.bounds)
     xmin, ymin, xmax, ymax = task.bounds
 
     space = ob.RealVectorStateSpace(2)
@@ -90,15 +91,13 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
     si = ob.SpaceInformation(space)
 
     def valid(state: Any) -> bool:
-        return bool(grown.point_clearance(np.array([[state[0], state[1]]]))[0] > 0.0)
+        return free_space.point_free(np.array([state[0], state[1]]))
 
     class SegmentValidator(ob.MotionValidator):
         """Exact: the segment between two states keeps clear of every grown obstacle."""
 
         def checkMotion(self, s1: Any, s2: Any, *last_valid: Any) -> bool:  # noqa: N802 (OMPL's name)
-            a = np.array([[s1[0], s1[1]]])
-            b = np.array([[s2[0], s2[1]]])
-            return bool(grown.segment_clearance(a, b)[0] > 0.0)
+            return free_space.segment_free(np.array([s1[0], s1[1]]), np.array([s2[0], s2[1]]))
 
     si.setStateValidityChecker(valid)
     validator = SegmentValidator(si)

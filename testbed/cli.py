@@ -125,7 +125,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         worlds += tuple(suite_worlds(args.suite))
     request = CompareRequest(worlds=worlds, planners=planners, robot=args.robot, seeds=args.seeds,
                              workers=args.workers, model=args.model, params=tuple(args.param), out=args.out,
-                             video=args.video)
+                             video=args.video, backend=args.backend, address=args.address)
     return run_compare(request)
 
 
@@ -197,6 +197,19 @@ def cmd_bench(args: argparse.Namespace) -> int:
     world = _load(args.world, args.robot)
     resolve_planner(args.planner)
     check_seed(args.seed, "--seed")
+    if args.scaling is not None:
+        from testbed.experiments.bench import run_scaling
+
+        if not 2 <= args.scaling <= 1000:
+            raise UsageError(f"--scaling takes 2 to 1000 episodes, got {args.scaling}")
+        scaling = run_scaling(world, args.planner, args.robot, args.scaling)
+        if args.json:
+            print(json.dumps(scaling))
+        else:
+            print(f"{world.name} / {args.planner} / {args.robot}: {scaling['episodes']} episodes, "
+                  f"{scaling['episodes_per_s_1']:.3f} episodes/s with 1 worker, "
+                  f"{scaling['episodes_per_s_2']:.3f} with 2: {scaling['speedup']:.2f}x")
+        return 0
     figures = run_bench(world, args.planner, args.robot, args.seed)
     if args.json:
         print(json.dumps(figures))
@@ -295,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.set_defaults(func=cmd_run)
 
-    from testbed.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES
+    from testbed.experiments.compare import BACKENDS, DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES
 
     p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report",
                        formatter_class=formatter)
@@ -313,6 +326,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("reports/compare"), help="output folder")
     p.add_argument("--video", default="failures", choices=VIDEO_MODES,
                    help="film every episode, only seed 0 and the failures, or none")
+    p.add_argument("--backend", default="local", choices=BACKENDS,
+                   help="local: worker processes here; ray: actors on a Ray cluster")
+    p.add_argument("--address", default=None, help="with --backend ray: the cluster ('auto': the one `ray start` "
+                                                   "made on this machine; none: a local one with --workers CPUs)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("export", help="write a comparison's results database as CSV")
@@ -359,6 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--scaling", type=int, default=None, metavar="N",
+                   help="instead: N episodes (seeds 0..N-1) with 1 worker, then with 2; episodes per second")
     p.set_defaults(func=cmd_bench)
     return parser
 

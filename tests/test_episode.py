@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
+from planners.base import Planner
 from planners.geometry import GrownShape, Rectangle
 from testbed.cli import main
 from testbed.episode.runner import run_episode
@@ -106,3 +107,30 @@ def test_unknown_planner_robot_and_param_are_usage_errors(write_world, capsys):
     assert "unknown parameter" in err and "eta" in err
     assert main(["run", path, "--planner", "apf", "--param", "k=abc"]) == 2
     assert "expected a finite float" in capsys.readouterr().err
+
+
+class _FailsToPlan(Planner):
+    """A planner whose reset raises, as RRT* does when it finds no path."""
+
+    def reset(self, task):
+        raise RuntimeError("no path in this world")
+
+
+def test_a_planner_that_fails_before_the_episode_starts_is_an_error_row_with_metrics(monkeypatch):
+    """In PyBullet the env has not been reset when the planner fails: the result still has every metric."""
+    from dataclasses import dataclass
+
+    from planners.base import PlannerEntry
+    from testbed.episode import runner
+
+    @dataclass(frozen=True)
+    class NoParams:
+        pass
+
+    monkeypatch.setattr(runner, "resolve_planner",
+                        lambda name: PlannerEntry("fails", "raises in reset", NoParams, _FailsToPlan, False))
+    from testbed.scenario.library import resolve_world
+
+    result = runner.run_episode(load_world(resolve_world("barn:6")), "fails", robot="compact")
+    assert result.outcome == "error" and "no path in this world" in result.message
+    assert result.barn_score == 0.0 and result.spl == 0.0 and result.steps == 0

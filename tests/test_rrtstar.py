@@ -178,3 +178,22 @@ def test_rrtstar_goes_round_a_concave_trap(model):
     result = run_episode(load_world(bundled_worlds()["trap"]), "rrtstar", model=model)
     assert result.outcome == "goal" and result.collisions == 0
     assert result.length_ratio < 1.1
+
+
+def test_the_clearance_grid_answers_as_the_exact_test():
+    """RRT*'s motion checks go through a grid prefilter; on 4000 random segments and points it answers exactly."""
+    from planners.geometry import ClearanceGrid, GrownSet, GrownShape
+    from testbed.scenario.library import resolve_world
+
+    world = load_world(resolve_world("barn:60"))
+    grown = GrownSet([GrownShape(s, 0.39) for s in world_shapes(world)])
+    grid = ClearanceGrid(grown, world.bounds)
+    rng = np.random.default_rng(7)
+    xmin, ymin, xmax, ymax = world.bounds
+    a = rng.uniform([xmin, ymin], [xmax, ymax], (4000, 2))
+    b = a + rng.normal(0.0, 1.5, (4000, 2))  # some leave the grid: those go to the exact test
+    exact = grown.segment_clearance(a, b) > 0.0
+    fast = np.array([grid.segment_free(p, q) for p, q in zip(a, b)])
+    assert np.array_equal(fast, exact) and 0.1 < exact.mean() < 0.9
+    points_exact = grown.point_clearance(a) > 0.0
+    assert np.array_equal(np.array([grid.point_free(p) for p in a]), points_exact)

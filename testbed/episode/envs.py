@@ -103,18 +103,11 @@ class PhysicsEnv(_Recording):
         circles = _isolated_circles(self._shapes)
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([c.radius for c in circles], dtype=float)
-        self.time_s = 0.0
-        self.collisions = 0
-        self._rows = []
-        self._clearance = math.inf
+        self._clear(0)
 
-    def _start_episode(self, seed: int) -> None:
-        started = time.perf_counter()
-        if self.sim is not None:
-            self.sim.close()
+    def _clear(self, seed: int) -> None:
+        """The state of an episode that has not moved yet (also when the planner fails before `reset`)."""
         self.rng = np.random.default_rng(seed)
-        self.sim = Simulation(self.world, self.robot)
-        setup_s = time.perf_counter() - started
         self.map = ObstacleMap()
         self.time_s = 0.0
         self.collisions = 0
@@ -124,8 +117,15 @@ class PhysicsEnv(_Recording):
         self._seen = np.zeros(len(self._circle_radii), dtype=bool)
         self._estimate_ms: list[float] = []
         self.last_hits = np.zeros((0, 2))
-        self.cost_s = dict.fromkeys(COST_PARTS, 0.0)  # wall time spent in each part of the loop
-        self.cost_s["setup"] = setup_s  # building the simulation: once per episode
+        self.cost_s = dict.fromkeys((*COST_PARTS, "setup"), 0.0)  # wall time spent in each part of the loop
+
+    def _start_episode(self, seed: int) -> None:
+        started = time.perf_counter()
+        if self.sim is not None:
+            self.sim.close()
+        self._clear(seed)
+        self.sim = Simulation(self.world, self.robot)
+        self.cost_s["setup"] = time.perf_counter() - started  # building the simulation: once per episode
 
     def _observe(self) -> tuple[Observation, dict[str, Any]]:
         assert self.sim is not None

@@ -104,3 +104,21 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "render_ms_per_frame_camera": render_ms_per_frame(world, robot, VideoSpec(view="camera")),
         "physics_hz": 1 / PHYSICS_DT_S, "control_hz": 1 / CONTROL_DT_S,
     }
+
+
+def run_scaling(world: World, planner: str, robot: str, episodes: int, workers: int = 2) -> dict[str, Any]:
+    """Episodes per second with 1 worker and with `workers`, the same episodes (seeds 0..N-1) in one run."""
+    from testbed.experiments.jobs import execute, make_jobs
+    from testbed.experiments.pool import run_jobs
+
+    with tempfile.TemporaryDirectory() as folder:
+        jobs = make_jobs([world], [planner], {}, robot, range(episodes), "pybullet", Path(folder), "none")
+        rates = {}
+        for count in (1, workers):
+            started = time.perf_counter()
+            failed = [o for o in run_jobs(execute, jobs, workers=count) if not o.ok]
+            if failed:
+                raise RuntimeError(f"an episode failed in the scaling run: {failed[0].value}")
+            rates[count] = episodes / (time.perf_counter() - started)
+    return {"episodes": episodes, "workers": workers, "episodes_per_s_1": rates[1],
+            f"episodes_per_s_{workers}": rates[workers], "speedup": rates[workers] / rates[1]}

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+from planners.registry import Registry
 from testbed.episode.runner import check_model, resolve_planner
 from testbed.errors import UsageError
 from testbed.experiments.jobs import (
@@ -50,6 +51,8 @@ class CompareRequest:
     params: tuple[str, ...] = ()  # [PLANNER:]NAME=VALUE
     out: Path = Path("reports/compare")
     video: str = "failures"
+    backend: str = "local"
+    address: str | None = None
 
 
 class Progress:
@@ -87,16 +90,52 @@ def _duration(seconds: float) -> str:
     return f"{seconds // 60}m{seconds % 60:02d}s"
 
 
+@dataclass(frozen=True)
+class Backend:
+    """Where episodes run: `local` (worker processes on this machine) or `ray` (actors on a Ray cluster)."""
+
+    name: str = "local"
+    address: str | None = None  # ray: a cluster address, 'auto' for the one `ray start` made here; None: start one
+
+    def run(self, function: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int,
+            wall_limit_s: float | None) -> Iterable[Any]:
+        runner = backend_registry().get(self.name)
+        return runner(function, jobs, workers=workers, wall_limit_s=wall_limit_s, address=self.address)
+
+
+def _local(function: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int, wall_limit_s: float | None,
+           address: str | None) -> Iterable[Any]:
+    return run_jobs(function, jobs, workers=workers, wall_limit_s=wall_limit_s)
+
+
+def _ray(function: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int, wall_limit_s: float | None,
+         address: str | None) -> Iterable[Any]:
+    from testbed.experiments.ray_backend import run_jobs_ray
+
+    return run_jobs_ray(function, jobs, workers=workers, wall_limit_s=wall_limit_s, address=address)
+
+
+def backend_registry() -> Registry[Callable[..., Iterable[Any]]]:
+    backends: Registry[Callable[..., Iterable[Any]]] = Registry("backend")
+    backends.add("local", _local)
+    backends.add("ray", _ray)
+    return backends
+
+
+BACKENDS = ("local", "ray")
+
+
 def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progress: Progress | None = None,
               wall_limit_s: float = EPISODE_WALL_LIMIT_S,
-              function: Callable[[EpisodeJob], dict[str, Any]] = execute) -> list[EpisodeJob]:
+              function: Callable[[EpisodeJob], dict[str, Any]] = execute,
+              backend: Backend = Backend()) -> list[EpisodeJob]:
     """Run the jobs whose keys the database lacks; returns the jobs that were run."""
     done = db.keys()
     todo = [j for j in jobs if j.key not in done]
     versions = library_versions()
     if progress is not None:
         progress.total = len(todo)
-    for outcome in run_jobs(function, todo, workers=workers, wall_limit_s=wall_limit_s):
+    for outcome in backend.run(function, todo, workers=workers, wall_limit_s=wall_limit_s):
         job: EpisodeJob = outcome.job
         row = outcome.value if outcome.ok else error_row(job, str(outcome.value).strip().splitlines()[0])
         filmed = outcome.ok and bool(row.get("video_frames"))
@@ -108,7 +147,7 @@ def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progre
     return todo
 
 
-def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int) -> int:
+def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend: Backend = Backend()) -> int:
     """Re-run failed, unfilmed PyBullet episodes with a camera: seeded episodes repeat exactly.
 
     A stored row is replaced only by a filmed re-run that reproduced its outcome; anything
@@ -124,7 +163,7 @@ def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int) -> in
     versions = library_versions()
     filmed = 0
     progress = Progress(len(again))
-    for outcome in run_jobs(execute, again, workers=workers, wall_limit_s=EPISODE_WALL_LIMIT_S):
+    for outcome in backend.run(execute, again, workers=workers, wall_limit_s=EPISODE_WALL_LIMIT_S):
         job: EpisodeJob = outcome.job
         stored = rows[job.key]
         progress.update(job, outcome.value if outcome.ok else error_row(job, str(outcome.value).splitlines()[0]))
@@ -152,6 +191,11 @@ def run_compare(request: CompareRequest) -> int:
     if request.video not in VIDEO_MODES:
         raise UsageError(f"--video must be one of {', '.join(VIDEO_MODES)}")
     check_model(request.model)
+    if request.backend not in BACKENDS:
+        raise UsageError(f"--backend must be one of {', '.join(BACKENDS)}, got {request.backend!r}")
+    if request.address and request.backend != "ray":
+        raise UsageError("--address goes with --backend ray")
+    backend = Backend(request.backend, request.address)
     spec = get_robot(request.robot)
     paths = ([resolve_world(w) for w in request.worlds] if request.worlds
              else [bundled_worlds()[s] for s in PAPER_SCENES])
@@ -167,8 +211,8 @@ def run_compare(request: CompareRequest) -> int:
         before = len(db.keys() & {j.key for j in jobs})
         print(f"{len(jobs)} episodes ({len(worlds)} worlds x {len(names)} planners x {request.seeds} seeds), "
               f"{before} already in {out / 'results.sqlite'}; {request.workers} workers", file=sys.stderr)
-        ran = run_suite(jobs, db, workers=request.workers, progress=Progress(len(jobs)))
-        filmed = film_failures(jobs, db, request.workers) if request.video == "failures" else 0
+        ran = run_suite(jobs, db, workers=request.workers, progress=Progress(len(jobs)), backend=backend)
+        filmed = film_failures(jobs, db, request.workers, backend) if request.video == "failures" else 0
         print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
               file=sys.stderr)
         index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none")

@@ -37,6 +37,7 @@ class EpisodeJob:
     model: str
     out_dir: str
     video: str | None = None  # path of the episode's video, relative to out_dir
+    world_ref: str = ""  # `barn:N` for a BARN world: a worker on another machine writes its own copy
 
 
 def library_versions() -> dict[str, str]:
@@ -69,8 +70,13 @@ def make_jobs(worlds: Sequence[World], planners: Sequence[str], params: dict[str
                     key=key, world_file=str(world.source.resolve()), world_name=world.name,
                     world_sha256=world.content_sha256, planner=planner, params=assignments, robot=robot, seed=seed,
                     model=model, out_dir=str(out_dir.resolve()), video=video_name(world.name, planner, seed, key)
-                    if filmed else None))
+                    if filmed else None, world_ref=_reference(world)))
     return jobs
+
+
+def _reference(world: World) -> str:
+    b = world.benchmark
+    return f"barn:{b.index}" if b is not None and b.name == "barn" else ""
 
 
 def video_name(world: str, planner: str, seed: int, key: str) -> str:
@@ -80,7 +86,12 @@ def video_name(world: str, planner: str, seed: int, key: str) -> str:
 
 def execute(job: EpisodeJob) -> dict[str, Any]:
     """Run one job (in a worker process). Returns the result with its arrays."""
-    world = load_world(job.world_file)
+    path = Path(job.world_file)
+    if job.world_ref.startswith("barn:") and not path.is_file():
+        from testbed.scenario.library import resolve_world
+
+        path = resolve_world(job.world_ref)
+    world = load_world(path)
     if world.content_sha256 != job.world_sha256:
         raise RuntimeError(f"{job.world_file} changed while the run was going on")
     observers = []

@@ -5,7 +5,9 @@ Only relative links, so the folder opens from file:// and from any static web se
 
 from __future__ import annotations
 
+import hashlib
 import html
+import json
 import math
 import sys
 from collections import Counter, defaultdict
@@ -22,6 +24,7 @@ from testbed.experiments.store import ResultsDB
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
 
+PLOT_VERSION = 1  # part of a plot's name: raise it when the drawing changes
 SUMMARY_METRICS = tuple(m for m in METRICS if m.report)  # the table says which metrics the summary shows
 
 
@@ -145,8 +148,14 @@ def _plots(out: Path, rows_by_planner: dict[str, list[dict]], planners: Sequence
 
 
 def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec, planners: Sequence[str]) -> str:
+    """The world's trajectory plot, named by what it shows: a report written again redraws only what changed."""
     from testbed.reporting import plots
 
+    content = json.dumps([world.content_sha256, robot.footprint_radius_m, list(planners), PLOT_VERSION,
+                          sorted((r["key"], r["outcome"]) for r in rows)])
+    path = f"plots/world_{_slug(world)}_{hashlib.sha256(content.encode()).hexdigest()[:10]}.png"
+    if (out / path).is_file():
+        return path
     fig, ax = plots.figure(6, 5)
     plots.draw_world(ax, world, robot.footprint_radius_m)
     labelled = set()
@@ -165,7 +174,6 @@ def _world_plot(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec,
             ax.plot(r["global_path"][:, 0], r["global_path"][:, 1], color=plots.colour(r["planner"]), lw=0.8, ls="--")
     ax.legend(fontsize=7, loc="best")
     ax.set_title(f"{world.name}: trajectories (dotted, x: failed)", fontsize=9)
-    path = f"plots/world_{_slug(world)}.png"
     plots.save(fig, out / path)
     return path
 

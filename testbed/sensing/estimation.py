@@ -205,7 +205,8 @@ def _near(group: np.ndarray, track: TrackedObstacle, reach_m: float) -> bool:
     A sample lies in its cell, so only samples in cells within `reach_m` (plus one cell) of a group
     point's cell can be; the sorted keys give each column's run of such cells by binary search.
     """
-    cells = np.unique(np.floor(group / CELL_M).astype(np.int64), axis=0)
+    keys = np.unique(_cell_keys(group))
+    cells = np.column_stack([keys >> 32, (keys & 0xFFFFFFFF) - KEY_OFFSET])
     if 2 * math.sqrt(2) * CELL_M < reach_m:  # a sample in a neighbouring cell is near for certain
         starts, ends = _cell_runs(track.keys, cells, 1)
         if np.any(ends > starts):
