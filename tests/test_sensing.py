@@ -161,3 +161,35 @@ def test_closed_form_rays_agree_with_bullets(world_name, robot):
                     assert _grazing((a.origin.x, a.origin.y), a.angles_rad[i] + a.origin.yaw, shapes), (i, ra, rb)
                 compared += 1
     assert compared > 1000
+
+
+def _naive_range(origin, angle, shapes, max_range):
+    """March along the ray in 1 mm steps: the first point inside a shape (a reference, slow and plain)."""
+    from planners.geometry import signed_distance
+
+    direction = np.array([math.cos(angle), math.sin(angle)])
+    t = 0.0
+    while t <= max_range:
+        p = np.asarray(origin) + t * direction
+        d = min(float(signed_distance(s, p)) for s in shapes)
+        if d <= 0:
+            return t
+        t += max(d, 1e-3)  # sphere tracing: never steps over a surface
+    return math.inf
+
+
+def test_planar_rays_against_a_naive_ray_march():
+    from planners.geometry import Circle, Rectangle
+    from testbed.sim.raycast import PlanarRayCaster
+
+    shapes = [Circle((3.0, 0.5), 0.4), Circle((-2.0, -2.0), 1.0), Rectangle((0.0, 3.0), (1.5, 0.3), 0.4),
+              Rectangle((0.6, -0.2), (0.5, 0.5), 0.0)]  # the origin is inside the last box's bounding circle
+    caster = PlanarRayCaster(shapes)
+    origin = np.array([0.0, 0.0])
+    for angles in (np.linspace(-math.pi, math.pi, 360, endpoint=False) + 0.3,  # a lidar's: uniform
+                   np.random.default_rng(2).uniform(-math.pi, math.pi, 50)):  # any angles
+        ours = caster.ranges(origin, angles, 10.0)
+        reference = np.array([_naive_range(origin, a, shapes, 10.0) for a in angles])
+        finite = np.isfinite(reference)
+        assert np.array_equal(np.isfinite(ours), finite)
+        assert np.max(np.abs(ours[finite] - reference[finite])) < 2e-3

@@ -114,6 +114,7 @@ class PhysicsEnv(_Recording):
         self._in_contact = False
         self._rows = []
         self._clearance = math.inf
+        self._last_clearance = -math.inf  # unknown: contacts are checked
         self._seen = np.zeros(len(self._circle_radii), dtype=bool)
         self._estimate_ms: list[float] = []
         self.last_hits = np.zeros((0, 2))
@@ -144,7 +145,8 @@ class PhysicsEnv(_Recording):
                          - self._circle_radii[None])
             self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
-        self._clearance = min(self._clearance, self.sim.clearance_m())
+        self._last_clearance = self.sim.clearance_m()
+        self._clearance = min(self._clearance, self._last_clearance)
         t3 = time.perf_counter()
         self.cost_s["scan"] += t1 - t0
         self.cost_s["estimate"] += t2 - t1
@@ -164,7 +166,9 @@ class PhysicsEnv(_Recording):
         assert self.sim is not None
         started = time.perf_counter()
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
-        touched = self.sim.step(self.substeps)
+        # Far from everything (the clearance measured at this control step), no contact can happen before the next.
+        near = self._last_clearance <= self.sim.contact_free_m(self.substeps * self.sim.physics_dt_s)
+        touched = self.sim.step(self.substeps, check_contacts=near)
         self.cost_s["physics"] += time.perf_counter() - started
         self.time_s = round(self.time_s + self.substeps * self.sim.physics_dt_s, 9)
         if touched and not self._in_contact:

@@ -170,17 +170,27 @@ class Simulation:
             v = math.copysign(max(0.0, rim_limit - abs(w) * half_track), v)
         self.set_wheel_speeds((v - w * half_track) / r.wheel_radius_m, (v + w * half_track) / r.wheel_radius_m)
 
-    def step(self, n_steps: int) -> bool:
-        """Advance the physics; True if the robot touched an obstacle during any step."""
+    def step(self, n_steps: int, check_contacts: bool = True) -> bool:
+        """Advance the physics; True if the robot touched an obstacle during any step.
+
+        `check_contacts=False` skips the contact queries: for a caller that knows the robot cannot reach
+        an obstacle within these steps (see `contact_free_m`).
+        """
         c = self._client
         touched = False
-        obstacles = self._obstacle_set
+        obstacles = self._obstacle_set if check_contacts else frozenset()
         for _ in range(n_steps):
             c.stepSimulation()
             if not touched and obstacles:
                 # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
                 touched = any(p[2] in obstacles and p[8] <= 0.0 for p in c.getContactPoints(bodyA=self._robot_id))
         return touched
+
+    def contact_free_m(self, duration_s: float) -> float:
+        """A clearance beyond which the robot cannot touch anything within `duration_s`: twice the farthest
+        any point of it can travel at top speed and yaw rate, plus 5 cm."""
+        r = self.robot
+        return 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
 
     # --- queries ------------------------------------------------------------------------
 
@@ -234,7 +244,10 @@ class Simulation:
         gaps = np.linalg.norm(self._centres - pose.xy, axis=1) - self._radii - self.robot.footprint_radius_m
         near = gaps < CLEARANCE_QUERY_M
         best = float(np.min(gaps[~near])) if np.any(~near) else math.inf
-        for i in np.flatnonzero(near):
+        candidates = np.flatnonzero(near)
+        for i in candidates[np.argsort(gaps[candidates], kind="stable")]:
+            if gaps[i] >= best:
+                break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
             points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[i], CLEARANCE_QUERY_M)
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
