@@ -126,9 +126,12 @@ class TangentialApf(FieldPlanner):
         if self._previous_points is None or self._sides is None or len(self._previous_points) == 0:
             return None
         points = np.asarray(points, dtype=float).reshape(-1, 2)
-        d = np.linalg.norm(points[:, None, :] - self._previous_points[None, :, :], axis=2)
-        nearest = np.argmin(d, axis=1)
-        return np.where(d[np.arange(len(points)), nearest] < 0.5, self._sides[nearest], 0.0)
+        previous = self._previous_points
+        # Squared distances by one matrix product (|a|^2 + |b|^2 - 2 a.b): no (N, M, 2) temporary.
+        d2 = (np.einsum("ij,ij->i", points, points)[:, None] + np.einsum("ij,ij->i", previous, previous)[None, :]
+              - 2.0 * points @ previous.T)
+        nearest = np.argmin(d2, axis=1)
+        return np.where(d2[np.arange(len(points)), nearest] < 0.25, self._sides[nearest], 0.0)
 
 
 def entries() -> list[PlannerEntry]:
