@@ -217,6 +217,17 @@ class ClearanceGrid:
     exact test's, to the last decision.
     """
 
+    BUDGET = 30_000_000  # cells x obstacles: about a second to build; beyond it every check is exact
+
+    @classmethod
+    def within_budget(cls, grown: GrownSet, bounds: Sequence[float], cell_m: float = 0.05) -> ClearanceGrid:
+        """The grid, or one of a single cell (every answer then exact) where the grid would cost too much."""
+        xmin, ymin, xmax, ymax = bounds
+        cells = (xmax - xmin + 1.0) * (ymax - ymin + 1.0) / cell_m**2
+        if cells * max(1, len(grown.radii) + 4 * len(grown.others)) <= cls.BUDGET:
+            return cls(grown, bounds, cell_m)
+        return cls(grown, (xmin, ymin, xmin, ymin), cell_m=max(xmax - xmin, ymax - ymin) + 1.0, margin_m=0.0)
+
     def __init__(self, grown: GrownSet, bounds: Sequence[float], cell_m: float = 0.05, margin_m: float = 0.5) -> None:
         xmin, ymin, xmax, ymax = bounds
         self.grown = grown

@@ -78,7 +78,7 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
 
     clearance_m = task.robot.footprint_radius_m + params.margin_m
     grown = GrownSet([GrownShape(s, clearance_m) for s in task.known_obstacles])
-    free_space = ClearanceGrid(grown, task.bounds)
+    free_space = ClearanceGrid.within_budget(grown, task.bounds)
     xmin, ymin, xmax, ymax = task.bounds
 
     space = ob.RealVectorStateSpace(2)

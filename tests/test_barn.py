@@ -151,3 +151,12 @@ def test_coverage_ignores_surfaces_inside_a_wall_of_touching_cylinders():
     top = np.array([[0.15 * i + dx, 0.075] for i in range(10) for dx in np.linspace(-0.05, 0.05, 5)])
     quality = estimate_quality(top, wall, trajectory, range_m=30.0)
     assert quality["coverage"] > 0.6 and quality["surface_error_p95_m"] < 0.03
+
+
+def test_a_goal_disc_that_overlaps_an_obstacle_is_reached_along_its_arc():
+    """The path follows the obstacle's boundary to where it crosses the goal circle (checked by brute force)."""
+    disc = [GrownShape(Circle((0.0, 0.0), 1.0), 0.0)]
+    exact = sp.shortest_path((-3.0, 0.0), (1.5, 0.0), disc, goal_radius_m=1.2).length_m
+    targets = [(1.5 + 1.2 * math.cos(t), 1.2 * math.sin(t)) for t in np.linspace(0, 2 * math.pi, 720)]
+    brute = min(sp.shortest_path((-3.0, 0.0), p, disc).length_m for p in targets if math.hypot(*p) >= 1.0)
+    assert exact == pytest.approx(brute, abs=2e-3) and exact <= brute + 1e-9

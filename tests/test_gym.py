@@ -24,21 +24,23 @@ def test_check_env_passes(model):
 
 
 def _rollout(env, seed: int, steps: int = 30) -> list[np.ndarray]:
+    """Everything observed, lidar and estimate included: the seed drives the lidar noise."""
     obs, _ = env.reset(seed=seed)
-    seen = [obs["pose"].copy()]
+    seen = [np.concatenate([obs[k].ravel() for k in sorted(obs)])]
     action = np.array([0.8, 0.3], np.float32)
     for _ in range(steps):
         obs, reward, terminated, truncated, info = env.step(action)
-        seen.append(np.concatenate([obs["pose"], [reward]]))
+        seen.append(np.concatenate([*(obs[k].ravel() for k in sorted(obs)), [reward]]))
         if terminated or truncated:
             break
     return seen
 
 
 def test_reset_with_a_seed_is_reproducible_in_pybullet():
-    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact")
-    a, b = _rollout(env, seed=5), _rollout(env, seed=5)
+    env = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact", lidar=True)
+    a, b, other = _rollout(env, seed=5), _rollout(env, seed=5), _rollout(env, seed=6)
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, other))  # another seed, other lidar noise
     env.close()
 
 

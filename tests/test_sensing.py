@@ -193,3 +193,16 @@ def test_planar_rays_against_a_naive_ray_march():
         finite = np.isfinite(reference)
         assert np.array_equal(np.isfinite(ours), finite)
         assert np.max(np.abs(ours[finite] - reference[finite])) < 2e-3
+
+
+def test_planar_rays_find_a_shape_straddling_a_full_circle_lidars_seam():
+    """The first ray points at -pi: a shape just behind the robot spans both ends of the scan."""
+    from planners.geometry import Circle
+    from testbed.sim.raycast import PlanarRayCaster
+
+    shapes = [Circle((-3.0, -0.3), 0.5), Circle((-3.0, 0.3), 0.5)]
+    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    ours = PlanarRayCaster(shapes).ranges(np.zeros(2), angles, 10.0)
+    reference = np.array([_naive_range(np.zeros(2), a, shapes, 10.0) for a in angles])
+    assert np.array_equal(np.isfinite(ours), np.isfinite(reference))
+    assert np.max(np.abs(ours[np.isfinite(ours)] - reference[np.isfinite(reference)])) < 2e-3

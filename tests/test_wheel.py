@@ -41,6 +41,8 @@ def test_the_wheel_holds_the_worlds_and_urdfs(installed):
     names = zipfile.ZipFile(wheel).namelist()
     assert "testbed/worlds/fig5a.yaml" in names and "testbed/worlds/trap.yaml" in names
     assert "testbed/urdf/compact.urdf" in names
+    assert {"testbed/worlds/barn/obstacles.csv.gz", "testbed/worlds/barn/reference.csv",
+            "testbed/worlds/barn/LICENSE"} <= set(names)
     assert not any(n.startswith("tests/") for n in names)
 
 
@@ -55,3 +57,5 @@ def test_the_installed_copy_lists_and_runs_worlds_outside_the_checkout(installed
     run = _outside(installed, "-m", "testbed", "run", "fig5a", "--robot", "compact", "--json")
     assert run.returncode == 0, run.stderr
     assert '"outcome": "goal"' in run.stdout
+    barn = _outside(installed, "-m", "testbed", "worlds", "--suite", "barn-test")
+    assert barn.returncode == 0 and len(barn.stdout.splitlines()) == 50, barn.stderr

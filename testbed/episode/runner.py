@@ -106,21 +106,23 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
         outcome, message = "error", f"{type(exc).__name__}: {exc}"
     finally:
         extra: dict[str, Any] = {}
-        for observer in observers:
-            try:
-                observer.on_step(inner, controller, outcome, final=True)
-            except Exception:  # noqa: BLE001 - the episode's result matters more than its last frame
-                pass
-            extra.update(observer.close())
-        record = EpisodeRecord(
-            outcome=outcome, trajectory=inner.trajectory(), time_s=inner.time_s, collisions=inner.collisions,
-            min_clearance_m=inner.min_clearance_m(),
-            optimal_length_m=optimal_path(world, spec.footprint_radius_m, inner.goal_radius_m).length_m,
-            benchmark_optimal_time_s=world.benchmark.optimal_time_s if world.benchmark else None,
-            step_ms=step_ms, estimate_ms=inner.estimate_ms(), estimation=inner.estimation_figures(),
-            planning_time_s=planning_time_s, wall_time_s=0.0, video_frames=int(extra.get("video_frames", 0)),
-            render_s=float(extra.get("render_s", 0.0)))
-        inner.close()
+        try:
+            for observer in observers:
+                try:
+                    observer.on_step(inner, controller, outcome, final=True)
+                except Exception:  # noqa: BLE001 - the episode's result matters more than its last frame
+                    pass
+                extra.update(observer.close())
+            record = EpisodeRecord(
+                outcome=outcome, trajectory=inner.trajectory(), time_s=inner.time_s, collisions=inner.collisions,
+                min_clearance_m=inner.min_clearance_m(),
+                optimal_length_m=optimal_path(world, spec.footprint_radius_m, inner.goal_radius_m).length_m,
+                benchmark_optimal_time_s=world.benchmark.optimal_time_s if world.benchmark else None,
+                step_ms=step_ms, estimate_ms=inner.estimate_ms(), estimation=inner.estimation_figures(),
+                planning_time_s=planning_time_s, wall_time_s=0.0, video_frames=int(extra.get("video_frames", 0)),
+                render_s=float(extra.get("render_s", 0.0)))
+        finally:
+            inner.close()  # the physics client is released whatever happened above
 
     if extra.get("message"):
         message = f"{message}; {extra['message']}".lstrip("; ")

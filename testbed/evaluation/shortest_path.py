@@ -176,12 +176,22 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
         disc_b.append(J)
     a, b = np.concatenate(seg_a), np.concatenate(seg_b)
     da, db = np.concatenate(disc_a), np.concatenate(disc_b)
+    if goal_radius_m > 0:  # the goal disc is the target: a segment to the goal point counts up to the disc
+        a, b, da, db = _clip_to_goal_disc(a, b, da, db, goal_p, goal_radius_m)
     if grown:
         # A tangent point inside another grown obstacle is on no free boundary: drop it before the costly test.
         on_boundary = space.points_free(a, TOLERANCE_M) & space.points_free(b, TOLERANCE_M)
         a, b, da, db = a[on_boundary], b[on_boundary], da[on_boundary], db[on_boundary]
         valid = space.segments_free(a, b, TOLERANCE_M)
         a, b, da, db = a[valid], b[valid], da[valid], db[valid]
+    if goal_radius_m > 0 and len(radii):
+        # Where a grown boundary crosses the goal circle, an arc along it reaches the disc: nodes there too.
+        crossing, crossing_disc = _goal_crossings(centres, radii, goal_p, goal_radius_m)
+        free = space.points_free(crossing, TOLERANCE_M) if len(crossing) else np.zeros(0, bool)
+        a = np.concatenate([a, crossing[free]])
+        b = np.concatenate([b, np.repeat(goal_p[None], int(free.sum()), axis=0)])
+        da = np.concatenate([da, crossing_disc[free]])
+        db = np.concatenate([db, np.full(int(free.sum()), -2)])
 
     # Nodes: 0 start, 1 goal, then every endpoint of a valid segment that lies on a disc.
     nodes = [start_p, goal_p]
@@ -220,6 +230,37 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
     if radial_end is not None:
         waypoints[-1] = radial_end[int(prev[1])]
     return ShortestPath(float(dist[1]), waypoints)
+
+
+def _clip_to_goal_disc(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.ndarray, goal: np.ndarray,
+                       radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Segments ending at the goal point end where they enter its disc (what lies inside does not matter)."""
+    a, b = a.copy(), b.copy()
+    for ends, other in ((b, a), (a, b)):
+        at_goal = np.flatnonzero((db if ends is b else da) == -2)
+        outside = np.linalg.norm(other[at_goal] - goal, axis=1) > radius_m
+        k = at_goal[outside]
+        direction = other[k] - goal
+        ends[k] = goal + radius_m * direction / np.linalg.norm(direction, axis=1, keepdims=True)
+    return a, b, da, db
+
+
+def _goal_crossings(centres: np.ndarray, radii: np.ndarray, goal: np.ndarray,
+                    radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The points where each disc's circle crosses the goal circle, and the disc of each."""
+    offset = centres - goal
+    d = np.linalg.norm(offset, axis=1)
+    crosses = (d < radii + radius_m) & (d > np.abs(radii - radius_m)) & (d > 1e-12)
+    i = np.flatnonzero(crosses)
+    if len(i) == 0:
+        return np.zeros((0, 2)), np.zeros(0, dtype=int)
+    along = (radius_m**2 - radii[i] ** 2 + d[i] ** 2) / (2 * d[i])  # from the goal towards the disc's centre
+    across = np.sqrt(np.maximum(radius_m**2 - along**2, 0.0))
+    unit = offset[i] / d[i, None]
+    normal = np.column_stack([-unit[:, 1], unit[:, 0]])
+    base = goal + along[:, None] * unit
+    points = np.vstack([base + across[:, None] * normal, base - across[:, None] * normal])
+    return points, np.concatenate([i, i])
 
 
 def _radial_edges(node_xy: np.ndarray, goal: np.ndarray, radius_m: float, space: _FreeSpace,
@@ -344,10 +385,13 @@ def _optimal(world: World, radius_m: float, goal_radius_m: float) -> ShortestPat
     except (OSError, ValueError, KeyError, TypeError):
         pass  # not there yet, or unreadable: compute it again
     result = shortest_path(world.start, world.goal, grown_shapes(world, radius_m), goal_radius_m)
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps({"length_m": result.length_m if math.isfinite(result.length_m) else str(result.length_m),
                        "waypoints": result.waypoints.tolist()})
-    write_atomically(path, text)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomically(path, text)
+    except OSError:
+        pass  # a cache that cannot be written (a full disk, another user's folder) only costs time
     return result
 
 

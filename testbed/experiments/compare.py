@@ -204,7 +204,10 @@ def run_compare(request: CompareRequest) -> int:
         check_placement(world, spec.footprint_radius_m, spec.name)
     params = planner_params(request.params, names)
     out = request.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot be used as the output folder ({exc.strerror})") from None
     jobs = make_jobs(worlds, names, params, spec.name, range(request.seeds), request.model, out, request.video)
     started = time.monotonic()
     with ResultsDB(out / "results.sqlite") as db:

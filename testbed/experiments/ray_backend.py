@@ -46,7 +46,7 @@ def connect(address: str | None, workers: int) -> bool:
             ray.init(address=address, runtime_env=env, **options)
         else:
             ray.init(num_cpus=workers, runtime_env=env, **options)
-    except ConnectionError as exc:
+    except (ConnectionError, ValueError, OSError) as exc:
         raise UsageError(f"--address {address}: cannot join a Ray cluster there ({exc})") from None
     return True
 
@@ -84,6 +84,8 @@ def _run(ray: Any, function: Callable[[Any], Any], pending: list[Any], workers: 
     a task whose worker or node dies is run again by Ray up to `max_retries` times.
     """
     remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(_run_one)
+    # No more in flight than the cluster can run: a queued task would count against its wall-time limit.
+    workers = max(1, min(workers, int(ray.cluster_resources().get("CPU", workers))))
     queue = list(reversed(pending))
     running: dict[Any, tuple[Any, float]] = {}  # ref -> (job, submitted)
     try:

@@ -76,7 +76,7 @@ def parse_index(reference: str) -> int:
     if not match:
         raise WorldError(reference, "", "not a BARN world name (expected barn:N)")
     text = match.group(1).strip()
-    if not text.isdigit():
+    if not (text.isascii() and text.isdigit()):
         raise WorldError(reference, "", f"the BARN world index must be a whole number from 0 to {WORLD_COUNT - 1}, "
                                         f"got {text!r}")
     index = int(text)

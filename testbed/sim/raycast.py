@@ -80,7 +80,7 @@ class PlanarRayCaster:
         half = np.arcsin(np.clip(self.bound_radii[index] / distance[index], 0.0, 1.0))
         relative = np.mod(np.arctan2(offset[index, 1], offset[index, 0]) - angles[0], 2 * np.pi)
         rays_out, shapes_out = [], []
-        for shift in (-2 * np.pi, 0.0):  # an interval that straddles the first ray's angle
+        for shift in (-2 * np.pi, 0.0, 2 * np.pi):  # intervals that straddle the first ray's angle, either way
             lo = np.maximum(np.ceil((relative + shift - half) / spacing - 1e-9).astype(np.int64), 0)
             hi = np.minimum(np.floor((relative + shift + half) / spacing + 1e-9).astype(np.int64), count - 1)
             lengths = np.maximum(hi - lo + 1, 0)
