@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.set_defaults(func=cmd_run)
 
-    from testbed.experiments.compare import BACKENDS, DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES
+    from testbed.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES, backend_registry
 
     p = sub.add_parser("compare", help="every planner on a suite of worlds: database, videos, HTML report",
                        formatter_class=formatter)
@@ -326,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("reports/compare"), help="output folder")
     p.add_argument("--video", default="failures", choices=VIDEO_MODES,
                    help="film every episode, only seed 0 and the failures, or none")
-    p.add_argument("--backend", default="local", choices=BACKENDS,
+    p.add_argument("--backend", default="local", choices=backend_registry().names(),
                    help="local: worker processes here; ray: actors on a Ray cluster")
     p.add_argument("--address", default=None, help="with --backend ray: the cluster ('auto': the one `ray start` "
                                                    "made on this machine; none: a local one with --workers CPUs)")

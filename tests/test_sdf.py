@@ -140,13 +140,9 @@ BOX = "<box><size>2 1 0.5</size></box>"
 
 
 @pytest.fixture
-def write_sdf(tmp_path: Path):
-    def write(text: str, name: str = "small.world") -> Path:
-        path = tmp_path / name
-        path.write_text(text)
-        return path
-
-    return write
+def write_sdf(write_world):
+    """conftest's `write_world`, with an SDF file's name."""
+    return lambda text, name="small.world": write_world(text, name)
 
 
 def test_box_pose_composes_model_link_and_collision(write_sdf):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from planners.registry import Registry
+from planners.registry import Registry, unknown_name_message
 from testbed.episode.runner import check_model, resolve_planner
 from testbed.errors import UsageError
 from testbed.experiments.jobs import (
@@ -122,8 +122,6 @@ def backend_registry() -> Registry[Callable[..., Iterable[Any]]]:
     return backends
 
 
-BACKENDS = ("local", "ray")
-
 
 def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progress: Progress | None = None,
               wall_limit_s: float = EPISODE_WALL_LIMIT_S,
@@ -191,8 +189,8 @@ def run_compare(request: CompareRequest) -> int:
     if request.video not in VIDEO_MODES:
         raise UsageError(f"--video must be one of {', '.join(VIDEO_MODES)}")
     check_model(request.model)
-    if request.backend not in BACKENDS:
-        raise UsageError(f"--backend must be one of {', '.join(BACKENDS)}, got {request.backend!r}")
+    if request.backend not in backend_registry():
+        raise UsageError(unknown_name_message("backend", request.backend, backend_registry()))
     if request.address and request.backend != "ray":
         raise UsageError("--address goes with --backend ray")
     backend = Backend(request.backend, request.address)

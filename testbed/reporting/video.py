@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -87,12 +87,14 @@ class EpisodeVideo:
         self.world = world
         self.spec = spec
         self.title = title
-        self.camera = Camera(world.bounds, spec)
+        self.camera: Camera | None = None
         self.topdown: Any = None
         if spec.view == "topdown":
             from testbed.reporting.topdown import TopDownRenderer, TopDownView
 
             self.topdown = TopDownRenderer(world, TopDownView(spec.width, spec.height))
+        else:
+            self.camera = Camera(world.bounds, spec)
         self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
         if not self.writer.isOpened():
             raise VideoError(f"OpenCV cannot write {FOURCC} to {path}")
@@ -107,30 +109,22 @@ class EpisodeVideo:
         """A frame when one is due (every `frame_every_s` of simulated time), and always the last one."""
         if not (final or self.due(env.time_s)):
             return
+        started = time.perf_counter()
+        self._next_time_s = env.time_s + self.spec.frame_every_s
         trajectory = env.trajectory()
         global_path = planner.overlay().get("global_path")
         if self.topdown is not None:
-            started = time.perf_counter()
-            self._next_time_s = env.time_s + self.spec.frame_every_s
             pose = trajectory[-1, 1:4] if len(trajectory) else (*self.world.start, self.world.start_yaw)
             rgb = self.topdown.frame(pose, env.robot.footprint_radius_m, trail=trajectory[:, 1:3],
                                      hits=env.last_hits, estimate=env.map.circles(), path=global_path,
                                      text=f"{self.title}  t={env.time_s:5.1f}s  {status}".strip())
-            self.writer.write(np.ascontiguousarray(rgb[:, :, ::-1]))
-            self.frames += 1
-            self.render_s += time.perf_counter() - started
-            return
-        self.capture(env.camera_image, env.time_s, trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2)),
-                     env.last_hits, env.map.circles(), global_path, status)
-
-    def capture(self, render: Callable[[int, int, Any, Any], np.ndarray], time_s: float, trajectory: np.ndarray,
-                hits: np.ndarray, circles: tuple[np.ndarray, np.ndarray], global_path: np.ndarray | None,
-                status: str = "") -> None:
-        started = time.perf_counter()
-        self._next_time_s = time_s + self.spec.frame_every_s
-        rgb = render(self.spec.width, self.spec.height, self.camera.view, self.camera.projection)
-        frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
-        self._overlay(frame, time_s, trajectory, hits, circles, global_path, status)
+            frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
+        else:
+            assert self.camera is not None
+            rgb = env.camera_image(self.spec.width, self.spec.height, self.camera.view, self.camera.projection)
+            frame = np.ascontiguousarray(rgb[:, :, ::-1])
+            self._overlay(frame, env.time_s, trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2)),
+                          env.last_hits, env.map.circles(), global_path, status)
         self.writer.write(frame)
         self.frames += 1
         self.render_s += time.perf_counter() - started
@@ -138,6 +132,7 @@ class EpisodeVideo:
     def _overlay(self, frame, time_s, trajectory, hits, circles, global_path, status) -> None:
         cv2 = self.cv2
         cam = self.camera
+        assert cam is not None
         if global_path is not None and len(global_path) > 1:
             cv2.polylines(frame, [cam.pixels(global_path)], False, _bgr((40, 170, 60)), 2, cv2.LINE_AA)
         centres, radii = circles
