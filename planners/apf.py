@@ -8,6 +8,7 @@ import numpy as np
 
 from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, unicycle_command
 from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_rep1
+from planners.safety import SAFETY_MODES, SafetyLayer
 
 
 @dataclass(frozen=True)
@@ -18,8 +19,11 @@ class ApfParams:
     min_rho_m: float = 0.02  # rho_i is clamped here (touching or inside the grown obstacle)
     heading_gain: float = 2.5
     slow_radius_m: float = 1.0  # within this distance of the goal the speed ramps down
+    safety: str = "on"  # "on": the safety layer sets the speed (planners/safety.py); "off": the raw method
 
     def __post_init__(self) -> None:
+        if self.safety not in SAFETY_MODES:
+            raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
         for name in ("k", "eta", "rho_0_m", "min_rho_m", "heading_gain", "slow_radius_m"):
             if getattr(self, name) < 0 or (name in ("rho_0_m", "min_rho_m") and getattr(self, name) == 0):
                 raise ValueError(f"{name} must be {'positive' if name in ('rho_0_m', 'min_rho_m') else 'non-negative'}")
@@ -63,11 +67,13 @@ class FieldPlanner(Planner):
         super().__init__(params)
         self._sides: np.ndarray | None = None
         self._previous_points: np.ndarray | None = None
+        self._safety: SafetyLayer | None = None
 
     def reset(self, task: Task) -> None:
         super().reset(task)
         self._sides = None
         self._previous_points = None
+        self._safety = SafetyLayer(task.robot) if self.params.safety == "on" else None
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:
         assert self.task is not None, "reset() first"
@@ -93,7 +99,8 @@ class FieldPlanner(Planner):
         linear, angular = unicycle_command(direction, obs.yaw_rad, limits,
                                            UnicycleParams(heading_gain=self.params.heading_gain), speed)
         info["force_norm"] = norm
-        return Command(direction, linear, angular, info)
+        command = Command(direction, linear, angular, info)
+        return self._safety.filter(obs, command) if self._safety is not None else command
 
 
 class ClassicApf(FieldPlanner):

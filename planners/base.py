@@ -18,9 +18,19 @@ from planners.geometry import Shape
 
 @dataclass(frozen=True)
 class RobotLimits:
-    footprint_radius_m: float
+    footprint_radius_m: float  # circumscribed: the robot fits in this disc at any heading
     max_speed_m_s: float
     max_yaw_rate_rad_s: float
+    # The footprint rectangle about the base origin (half length along x, half width); None: the disc only.
+    half_extents_m: tuple[float, float] | None = None
+    max_accel_m_s2: float = 2.0  # what a planner may ask of the base (the dynamic window)
+    max_yaw_accel_rad_s2: float = 6.0
+    max_lateral_accel_m_s2: float = 1.5  # v x w beyond this and a skid-steer base slides instead of turning
+    track_width_m: float = 0.0  # > 0: a wheel's rim speed |v| + |w| track/2 is held to max_speed_m_s
+
+    @property
+    def inscribed_radius_m(self) -> float:
+        return min(self.half_extents_m) if self.half_extents_m is not None else self.footprint_radius_m
 
 
 @dataclass(frozen=True)
@@ -36,6 +46,9 @@ class Task:
     known_obstacles: tuple[Shape, ...] | None = None  # given only to planners that use a map
 
 
+LOCAL_RADIUS_M = 6.0
+
+
 @dataclass(frozen=True)
 class Observation:
     """What a planner is told at every control step."""
@@ -44,6 +57,9 @@ class Observation:
     yaw_rad: float
     time_s: float
     obstacle_points_m: np.ndarray  # (N, 2): each obstacle's surface point nearest to the robot
+    # (M, 2): every estimated surface sample within LOCAL_RADIUS_M of the robot (what a local planner checks arcs
+    # against); empty where the model has none to give.
+    surface_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclass(frozen=True)

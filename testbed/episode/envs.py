@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from planners.base import Command, Observation
+from planners.base import LOCAL_RADIUS_M, Command, Observation
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
@@ -32,6 +32,11 @@ from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
 ISOLATED_M = 0.5  # a cylinder counts as isolated (its centre error means something) this far from any other obstacle
+
+
+def _within(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
+    offset = points - centre
+    return points[np.einsum("ij,ij->i", offset, offset) <= radius_m * radius_m]
 
 
 class Transition(NamedTuple):
@@ -136,6 +141,8 @@ class PhysicsEnv(_Recording):
         t1 = time.perf_counter()
         self.map.update(scan)
         points = self.map.nearest_points(pose.xy)
+        surface = _within(np.vstack([t.points for t in self.map.tracks]) if self.map.tracks else np.zeros((0, 2)),
+                          pose.xy, LOCAL_RADIUS_M)
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
@@ -152,7 +159,7 @@ class PhysicsEnv(_Recording):
         self.cost_s["estimate"] += t2 - t1
         self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
-        return Observation(pose.xy, pose.yaw, self.time_s, points), info
+        return Observation(pose.xy, pose.yaw, self.time_s, points, surface), info
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.
@@ -248,6 +255,8 @@ class PointMassEnv(_Recording):
         self._centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._radii = np.array([c.radius for c in circles], dtype=float)
         self._others = [s for s in self.shapes if not isinstance(s, Circle)]
+        outlines = [s.outline(0.05) for s in self.shapes]
+        self._outlines = np.vstack(outlines) if outlines else np.zeros((0, 2))  # the true surfaces, 5 cm apart
         self.reset()
 
     def _clearance_at(self, x: np.ndarray) -> float:
@@ -261,7 +270,8 @@ class PointMassEnv(_Recording):
         on_circles = self._centres + self._radii[:, None] * offset / norm[:, None]
         others = [nearest_point(s, self.position) for s in self._others]
         points = np.vstack([on_circles, np.array(others).reshape(-1, 2)])
-        return Observation(self.position.copy(), self.yaw, self.time_s, points)
+        surface = _within(self._outlines, self.position, LOCAL_RADIUS_M)
+        return Observation(self.position.copy(), self.yaw, self.time_s, points, surface)
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """Back to the start; the particle has no noise, so the seed changes nothing."""

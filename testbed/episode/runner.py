@@ -8,7 +8,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from planners.base import Planner, PlannerEntry, RobotLimits, Task
+from planners.base import Planner, PlannerEntry, Task
 from planners.catalogue import PluginError, planner_registry
 from planners.params import ParamError, params_dict, parse_params
 from testbed.episode.envs import Env, model_registry
@@ -75,7 +75,7 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     check_placement(world, spec.footprint_radius_m, spec.name)
     task = Task(
         start_m=world.start, goal_m=world.goal, bounds=world.bounds, goal_tolerance_m=world.goal_tolerance,
-        robot=RobotLimits(spec.footprint_radius_m, spec.max_speed_m_s, spec.max_yaw_rate_rad_s), seed=seed,
+        robot=spec.limits(), seed=seed,
         known_obstacles=world_shapes(world) if entry.uses_map else None,
     )
     controller = entry.build(planner_params)

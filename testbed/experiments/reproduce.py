@@ -31,6 +31,7 @@ PLANNERS = ("apf", "apf-improved", "apf-tangential")
 MODELS = ("pointmass", "pybullet")
 PAPER_GAINS = ("k=100", "eta=5")  # the paper's comparative experiment (Fig. 6/7)
 CHOICE_VARIANTS = ("tie_rule=ccw", "turn_when=opposing", "safety_distance_m=0.3")  # the other readings
+RAW = ("safety=off",)  # the paper's methods as written: no safety layer choosing the speed
 
 
 def _episode(args: tuple) -> EpisodeResult:
@@ -40,7 +41,7 @@ def _episode(args: tuple) -> EpisodeResult:
 
 def _map(episodes: list[tuple], worlds: dict[str, World], robot: str, workers: int) -> list[EpisodeResult]:
     """Run episodes, in `workers` spawned processes when more than one (each its own physics client)."""
-    calls = [(worlds[scene], planner, robot, seed, model, params)
+    calls = [(worlds[scene], planner, robot, seed, model, (*RAW, *params))
              for scene, planner, model, variant, params, seed in episodes]
     if workers <= 1:
         return [_episode(c) for c in calls]

@@ -12,6 +12,7 @@ from importlib.metadata import entry_points
 from importlib.resources import files
 from pathlib import Path
 
+from planners.base import RobotLimits
 from planners.registry import Registry
 from testbed.errors import UsageError
 
@@ -47,6 +48,17 @@ class RobotSpec:
     # commanded gave 0.12 rad/s); at 0.2 it turns at 0.72-0.94 of the command and still holds
     # 0.2 g of lateral grip (at 0.1 the compact skidded out of a 3 m curve at 2 m/s).
     wheel_lateral_friction_ratio: float = 0.2
+    half_extents_m: tuple[float, float] | None = None  # footprint rectangle (half length, half width), if known
+    max_accel_m_s2: float = 2.0  # the limits a planner plans with (the base itself reaches a command in ~0.1 s)
+    max_yaw_accel_rad_s2: float = 6.0
+    max_lateral_accel_m_s2: float = 1.5  # measured: the compact holds 0.2 g of lateral grip (see above)
+
+    def limits(self) -> RobotLimits:
+        """What a planner is told about the robot."""
+        return RobotLimits(self.footprint_radius_m, self.max_speed_m_s, self.max_yaw_rate_rad_s,
+                           half_extents_m=self.half_extents_m, max_accel_m_s2=self.max_accel_m_s2,
+                           max_yaw_accel_rad_s2=self.max_yaw_accel_rad_s2,
+                           max_lateral_accel_m_s2=self.max_lateral_accel_m_s2, track_width_m=self.track_width_m)
 
     def urdf_path(self) -> str:
         if self.urdf.startswith("package:"):
@@ -81,6 +93,9 @@ def _build_robots() -> Registry[RobotSpec]:
             spawn_height_m=0.15,
             lidar=LidarSpec(ray_count=360, fov_rad=6.283185307179586, range_m=10.0,
                             mount_height_m=0.5, noise_std_m=0.01),
+            half_extents_m=(0.495, 0.34),
+            max_accel_m_s2=1.5,
+            max_yaw_accel_rad_s2=4.0,
         ),
     )
     robots.add(
@@ -100,6 +115,9 @@ def _build_robots() -> Registry[RobotSpec]:
             spawn_height_m=0.10,
             lidar=LidarSpec(ray_count=720, fov_rad=4.71238898038469, range_m=30.0,
                             mount_height_m=0.35, noise_std_m=0.01),
+            half_extents_m=(0.254, 0.215),
+            max_accel_m_s2=3.0,
+            max_yaw_accel_rad_s2=8.0,
         ),
     )
     return robots

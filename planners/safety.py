@@ -1,0 +1,155 @@
+"""A safety layer for reactive planners: the method chooses the direction, this layer the speed.
+
+The paper gives a direction of motion, not a speed, so the layer changes only how fast (and,
+when the way ahead is blocked, whether to turn in place) - never where the method points:
+1. Proximity (as regulated pure pursuit does): the speed is capped in proportion to the
+   footprint's clearance to the sensed surfaces, from full speed at `slow_clearance_m` down
+   to `min_speed_m_s` at the margin.
+2. The commanded arc is rolled out `horizon_s` ahead (same curvature) against the sensed
+   surfaces; the speed is cut to what stops the robot, at its deceleration limit and after one
+   control period, before the footprint comes within `margin_m` of a surface.
+3. Turns are held to the base's lateral grip (v x w <= max_lateral_accel_m_s2, with v the
+   larger of the commanded and the measured speed): a skid-steer base that turns harder slides
+   on along its old heading instead (measured: from 1.5 m/s, a hard turn still carried the compact
+   0.3 m on, where braking straight stops it in 0.09 m).
+4. If it cannot advance at all: brake straight while the base still moves; then turn in place
+   towards the method's direction if the turning footprint stays clear; else turn the other way;
+   else back up straight if that is clear; else stop.
+The measured speed comes from successive poses (the observation has no velocity).
+With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
+as the paper reproduction does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.arcs import footprint_clearance, near_points, rim_limited, rollout
+from planners.base import Command, Observation, RobotLimits, wrap_angle
+
+SAFETY_MODES = ("on", "off")
+CONTROL_PERIOD_S = 0.05  # the reaction delay allowed for (the testbed's control rate is 20 Hz)
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    margin_m: float = 0.05  # the footprint keeps at least this far from every sensed surface
+    slow_clearance_m: float = 0.6  # proximity regulation: full speed beyond this clearance
+    min_speed_m_s: float = 0.15  # the proximity cap never goes below this (the arc check still may)
+    horizon_s: float = 1.0  # how far ahead the commanded arc is checked
+    samples: int = 20  # poses along the arc
+    turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
+    reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
+
+    def __post_init__(self) -> None:
+        if self.margin_m < 0 or self.slow_clearance_m <= self.margin_m:
+            raise ValueError("safety margin_m must be non-negative and below slow_clearance_m")
+        if self.horizon_s <= 0 or self.samples < 2 or self.turn_check_rad <= 0 or self.min_speed_m_s < 0:
+            raise ValueError("safety horizon_s, turn_check_rad must be positive, samples at least 2")
+
+
+class SafetyLayer:
+    """Filters a planner's commands; one per episode (it keeps the last pose to measure speed)."""
+
+    def __init__(self, limits: RobotLimits, params: SafetyParams = SafetyParams()) -> None:
+        self.limits = limits
+        self.params = params
+        self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
+
+    def measured_speed_m_s(self, obs: Observation) -> float:
+        """Forward speed from the last pose to this one (0 on the first call)."""
+        last, self._last = self._last, (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
+        if last is None or obs.time_s <= last[0]:
+            return 0.0
+        moved = (np.asarray(obs.position_m) - last[1]) / (obs.time_s - last[0])
+        return float(moved[0] * math.cos(obs.yaw_rad) + moved[1] * math.sin(obs.yaw_rad))
+
+    def filter(self, obs: Observation, command: Command) -> Command:
+        p, limits = self.params, self.limits
+        speed = self.measured_speed_m_s(obs)
+        surface = obs.surface_points_m if len(obs.surface_points_m) else obs.obstacle_points_m
+        reach = limits.max_speed_m_s * p.horizon_s + limits.footprint_radius_m + p.slow_clearance_m
+        points = near_points(surface, obs.position_m, reach)
+        pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
+        v = rim_limited(max(command.linear_m_s, 0.0), command.angular_rad_s, limits)
+        w = command.angular_rad_s
+        clearance = float(footprint_clearance(np.array(pose), points, limits))
+        state = "clear"
+        fraction = np.clip((clearance - p.margin_m) / (p.slow_clearance_m - p.margin_m), 0.0, 1.0)
+        cap = max(limits.max_speed_m_s * float(fraction), p.min_speed_m_s)
+        if v > cap:
+            w *= cap / v  # same curvature: the same path, slower
+            v = cap
+            state = "slowed"
+        grip = limits.max_lateral_accel_m_s2
+        if abs(w) * v > grip:  # the turn the method asks for, at a speed the base can make it
+            v = grip / abs(w)
+            state = "slowed"
+        moving = max(v, speed)
+        if abs(w) * moving > grip:  # still too fast (braking takes a moment): turn as hard as grip allows
+            w = math.copysign(grip / moving, w)
+            state = "slowed"
+        if len(points) == 0:
+            return _with(command, v, w, state, clearance, speed)
+        # Already closer than the margin: only moves that come no closer count as clear.
+        floor = min(p.margin_m, clearance - 1e-4)
+        if v > 1e-6:
+            # Checked at the larger of the commanded and the measured speed: the base takes a moment to slow.
+            free_m = self._free_distance(pose, moving, w * moving / v, points, floor)
+            stop_v = math.sqrt(2.0 * limits.max_accel_m_s2 * max(free_m - moving * CONTROL_PERIOD_S, 0.0))
+            if stop_v < v:
+                w *= stop_v / v
+                v = stop_v
+                state = "slowed"
+            if v > 0.02 and stop_v >= 0.02:
+                return _with(command, v, w, state, clearance, speed)
+        if speed > 0.15:
+            return _with(command, 0.0, 0.0, "braking", clearance, speed)
+        return self._blocked(obs, command, pose, points, floor, clearance, speed)
+
+    def _free_distance(self, pose: tuple[float, float, float], v: float, w: float, points: np.ndarray,
+                       floor: float) -> float:
+        """Arc length along the commanded arc before the footprint comes within `floor` of a surface."""
+        times = np.linspace(0.0, self.params.horizon_s, self.params.samples + 1)[1:]
+        clearances = footprint_clearance(rollout(pose, np.array([v]), np.array([w]), times)[0], points, self.limits)
+        blocked = np.flatnonzero(clearances < floor)
+        if len(blocked) == 0:
+            return math.inf
+        return abs(v) * (times[blocked[0] - 1] if blocked[0] > 0 else 0.0)
+
+    def _turn_free(self, pose: tuple[float, float, float], sense: float, points: np.ndarray, floor: float) -> bool:
+        angles = pose[2] + sense * np.linspace(0.0, self.params.turn_check_rad, 8)[1:]
+        poses = np.column_stack([np.full(len(angles), pose[0]), np.full(len(angles), pose[1]), angles])
+        return bool(np.all(footprint_clearance(poses, points, self.limits) >= floor))
+
+    def _blocked(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
+                 floor: float, clearance: float, speed: float) -> Command:
+        limits = self.limits
+        raw_w = command.angular_rad_s
+        if command.linear_m_s <= 0.02 and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
+                                                                                points, floor):
+            return _with(command, 0.0, raw_w, "clear", clearance, speed)  # the method itself turns in place
+        wanted = raw_w
+        norm = float(np.linalg.norm(command.direction))
+        if norm > 1e-9:
+            error = wrap_angle(math.atan2(command.direction[1], command.direction[0]) - obs.yaw_rad)
+            wanted = error if abs(error) > 1e-3 else wanted
+        sense = 1.0 if wanted >= 0 else -1.0
+        turn_rate = min(limits.max_yaw_rate_rad_s, 1.5)
+        for s in (sense, -sense):
+            if self._turn_free(pose, s, points, floor):
+                return _with(command, 0.0, s * turn_rate, "turning", clearance, speed)
+        back = self._free_distance(pose, -self.params.reverse_m_s, 0.0, points, floor)
+        if back > self.params.reverse_m_s * self.params.horizon_s * 0.5:
+            return _with(command, -self.params.reverse_m_s, 0.0, "reversing", clearance, speed)
+        return _with(command, 0.0, 0.0, "stopped", clearance, speed)
+
+
+def _with(command: Command, linear: float, angular: float, state: str, clearance: float, speed: float) -> Command:
+    info = dict(command.info)
+    info.update(safety=state, safety_clearance_m=clearance, measured_speed_m_s=speed,
+                raw_command=(command.linear_m_s, command.angular_rad_s))
+    return Command(command.direction, float(linear), float(angular), info)

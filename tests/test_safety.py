@@ -1,0 +1,138 @@
+"""The safety layer and the arc geometry under it, on hand-made surfaces."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planners.apf import TangentialApf, TangentialParams
+from planners.arcs import footprint_clearance, rim_limited, rollout
+from planners.base import Command, Observation, RobotLimits, Task
+from planners.safety import SafetyLayer, SafetyParams
+
+COMPACT = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, track_width_m=0.39)
+
+
+def wall(x_m: float, half_length_m: float = 2.0) -> np.ndarray:
+    """Points 1 cm apart on the line x = x_m."""
+    y = np.arange(-half_length_m, half_length_m + 1e-9, 0.01)
+    return np.column_stack([np.full(len(y), x_m), y])
+
+
+def obs(points: np.ndarray, position=(0.0, 0.0), yaw=0.0, time_s=0.0) -> Observation:
+    return Observation(np.array(position, dtype=float), yaw, time_s, np.zeros((0, 2)), np.asarray(points, float))
+
+
+def ahead(v: float = 2.0, w: float = 0.0) -> Command:
+    return Command(np.array([1.0, 0.0]), v, w)
+
+
+def test_rollout_is_the_closed_form_arc():
+    poses = rollout((1.0, 2.0, 0.0), np.array([1.0, 2.0]), np.array([0.0, 1.0]), np.array([0.5, math.pi / 2]))
+    assert poses[0, 0] == pytest.approx([1.5, 2.0, 0.0])
+    # v = 2, w = 1: a circle of radius 2 about (1, 4); a quarter turn reaches (3, 4) heading +y.
+    assert poses[1, 1] == pytest.approx([3.0, 4.0, math.pi / 2])
+
+
+def test_footprint_clearance_of_the_rectangle_by_hand():
+    limits = COMPACT
+    pose = np.array([0.0, 0.0, 0.0])
+    assert footprint_clearance(pose, np.array([[1.0, 0.0]]), limits) == pytest.approx(1.0 - 0.254)
+    assert footprint_clearance(pose, np.array([[0.0, -1.0]]), limits) == pytest.approx(1.0 - 0.215)
+    assert footprint_clearance(pose, np.array([[0.554, 0.615]]), limits) == pytest.approx(0.5)  # off a corner
+    assert footprint_clearance(pose, np.array([[0.1, 0.0]]), limits) == pytest.approx(-0.154)  # inside
+    turned = np.array([0.0, 0.0, math.pi / 2])
+    assert footprint_clearance(turned, np.array([[1.0, 0.0]]), limits) == pytest.approx(1.0 - 0.215)
+    disc = RobotLimits(0.3, 1.0, 1.0)
+    assert footprint_clearance(pose, np.array([[1.0, 0.0], [0.0, 2.0]]), disc) == pytest.approx(0.7)
+
+
+def test_rim_speed_limit_gives_up_forward_speed():
+    assert rim_limited(2.0, 2.0, COMPACT) == pytest.approx(2.0 - 2.0 * 0.195)
+    assert rim_limited(0.5, 1.0, COMPACT) == 0.5
+
+
+def test_open_space_passes_the_command_through():
+    layer = SafetyLayer(COMPACT)
+    out = layer.filter(obs(np.zeros((0, 2))), ahead(1.7, 0.3))
+    assert (out.linear_m_s, out.angular_rad_s) == (1.7, 0.3)
+    assert out.info["safety"] == "clear"
+
+
+def test_proximity_regulation_by_hand():
+    """A wall beside the path (not ahead): speed = v_max (c - margin) / (slow - margin)."""
+    p = SafetyParams()
+    side = np.column_stack([np.arange(-3, 3, 0.01), np.full(600, 0.215 + 0.3)])  # 0.3 m off the side
+    out = SafetyLayer(COMPACT, p).filter(obs(side), ahead(2.0))
+    expected = 2.0 * (0.3 - p.margin_m) / (p.slow_clearance_m - p.margin_m)
+    assert out.linear_m_s == pytest.approx(expected)
+    assert out.info["safety"] == "slowed"
+
+
+def test_stops_before_a_wall_in_closed_loop():
+    """A unicycle that does exactly what it is told, driven at a wall: it halts short by the margin."""
+    p = SafetyParams()
+    layer = SafetyLayer(COMPACT, p)
+    points = wall(2.0)
+    x, t, closest = 0.0, 0.0, math.inf
+    for _ in range(200):
+        out = layer.filter(obs(points, (x, 0.0), 0.0, t), ahead(2.0))
+        x += out.linear_m_s * 0.05
+        t += 0.05
+        closest = min(closest, 2.0 - (x + 0.254))
+    assert closest >= p.margin_m - 1e-9
+    assert closest < p.margin_m + 0.15  # and it did get there, not stop a metre short
+
+
+def test_blocked_ahead_turns_in_place_then_backs_up_then_stops():
+    post = np.array([[0.30, 0.15]])  # 4.6 cm ahead of the front edge, near its left corner
+    for pointing, w in (((0.0, 1.0), 0.0), ((0.0, -1.0), -2.0)):  # the method wants left; then right
+        out = SafetyLayer(COMPACT).filter(obs(post), Command(np.array(pointing), 1.0, w))
+        # Turning right would sweep the front-left corner into the post: both times it turns left.
+        assert out.linear_m_s == 0.0 and out.angular_rad_s > 0 and out.info["safety"] == "turning"
+    front = wall(0.254 + 0.03, 0.5)  # 3 cm ahead of the nose
+    # Sides too close to turn (a turning corner would sweep into them), the way back clear.
+    sides = np.vstack([front, np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, 0.24)]),
+                       np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, -0.24)])])
+    out = SafetyLayer(COMPACT).filter(obs(sides), ahead(1.0))
+    assert out.info["safety"] == "reversing" and out.linear_m_s < 0 and out.angular_rad_s == 0.0
+    boxed = np.vstack([sides, wall(-0.254 - 0.03, 0.5)])
+    out = SafetyLayer(COMPACT).filter(obs(boxed), ahead(1.0))
+    assert (out.linear_m_s, out.angular_rad_s, out.info["safety"]) == (0.0, 0.0, "stopped")
+
+
+def test_turns_are_held_to_the_lateral_grip():
+    side = np.array([[5.0, 5.0]])  # something within reach, far away
+    out = SafetyLayer(COMPACT).filter(obs(side), ahead(2.0, 3.0))
+    assert out.linear_m_s * abs(out.angular_rad_s) <= COMPACT.max_lateral_accel_m_s2 + 1e-9
+    assert out.angular_rad_s == pytest.approx(3.0)  # the turn is kept, the speed given up
+
+
+def test_measured_speed_brakes_before_turning():
+    """Moving at 1.5 m/s (two poses 7.5 cm apart) towards a close wall: brake straight first."""
+    layer = SafetyLayer(COMPACT)
+    points = wall(0.254 + 0.12, 0.5)
+    layer.filter(obs(points, (-0.075, 0.0), 0.0, 0.0), ahead(1.5))
+    out = layer.filter(obs(points, (0.0, 0.0), 0.0, 0.05), Command(np.array([0.0, 1.0]), 0.3, 2.0))
+    assert out.info["measured_speed_m_s"] == pytest.approx(1.5)
+    assert (out.linear_m_s, out.angular_rad_s, out.info["safety"]) == (0.0, 0.0, "braking")
+
+
+def test_safety_off_is_the_raw_method():
+    task = Task((0, 0), (10, 0), (-5, -5, 15, 5), 0.3, COMPACT, seed=0)
+    points = wall(1.0, 0.3)
+    results = []
+    for mode in ("on", "off"):
+        planner = TangentialApf(TangentialParams(safety=mode))
+        planner.reset(task)
+        results.append(planner.act(Observation(np.zeros(2), 0.0, 0.0, np.array([[1.0, 0.0]]), points)))
+    on, off = results
+    assert np.allclose(on.direction, off.direction)  # the method's direction is never changed
+    assert "safety" not in off.info and off.linear_m_s > on.linear_m_s
+
+
+def test_unknown_safety_mode_is_refused():
+    with pytest.raises(ValueError, match="safety must be one of on, off"):
+        TangentialParams(safety="maybe")
