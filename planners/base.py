@@ -132,3 +132,4 @@ class PlannerEntry:
     params_type: type
     build: Callable[[Any], Planner]
     uses_map: bool
+    presets: tuple[str, ...] = ()  # NAME=VALUE set before the caller's own (a variant: `apf-tangential@safety=off`)

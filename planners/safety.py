@@ -13,8 +13,8 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    on along its old heading instead (measured: from 1.5 m/s, a hard turn still carried the compact
    0.3 m on, where braking straight stops it in 0.09 m).
 4. If it cannot advance at all: brake straight while the base still moves; then turn in place
-   towards the method's direction if the turning footprint stays clear; else turn the other way;
-   else back up straight if that is clear; else stop.
+   towards the method's direction if the turning footprint stays clear; else back up straight
+   for room if that is clear; else turn the other way; else stop.
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -139,12 +139,15 @@ class SafetyLayer:
             wanted = error if abs(error) > 1e-3 else wanted
         sense = 1.0 if wanted >= 0 else -1.0
         turn_rate = min(limits.max_yaw_rate_rad_s, 1.5)
-        for s in (sense, -sense):
-            if self._turn_free(pose, s, points, floor):
-                return _with(command, 0.0, s * turn_rate, "turning", clearance, speed)
+        if self._turn_free(pose, sense, points, floor):
+            return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
+        # The way the method wants to turn is blocked: back up for room (turning the other way would only
+        # be undone by the method at the next step).
         back = self._free_distance(pose, -self.params.reverse_m_s, 0.0, points, floor)
         if back > self.params.reverse_m_s * self.params.horizon_s * 0.5:
             return _with(command, -self.params.reverse_m_s, 0.0, "reversing", clearance, speed)
+        if self._turn_free(pose, -sense, points, floor):
+            return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)
 
 

@@ -257,10 +257,11 @@ def _one_of(kind: str, names: Callable[[], list[str]]) -> Callable[[str], str]:
 
     def check(value: str) -> str:
         known = names()
-        if value not in known:
+        base = value.split("@")[0] if kind == "planner" else value  # a planner variant: NAME@P=V (runner.py)
+        if base not in known:
             from planners.registry import unknown_name_message
 
-            raise argparse.ArgumentTypeError(unknown_name_message(kind, value, known))
+            raise argparse.ArgumentTypeError(unknown_name_message(kind, base, known))
         return value
 
     check.__name__ = kind

@@ -88,10 +88,14 @@ def test_stops_before_a_wall_in_closed_loop():
 
 def test_blocked_ahead_turns_in_place_then_backs_up_then_stops():
     post = np.array([[0.30, 0.15]])  # 4.6 cm ahead of the front edge, near its left corner
-    for pointing, w in (((0.0, 1.0), 0.0), ((0.0, -1.0), -2.0)):  # the method wants left; then right
-        out = SafetyLayer(COMPACT).filter(obs(post), Command(np.array(pointing), 1.0, w))
-        # Turning right would sweep the front-left corner into the post: both times it turns left.
-        assert out.linear_m_s == 0.0 and out.angular_rad_s > 0 and out.info["safety"] == "turning"
+    out = SafetyLayer(COMPACT).filter(obs(post), Command(np.array([0.0, 1.0]), 1.0, 0.0))  # the method wants left
+    assert out.linear_m_s == 0.0 and out.angular_rad_s > 0 and out.info["safety"] == "turning"
+    # Turning right would sweep the front-left corner into the post: back up for room instead.
+    out = SafetyLayer(COMPACT).filter(obs(post), Command(np.array([0.0, -1.0]), 1.0, -2.0))
+    assert out.info["safety"] == "reversing" and out.linear_m_s < 0
+    behind = np.vstack([post, -post])  # and with no room behind (a post by the rear right), it turns the free way
+    out = SafetyLayer(COMPACT).filter(obs(behind), Command(np.array([0.0, -1.0]), 1.0, -2.0))
+    assert out.linear_m_s == 0.0 and out.angular_rad_s > 0 and out.info["safety"] == "turning"
     front = wall(0.254 + 0.03, 0.5)  # 3 cm ahead of the nose
     # Sides too close to turn (a turning corner would sweep into them), the way back clear.
     sides = np.vstack([front, np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, 0.24)]),
@@ -136,3 +140,19 @@ def test_safety_off_is_the_raw_method():
 def test_unknown_safety_mode_is_refused():
     with pytest.raises(ValueError, match="safety must be one of on, off"):
         TangentialParams(safety="maybe")
+
+
+def test_a_variant_runs_the_raw_method_beside_the_plain_one(tmp_path):
+    from testbed.episode.runner import resolve_planner, run_episode
+    from testbed.errors import UsageError
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.world import load_world
+
+    world = load_world(bundled_worlds()["fig5a"])
+    raw = run_episode(world, "apf-tangential@safety=off", model="pointmass")
+    assert raw.planner == "apf-tangential@safety=off" and raw.params["safety"] == "off"
+    assert run_episode(world, "apf-tangential", model="pointmass").params["safety"] == "on"
+    with pytest.raises(UsageError, match="unknown parameter .* known: .*safety"):
+        resolve_planner("apf-tangential@safty=off")
+    with pytest.raises(UsageError, match="unknown planner"):
+        resolve_planner("apf-tangentail@safety=off")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from typing import Any, Protocol
@@ -31,18 +32,29 @@ class EpisodeObserver(Protocol):
     def close(self) -> dict[str, Any]: ...  # figures for the record: video_frames, render_s; may add "message"
 
 
+VARIANT_SEPARATOR = "@"
+
+
 def resolve_planner(name: str) -> PlannerEntry:
+    """A planner by name; `NAME@P=V@Q=W` is a variant: the planner with those parameters preset,
+    compared under that name beside the plain one (e.g. `apf-tangential@safety=off`)."""
+    base, *presets = name.split(VARIANT_SEPARATOR)
     try:
-        return planner_registry().get(name)
+        entry = planner_registry().get(base)
     except KeyError as exc:
         raise UsageError(str(exc.args[0])) from None
     except PluginError as exc:
         raise UsageError(str(exc)) from None
+    if not presets:
+        return entry
+    variant = dataclasses.replace(entry, name=name, presets=tuple(presets))
+    build_params(variant, ())  # a bad preset is named now, not in a worker
+    return variant
 
 
 def build_params(entry: PlannerEntry, assignments: Sequence[str]) -> Any:
     try:
-        return parse_params(entry.params_type, assignments, entry.name)
+        return parse_params(entry.params_type, (*entry.presets, *assignments), entry.name)
     except ParamError as exc:
         raise UsageError(str(exc)) from None
 
