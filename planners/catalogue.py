@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterable
 from importlib.metadata import entry_points
 from typing import Any
 
-from planners import apf, dwa, guided, rrtstar
+from planners import apf, dwa, guided, rrtstar, shortest
 from planners.base import PlannerEntry
 from planners.registry import Registry
 
@@ -33,7 +33,7 @@ class PluginError(ValueError):
 
 
 def builtin_entries() -> list[PlannerEntry]:
-    return [*apf.entries(), *guided.entries(), *rrtstar.entries(), *dwa.entries()]
+    return [*apf.entries(), *guided.entries(), *rrtstar.entries(), *shortest.entries(), *dwa.entries()]
 
 
 def _entries_of(source: str, target: Any) -> Iterable[Any]:

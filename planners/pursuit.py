@@ -1,13 +1,23 @@
-"""Regulated pure pursuit (after Nav2's controller): follow a given path with a unicycle."""
+"""Regulated pure pursuit (after Nav2's controller): follow a given path with a unicycle.
+
+Given the obstacles, the follower also keeps to the path where it is tight: the clearance of
+the robot's footprint (the rectangle, headed along the path) is measured once at every point
+of the densified path; the lookahead then shrinks until the chord to the lookahead point
+keeps within a fraction of that clearance of the path (pure pursuit cuts at most to the
+chord), the speed is held to lookahead / lookahead time, and a backward pass lets the robot
+brake in time for every tight place ahead. In the open it runs as plain regulated pursuit.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from planners.base import Command, Observation, RobotLimits
+from planners.geometry import Circle, Shape, signed_distance
 
 
 @dataclass(frozen=True)
@@ -18,8 +28,23 @@ class PursuitParams:
     regulated_radius_m: float = 1.5  # on tighter curvature the speed drops in proportion (Nav2's regulation)
     approach_m: float = 1.0  # within this of the path's end the speed ramps down
     rotate_to_heading_rad: float = 1.0  # a lookahead point further off the heading than this: turn in place
+    start_align_rad: float = 0.15  # at the start, turn in place until the lookahead point is within this
     min_speed_fraction: float = 0.15
     direction_lookahead_m: float = 0.2  # the particle's direction: this far ahead along the path (one step)
+    # With obstacles given: the chord to the lookahead point strays from the path by at most this fraction of
+    # the footprint's clearance (less `safety_m`); the rest is left for the lag of the base.
+    cut_fraction: float = 0.5
+    safety_m: float = 0.01
+    allowance_ahead_m: float = 2.0  # the clearance that bounds the allowance: this far ahead of a point ...
+    allowance_behind_m: float = 0.3  # ... and this far behind it
+    tight_min_lookahead_m: float = 0.15  # the shortest lookahead in tight places
+    tight_speed_m_s: float = 0.25  # the slowest speed in tight places (the base still turns cleanly)
+    full_speed_allowance_m: float = 0.3  # below this allowance the speed drops in proportion (lag grows with speed)
+    # Commands keep v x w within this fraction of the robot's max_lateral_accel_m_s2 (beyond it a skid-steer
+    # base slides instead of turning), and so does the speed profile on the path's own curvature.
+    lateral_accel_fraction: float = 0.67
+    curvature_window_m: float = 0.5  # the path's curvature: its heading change over this length
+    brake_fraction: float = 0.5  # braking for a tight place ahead: this fraction of the robot's max_accel_m_s2
 
 
 def densify(path: np.ndarray, spacing_m: float = 0.05) -> np.ndarray:
@@ -31,10 +56,67 @@ def densify(path: np.ndarray, spacing_m: float = 0.05) -> np.ndarray:
     return np.array(out)
 
 
-class PathFollower:
-    """Tracks progress along the path; each call gives the command towards the lookahead point."""
+def path_headings(path: np.ndarray) -> np.ndarray:
+    """At each point, the heading of the segment that leaves it (the last point: of the one that arrives)."""
+    d = np.diff(path, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    return np.append(heading, heading[-1]) if len(heading) else np.zeros(len(path))
 
-    def __init__(self, path: np.ndarray, limits: RobotLimits, params: PursuitParams = PursuitParams()) -> None:
+
+def footprint_clearance(shapes: Sequence[Shape], points: np.ndarray, headings: np.ndarray,
+                        limits: RobotLimits) -> np.ndarray:
+    """Distance from the robot's footprint at each pose (point, heading) to the nearest shape; negative: overlap.
+
+    The footprint is the rectangle `limits.half_extents_m` where known, else the disc of the footprint radius.
+    Circles are exact (the box distance of the centre in the robot's frame); rectangles are measured at the
+    robot's outline (every 1 cm) and at their corners, exact to that spacing.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    best = np.full(len(points), np.inf)
+    if limits.half_extents_m is None:
+        for shape in shapes:
+            best = np.minimum(best, signed_distance(shape, points) - limits.footprint_radius_m)
+        return best
+    h = np.asarray(limits.half_extents_m, dtype=float)
+    c, s = np.cos(headings), np.sin(headings)
+    circles = [sh for sh in shapes if isinstance(sh, Circle)]
+    if circles:
+        centres = np.array([sh.centre for sh in circles], dtype=float)
+        radii = np.array([sh.radius for sh in circles], dtype=float)
+        for lo in range(0, len(points), 512):
+            p, cc, ss = points[lo:lo + 512], c[lo:lo + 512, None], s[lo:lo + 512, None]
+            off = centres[None] - p[:, None]  # (P, M, 2)
+            local = np.stack([cc * off[..., 0] + ss * off[..., 1], -ss * off[..., 0] + cc * off[..., 1]], axis=-1)
+            q = np.abs(local) - h
+            box = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
+            best[lo:lo + 512] = np.min(box - radii[None], axis=1)
+    others = [sh for sh in shapes if not isinstance(sh, Circle)]
+    if others:
+        n = max(2, int(math.ceil(4 * float(h.sum()) / 0.01)))
+        t = np.linspace(0.0, 1.0, n, endpoint=False)
+        corners = np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]], [h[0], h[1]]])
+        outline = np.vstack([a + (b - a) * t[:, None] for a, b in zip(corners[:-1], corners[1:])])  # (K, 2)
+        world = points[:, None] + np.stack([c[:, None] * outline[:, 0] - s[:, None] * outline[:, 1],
+                                            s[:, None] * outline[:, 0] + c[:, None] * outline[:, 1]], axis=-1)
+        for shape in others:
+            best = np.minimum(best, signed_distance(shape, world).min(axis=1))
+            off = shape.corners()[None] - points[:, None]  # (P, 4, 2)
+            local = np.stack([c[:, None] * off[..., 0] + s[:, None] * off[..., 1],
+                              -s[:, None] * off[..., 0] + c[:, None] * off[..., 1]], axis=-1)
+            q = np.abs(local) - h
+            box = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
+            best = np.minimum(best, box.min(axis=1))
+    return best
+
+
+class PathFollower:
+    """Tracks progress along the path; each call gives the command towards the lookahead point.
+
+    With `obstacles`, it slows and shortens its lookahead where the footprint's clearance along the path is small.
+    """
+
+    def __init__(self, path: np.ndarray, limits: RobotLimits, params: PursuitParams = PursuitParams(),
+                 obstacles: Sequence[Shape] | None = None) -> None:
         if len(path) < 2:
             raise ValueError("a path needs at least two points")
         self.path = densify(np.asarray(path, dtype=float))
@@ -42,6 +124,51 @@ class PathFollower:
         self.limits = limits
         self.params = params
         self.index = 0  # nearest path point so far: progress only goes forward
+        self.max_error_m = 0.0  # the largest cross-track error seen at a call of act()
+        self._aligned = False  # set once the robot first faces its lookahead point (the start turn is done)
+        self.clearance_m: np.ndarray | None = None
+        self.lookahead_cap_m = np.full(len(self.path), params.max_lookahead_m)
+        self.allowance_m = np.full(len(self.path), np.inf)  # how far the robot may stray near each point
+        self.speed_cap_m_s = np.full(len(self.path), limits.max_speed_m_s)
+        if obstacles:
+            self.clearance_m = footprint_clearance(obstacles, self.path, path_headings(self.path), limits)
+            # At a vertex the robot holds both headings (it turns there): the smaller clearance counts.
+            self.clearance_m[1:] = np.minimum(self.clearance_m[1:], footprint_clearance(
+                obstacles, self.path[1:], path_headings(self.path)[:-1], limits))
+            self._tight_profile()
+
+    def _tight_profile(self) -> None:
+        """Per path point: how far the robot may stray there, the longest lookahead whose chord keeps within
+        that, and the speed for both."""
+        assert self.clearance_m is not None
+        p = self.params
+        lengths = np.arange(p.max_lookahead_m, p.tight_min_lookahead_m - 1e-9, -0.05)
+        n = len(self.path)
+        # An error made here lasts a lookahead or two downstream: the allowance is the least clearance about it.
+        lo = np.searchsorted(self.arc, self.arc - p.allowance_behind_m)
+        hi = np.searchsorted(self.arc, self.arc + p.allowance_ahead_m, side="right")
+        least = np.array([self.clearance_m[a:b].min() for a, b in zip(lo, hi)])
+        self.allowance_m = np.maximum(p.cut_fraction * (least - p.safety_m), 0.0)
+        for i in range(n):
+            for length in lengths:
+                k = min(int(np.searchsorted(self.arc, self.arc[i] + length)), n - 1)
+                if k - i < 2 or _chord_deviation(self.path[i:k + 1]) <= self.allowance_m[i]:
+                    self.lookahead_cap_m[i] = length
+                    break
+            else:
+                self.lookahead_cap_m[i] = p.tight_min_lookahead_m
+        top = self.limits.max_speed_m_s
+        floor = min(p.tight_speed_m_s, top)
+        cap = np.clip(self.lookahead_cap_m / p.lookahead_time_s, floor, top)
+        cap[self.lookahead_cap_m >= p.max_lookahead_m - 1e-9] = top  # nothing tight within the longest lookahead
+        cap = np.minimum(cap, np.maximum(top * np.clip(self.allowance_m / p.full_speed_allowance_m, 0, 1), floor))
+        curvature = _path_curvature(self.path, self.arc, p.curvature_window_m)
+        lateral = p.lateral_accel_fraction * self.limits.max_lateral_accel_m_s2
+        cap = np.minimum(cap, np.maximum(np.sqrt(lateral / np.maximum(curvature, 1e-9)), floor))
+        brake = max(p.brake_fraction * self.limits.max_accel_m_s2, 1e-3)
+        for i in range(n - 2, -1, -1):  # brake in time: v^2 <= v_next^2 + 2 a ds
+            cap[i] = min(cap[i], math.sqrt(cap[i + 1] ** 2 + 2 * brake * (self.arc[i + 1] - self.arc[i])))
+        self.speed_cap_m_s = cap
 
     def _advance(self, position: np.ndarray) -> None:
         window = slice(self.index, min(len(self.path), self.index + 200))
@@ -50,10 +177,13 @@ class PathFollower:
 
     def cross_track_error_m(self, position: np.ndarray) -> float:
         """Distance from `position` to the path polyline."""
-        a, b = self.path[:-1], self.path[1:]
-        ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", position - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-        return float(np.min(np.linalg.norm(a + t[:, None] * ab - position, axis=1)))
+        return _polyline_distance(self.path, position)
+
+    def _local_error_m(self, position: np.ndarray) -> float:
+        """Distance to the path near the current progress (what the follower is answerable for)."""
+        lo, hi = max(0, self.index - 20), min(len(self.path), self.index + 40)
+        return _polyline_distance(self.path[lo:hi], position) if hi - lo >= 2 else float(
+            np.linalg.norm(self.path[-1] - position))
 
     def _point_ahead(self, distance_m: float) -> np.ndarray:
         k = int(np.searchsorted(self.arc, self.arc[self.index] + distance_m))
@@ -62,12 +192,14 @@ class PathFollower:
     def lookahead_point(self, position: np.ndarray, speed_m_s: float) -> np.ndarray:
         p = self.params
         self._advance(position)
-        return self._point_ahead(float(np.clip(speed_m_s * p.lookahead_time_s, p.min_lookahead_m, p.max_lookahead_m)))
+        distance = float(np.clip(speed_m_s * p.lookahead_time_s, p.min_lookahead_m, p.max_lookahead_m))
+        return self._point_ahead(min(distance, float(self.lookahead_cap_m[self.index])))
 
     def act(self, obs: Observation, speed_m_s: float) -> Command:
         p = self.params
         position = obs.position_m
         point = self.lookahead_point(position, speed_m_s)
+        self.max_error_m = max(self.max_error_m, self._local_error_m(position))
         offset = point - position
         c, s = math.cos(obs.yaw_rad), math.sin(obs.yaw_rad)
         dx, dy = c * offset[0] + s * offset[1], -s * offset[0] + c * offset[1]  # in the robot's frame
@@ -77,19 +209,57 @@ class PathFollower:
         direction = near / near_norm if near_norm > 1e-9 else np.zeros(2)
         bearing = math.atan2(dy, dx)
         w_max = self.limits.max_yaw_rate_rad_s
-        if abs(bearing) > p.rotate_to_heading_rad:
+        # Turn in place where driving on would swing the robot off the path by more than it may stray there
+        # (pure pursuit's arc to the lookahead point bulges by norm/2 tan(bearing/2); the base, turning at
+        # about half the command while it speeds up, twice that).
+        bulge = norm * math.tan(min(abs(bearing), 1.5) / 2)
+        self._aligned = self._aligned or abs(bearing) <= p.start_align_rad
+        if abs(bearing) > p.rotate_to_heading_rad or bulge > float(self.allowance_m[self.index]) or not self._aligned:
             return Command(direction, 0.0, math.copysign(w_max, bearing), {"lookahead": point})
         curvature = 2.0 * dy / max(norm * norm, 1e-9)
-        v = self.limits.max_speed_m_s
+        v = min(self.limits.max_speed_m_s, float(self.speed_cap_m_s[self.index]))
         if abs(curvature) > 1.0 / p.regulated_radius_m:
             v *= 1.0 / (p.regulated_radius_m * abs(curvature))
         remaining = float(self.arc[-1] - self.arc[self.index]) + float(np.linalg.norm(self.path[-1] - position)) * (
             self.index >= len(self.path) - 1)
         if remaining < p.approach_m:
             v *= max(remaining / p.approach_m, p.min_speed_fraction)
-        v = max(v, p.min_speed_fraction * self.limits.max_speed_m_s)
+        v = max(v, min(p.min_speed_fraction * self.limits.max_speed_m_s, float(self.speed_cap_m_s[self.index])))
+        lateral = p.lateral_accel_fraction * self.limits.max_lateral_accel_m_s2
+        if v * v * abs(curvature) > lateral:  # the base would slide rather than turn
+            v = math.sqrt(lateral / abs(curvature))
+        half_track = self.limits.track_width_m / 2
+        if v * (1.0 + abs(curvature) * half_track) > self.limits.max_speed_m_s:  # keep the wheels within their limit
+            v = self.limits.max_speed_m_s / (1.0 + abs(curvature) * half_track)
         w = v * curvature
         if abs(w) > w_max:
             w = math.copysign(w_max, w)
             v = abs(w / curvature)
         return Command(direction, v, w, {"lookahead": point})
+
+
+def _chord_deviation(points: np.ndarray) -> float:
+    """The farthest any of `points` lies from the segment joining the first and the last."""
+    a, b = points[0], points[-1]
+    ab = b - a
+    denom = float(ab @ ab)
+    if denom < 1e-18:
+        return float(np.max(np.linalg.norm(points - a, axis=1)))
+    t = np.clip((points - a) @ ab / denom, 0.0, 1.0)
+    return float(np.max(np.linalg.norm(a + t[:, None] * ab - points, axis=1)))
+
+
+def _path_curvature(path: np.ndarray, arc: np.ndarray, window_m: float) -> np.ndarray:
+    """At each point, |heading change| / length over the window of `window_m` centred on it."""
+    heading = np.unwrap(path_headings(path))
+    lo = np.searchsorted(arc, arc - window_m / 2)
+    hi = np.minimum(np.searchsorted(arc, arc + window_m / 2), len(path) - 1)
+    span = np.maximum(arc[hi] - arc[lo], 1e-9)
+    return np.abs(heading[hi] - heading[lo]) / np.maximum(span, window_m / 2)
+
+
+def _polyline_distance(path: np.ndarray, position: np.ndarray) -> float:
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", position - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - position, axis=1)))

@@ -1,11 +1,16 @@
-"""OMPL's RRT* in the plane, planned once on the true map, followed by regulated pure pursuit.
+"""OMPL's (informed) RRT* in the plane, planned once on the true map, followed by regulated pure pursuit.
 
-State validity: a point outside every obstacle grown by the robot's footprint radius plus
-`margin_m` (the shortest-path baseline's geometry, plus the margin), inside the world's
-bounds. Motions are checked exactly, as segments against the grown obstacles (a custom
-OMPL MotionValidator), so there is no checking resolution to miss a thin obstacle.
+Geometry in tiers (planners.shortest.footprint_tiers): the circumscribed disc plus `margin_m`
+where that has a path, else the disc alone; the exact shortest path decides which before RRT*
+runs, so RRT* never spends its iterations where no path exists. State validity: a point
+outside every obstacle grown by the tier's radius, inside the world's bounds. Motions are
+checked exactly, as segments against the grown obstacles (a custom OMPL MotionValidator), so
+there is no checking resolution to miss a thin obstacle.
+Effort: at least `iterations`, then on until the first exact solution, up to `max_iterations`.
 Reproducible: the seed is set with `ompl.util.RNG.setSeed` before the planner exists and the
-planner stops on an iteration count; a time budget is available but is not reproducible.
+planner stops on iteration counts; a time budget is available but is not reproducible.
+The follower (planners.pursuit) slows and shortens its lookahead where the footprint's
+clearance along the path is small.
 """
 
 from __future__ import annotations
@@ -21,26 +26,27 @@ import numpy as np
 from planners.base import Command, Observation, Planner, PlannerEntry, Task
 from planners.geometry import ClearanceGrid, GrownSet, GrownShape
 from planners.pursuit import PathFollower, PursuitParams
+from planners.shortest import Footprint, PlanningError, choose_footprint
 
-
-class PlanningError(RuntimeError):
-    """No path: the episode ends as outcome 'error' with this message."""
+__all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrtstar"]
 
 
 @dataclass(frozen=True)
 class RrtStarParams:
-    iterations: int = 5000  # termination condition (reproducible)
+    iterations: int = 5000  # at least this many (reproducible)
+    max_iterations: int = 50000  # past `iterations` only until the first exact solution, up to this cap
+    informed: bool = True  # informed sampling once a solution exists (OMPL's InformedRRTstar)
     time_budget_s: float = 0.0  # > 0: stop on wall time instead; the result is marked not reproducible
-    range_m: float = 0.0  # longest edge; 0 lets OMPL choose (a fifth of the space's extent)
+    range_m: float = 1.0  # longest edge (tuned on barn-tune); 0 lets OMPL choose (a fifth of the space's extent)
     goal_bias: float = 0.05
-    margin_m: float = 0.05  # clearance beyond the footprint radius
+    margin_m: float = 0.05  # tier 1: clearance beyond the circumscribed radius (tier 2 plans without it)
     goal_tolerance_m: float = 0.05  # how near the goal the tree must reach
     lookahead_time_s: float = 1.0  # pure pursuit: lookahead = speed x this, within 0.4-2.0 m
     verbose: bool = False  # OMPL's own log (stderr)
 
     def __post_init__(self) -> None:
-        if self.iterations < 1:
-            raise ValueError("iterations must be at least 1")
+        if self.iterations < 1 or self.max_iterations < self.iterations:
+            raise ValueError("iterations must be at least 1, max_iterations at least iterations")
         if self.time_budget_s < 0 or self.range_m < 0 or self.margin_m < 0 or self.goal_tolerance_m <= 0:
             raise ValueError("time_budget_s, range_m and margin_m must be non-negative, goal_tolerance_m positive")
         if not 0.0 <= self.goal_bias <= 1.0:
@@ -76,7 +82,8 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
         ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(task.seed) + 1)  # before any planner or sampler of this episode exists; OMPL wants > 0
 
-    clearance_m = task.robot.footprint_radius_m + params.margin_m
+    footprint, optimum = choose_footprint(task, params.margin_m, within_bounds=True)
+    clearance_m = footprint.radius_m
     grown = GrownSet([GrownShape(s, clearance_m) for s in task.known_obstacles])
     free_space = ClearanceGrid.within_budget(grown, task.bounds)
     xmin, ymin, xmax, ymax = task.bounds
@@ -108,12 +115,11 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
     goal[0], goal[1] = task.goal_m
     for name, state in (("start", start), ("goal", goal)):
         if not valid(state):
-            raise PlanningError(f"the {name} is inside an obstacle grown by footprint radius + margin "
-                                f"{clearance_m:.3f} m")
+            raise PlanningError(f"the {name} is inside an obstacle grown by the footprint ({footprint.label})")
     pdef = ob.ProblemDefinition(si)
     pdef.setStartAndGoalStates(start, goal, params.goal_tolerance_m)
     pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    planner = og.RRTstar(si)
+    planner = og.InformedRRTstar(si) if params.informed else og.RRTstar(si)
     planner.setProblemDefinition(pdef)
     if params.range_m > 0:
         planner.setRange(params.range_m)
@@ -129,7 +135,8 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
             first["time_s"] = time.perf_counter() - started
         if params.time_budget_s > 0:
             return time.perf_counter() - started >= params.time_budget_s
-        return planner.numIterations() >= params.iterations
+        count = planner.numIterations()
+        return count >= params.max_iterations or (count >= params.iterations and bool(first))
 
     status = planner.solve(ob.PlannerTerminationCondition(done))
     planning_time_s = time.perf_counter() - started
@@ -155,12 +162,19 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
         "reproducible": params.time_budget_s <= 0,
         "range_m": float(planner.getRange()),
         "goal_bias": float(planner.getGoalBias()),
+        "informed": bool(params.informed),
+        **_footprint_stats(footprint, optimum.length_m),
     }
     if not exact:
         raise PlanningError(
             f"RRT* found no exact solution in {stats['iterations']} iterations "
-            f"({stats['solution']} solution only)")
+            f"({stats['solution']} solution only; footprint {footprint.label})")
     return PlanResult(path, stats)
+
+
+def _footprint_stats(footprint: Footprint, optimum_m: float) -> dict[str, Any]:
+    return {"footprint": footprint.label, "footprint_tier": footprint.tier, "footprint_radius_m": footprint.radius_m,
+            "footprint_optimum_m": optimum_m if math.isfinite(optimum_m) else None}
 
 
 class RrtStar(Planner):
@@ -186,7 +200,9 @@ class RrtStar(Planner):
         self.plan = plan
         self._stats = dict(plan.stats)
         pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
-        self.follower = PathFollower(plan.path, task.robot, pursuit)
+        self.follower = PathFollower(plan.path, task.robot, pursuit, obstacles=task.known_obstacles)
+        if self.follower.clearance_m is not None:
+            self._stats["path_min_clearance_m"] = float(np.min(self.follower.clearance_m))
         self._speed_m_s = task.robot.max_speed_m_s
 
     def act(self, obs: Observation) -> Command:
@@ -196,12 +212,16 @@ class RrtStar(Planner):
         return command
 
     def stats(self) -> dict[str, Any]:
-        return dict(self._stats)
+        out = dict(self._stats)
+        if self.follower is not None:
+            out["max_cross_track_m"] = self.follower.max_error_m
+        return out
 
     def overlay(self) -> dict[str, np.ndarray]:
         return {"global_path": self.plan.path} if self.plan is not None else {}
 
 
 def entries() -> list[PlannerEntry]:
-    return [PlannerEntry("rrtstar", "OMPL RRT* on the true map, planned once, followed by regulated pure pursuit",
+    return [PlannerEntry("rrtstar", "OMPL informed RRT* on the true map for the robot's footprint, planned once, "
+                         "followed by regulated pure pursuit that slows where the path is tight",
                          RrtStarParams, RrtStar, True)]

@@ -13,7 +13,7 @@ import pytest
 from conftest import REPO
 from planners.base import Observation, RobotLimits, Task
 from planners.geometry import signed_distance
-from planners.pursuit import PathFollower
+from planners.pursuit import PathFollower, footprint_clearance
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar
 from testbed.episode.runner import run_episode
 from testbed.evaluation.shortest_path import optimal_path
@@ -37,14 +37,16 @@ def test_exact_solution_on_every_bundled_world_and_dense_recheck_is_valid(name):
     params = RrtStarParams()
     plan = plan_rrtstar(_task(world), params)
     assert plan.stats["solution"] == "exact"
-    assert plan.stats["iterations"] == params.iterations
+    assert plan.stats["iterations"] == max(params.iterations, plan.stats["first_solution_iteration"])
+    radius = plan.stats["footprint_radius_m"]
+    assert plan.stats["footprint"] == f"disc {radius:.3f} m"
     assert np.allclose(plan.path[0], world.start)
     assert np.linalg.norm(plan.path[-1] - np.asarray(world.goal)) <= params.goal_tolerance_m
     # Independent re-check: every 5 mm along the path, against each true shape one at a time.
     dense = np.vstack([a + (b - a) * t for a, b in zip(plan.path[:-1], plan.path[1:])
                        for t in np.linspace(0, 1, max(2, int(np.linalg.norm(b - a) / 0.005)))])
     for shape in world_shapes(world):
-        assert np.all(signed_distance(shape, dense) > HUSKY.footprint_radius_m + params.margin_m - 1e-9)
+        assert np.all(signed_distance(shape, dense) > radius - 1e-9)
 
 
 _PLAN_SNIPPET = """
@@ -109,7 +111,7 @@ obstacles:
     with pytest.raises(PlanningError):
         plan_rrtstar(_task(world), RrtStarParams(iterations=300))
     result = run_episode(world, "rrtstar", model="pointmass", params=["iterations=300"])
-    assert result.outcome == "error" and "no exact solution" in result.message
+    assert result.outcome == "error" and "no path exists for the footprint" in result.message
 
 
 def test_planner_stats_are_recorded():
@@ -118,17 +120,19 @@ def test_planner_stats_are_recorded():
     stats = result.planner_stats
     assert result.success
     assert stats["iterations"] == 800 and stats["goal_bias"] == 0.1 and stats["solution"] == "exact"
+    assert stats["footprint"] == "disc 0.670 m" and stats["footprint_tier"] == 1  # husky: 0.62 + 0.05
     assert 1 <= stats["first_solution_iteration"] <= 800 and stats["tree_states"] > 100
     assert stats["path_cost_m"] >= result.optimal_length_m - 0.05
     assert result.params["iterations"] == 800
 
 
-def _follow(path: np.ndarray, world_text: str, write_world, robot: str = "husky"):
+def _follow(path: np.ndarray, world_text: str, write_world, robot: str = "husky", obstacles: bool = False):
     spec = get_robot(robot)
-    limits = RobotLimits(spec.footprint_radius_m, spec.max_speed_m_s, spec.max_yaw_rate_rad_s)
-    follower = PathFollower(path, limits)
+    limits = spec.limits() if obstacles else RobotLimits(spec.footprint_radius_m, spec.max_speed_m_s,
+                                                          spec.max_yaw_rate_rad_s)
     world = load_world(write_world(world_text))
-    errors = []
+    follower = PathFollower(path, limits, obstacles=world_shapes(world) if obstacles else None)
+    errors, poses = [], []
     with Simulation(world, spec) as sim:
         speed = spec.max_speed_m_s
         for step in range(int(60 / CONTROL_DT_S)):
@@ -139,9 +143,10 @@ def _follow(path: np.ndarray, world_text: str, write_world, robot: str = "husky"
             sim.drive(command.linear_m_s, command.angular_rad_s)
             sim.step(int(round(CONTROL_DT_S / PHYSICS_DT_S)))
             errors.append(follower.cross_track_error_m(sim.pose().xy))
+            poses.append((sim.pose().x, sim.pose().y, sim.pose().yaw))
             if math.dist((sim.pose().x, sim.pose().y), path[-1]) < 0.3:
-                return np.array(errors), True
-    return np.array(errors), False
+                return np.array(errors), True, np.array(poses)
+    return np.array(errors), False, np.array(poses)
 
 
 EMPTY = """\
@@ -155,22 +160,40 @@ obstacles: []
 
 
 def test_follower_keeps_to_a_straight_path_and_arrives(write_world):
-    errors, arrived = _follow(np.array([[0.0, 0.0], [10.0, 0.0]]), EMPTY, write_world)
+    errors, arrived, _ = _follow(np.array([[0.0, 0.0], [10.0, 0.0]]), EMPTY, write_world)
     assert arrived
     assert errors.max() < 0.02  # measured 0.003 m
 
 
-# Measured: husky (1 m/s) max 0.057 m, median 0.016; compact (2 m/s) max 0.20 m, median 0.041.
+# Measured: husky (1 m/s) max 0.058 m, median 0.016; compact (2 m/s) max 0.072 m, median 0.057 (0.20 m before the
+# follower held v x w within the base's lateral grip).
 # Pure pursuit cuts inside a curve by about L^2 / 8R: 0.04 m at 1 m/s, 0.06 m at 2 m/s (L = 1.2 m).
 @pytest.mark.parametrize("robot, max_error_m, median_error_m", [("husky", 0.1, 0.04), ("compact", 0.3, 0.08)])
 def test_follower_keeps_to_a_curved_path_and_arrives(robot, max_error_m, median_error_m, write_world):
     # A half circle of radius 3 m, started facing along it.
     t = np.linspace(-math.pi / 2, math.pi / 2, 60)
     path = np.column_stack([3 * np.cos(t), 3 + 3 * np.sin(t)])
-    errors, arrived = _follow(path, EMPTY.replace("goal: [10, 0]", "goal: [0, 6]"), write_world, robot)
+    errors, arrived, _ = _follow(path, EMPTY.replace("goal: [10, 0]", "goal: [0, 6]"), write_world, robot)
     assert arrived
     assert errors.max() < max_error_m
     assert np.median(errors) < median_error_m
+
+
+def test_follower_slows_beside_a_post_on_the_inside_of_a_curve_and_keeps_inside_the_margin(write_world):
+    # The compact's half circle of radius 3 m, with a post inside it that leaves the rectangle 0.1 m.
+    t = np.linspace(-math.pi / 2, math.pi / 2, 60)
+    path = np.column_stack([3 * np.cos(t), 3 + 3 * np.sin(t)])
+    text = EMPTY.replace("goal: [10, 0]", "goal: [0, 6]").replace(
+        "obstacles: []", "obstacles:\n  - {type: cylinder, xy: [2.585, 3.0], radius: 0.1}")
+    errors, arrived, poses = _follow(path, text, write_world, "compact", obstacles=True)
+    assert arrived
+    beside = np.hypot(poses[:, 0] - 2.585, poses[:, 1] - 3.0) < 1.0
+    # Measured: 0.050 m off the path beside the post, all of it outwards (the skid-steer base turns at about
+    # 0.8 of the command), at 0.26-0.9 m/s; the rectangle kept 0.1 m from the post throughout.
+    assert beside.any() and errors[beside].max() < 0.075
+    clearance = footprint_clearance(world_shapes(load_world(write_world(text))), poses[:, :2], poses[:, 2],
+                                    get_robot("compact").limits())
+    assert clearance.min() > 0.1 - RrtStarParams().margin_m  # never nearer the post than the margin allows
 
 
 @pytest.mark.parametrize("model", ["pointmass", "pybullet"])

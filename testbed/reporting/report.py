@@ -62,7 +62,13 @@ def barn_summary(rows: Sequence[dict[str, Any]]) -> dict[str, float] | None:
             "timeout": sum(r["outcome"] == "timeout" for r in barn) / n,
             "other": sum(r["outcome"] not in ("goal", "collision", "timeout") for r in barn) / n,
             "score": float(np.mean([r["barn_score"] for r in barn])),
-            "spl": float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0]))}
+            "spl": float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0])),
+            "median_length_ratio": _median([r.get("length_ratio") for r in barn if r["success"]])}
+
+
+def _median(values: Sequence[Any]) -> float | None:
+    finite = [float(v) for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(finite)) if finite else None
 
 
 def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) -> list[str]:
@@ -74,18 +80,22 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
         return []
     out = ["<h2>BARN</h2><p class='sub'>BARN's rules: start (-2.25, 3), goal (-2.25, 13), 1 m tolerance, 100 s, any "
            "collision ends the episode. Score per episode: success x optimal time / clip(time, 2x, 8x optimal time), "
-           "optimal time from the benchmark's own reference path at 2 m/s (the best possible is 0.5).</p>",
+           "optimal time from the benchmark's own reference path at 2 m/s (the best possible is 0.5). "
+           "Every planner default was tuned only on the tuning worlds (suite <code>barn-tune</code>: BARN indices that "
+           "leave 1 or 2 divided by 6) and on generated worlds, never on the test split or the other BARN worlds.</p>",
            "<table><tr><th class='l'>planner</th><th>episodes</th><th>success</th><th>collision</th><th>timeout</th>"
-           "<th>other failures</th><th>mean score</th><th>mean SPL</th></tr>"]
+           "<th>other failures</th><th>mean score</th><th>mean SPL</th><th>median length ratio</th></tr>"]
     for p, s in shown.items():
+        ratio = "–" if s["median_length_ratio"] is None else format(s["median_length_ratio"], ".3f")
         out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
                    f"{html.escape(p)}</td><td>{int(s['episodes'])}</td><td>{s['success']:.3f}</td>"
                    f"<td>{s['collision']:.3f}</td><td>{s['timeout']:.3f}</td><td>{s['other']:.3f}</td>"
-                   f"<td>{s['score']:.4f}</td><td>{s['spl']:.3f}</td></tr>")
+                   f"<td>{s['score']:.4f}</td><td>{s['spl']:.3f}</td>"
+                   f"<td>{ratio}</td></tr>")
     d = BARN_PUBLISHED_DWA
     out.append(f"<tr class='reference'><td class='l'><i>DWA, published (ROS move_base, Gazebo, 10 runs per world, "
                f"test split)</i></td><td>–</td><td>{d['success']:.3f}</td><td>{d['collision']:.3f}</td>"
-               f"<td>{d['timeout']:.3f}</td><td>–</td><td>{d['score']:.4f}</td><td>–</td></tr></table>")
+               f"<td>{d['timeout']:.3f}</td><td>–</td><td>{d['score']:.4f}</td><td>–</td><td>–</td></tr></table>")
     return out
 
 
