@@ -4,8 +4,12 @@ The hybrid keeps what each half is good at: RRT* on the map knows which way roun
 goes (completeness), the field reacts to what the lidar sees (reactivity). The carrot is the
 point `carrot_m` further along the path than the robot's progress; attraction pulls towards it,
 the estimate's obstacles repel (turned tangent, as in the paper), and the safety layer sets the
-speed. When the robot makes no progress along the path for `replan_after_s`, or strays more than
-`off_path_m` from it, RRT* plans again from where it stands (at most `max_replans` times).
+speed. Where the path's own clearance (the footprint rectangle, heading along the path, against
+the map) falls below `tight_m` within the next metre, the field gives way to rrtstar's path follower:
+in BARN's gaps, a few centimetres wider than the robot, the repulsion from both sides only pushes
+the robot off the one line that fits (measured on barn-tune: see the README). When the robot makes
+no progress along the path for `replan_after_s`, or strays more than `off_path_m` from it, RRT*
+plans again from where it stands (at most `max_replans` times).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 from planners.apf import TangentialApf, TangentialParams
 from planners.base import Command, Observation, PlannerEntry, Task
 from planners.field import FieldTerms, field_terms
-from planners.pursuit import densify
+from planners.pursuit import PathFollower, PursuitParams, densify
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar
 
 
@@ -31,11 +35,14 @@ class GuidedParams(TangentialParams):
     off_path_m: float = 1.0  # further than this from the path: plan again
     max_replans: int = 5
     iterations: int = 5000  # RRT*'s (see rrtstar); its other settings are rrtstar's defaults
+    tight_m: float = 0.2  # the path's footprint clearance below which the path is followed, not the field
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.carrot_m <= 0 or self.replan_after_s <= 0 or self.progress_m <= 0 or self.off_path_m <= 0:
             raise ValueError("carrot_m, replan_after_s, progress_m and off_path_m must be positive")
+        if self.tight_m < 0:
+            raise ValueError("tight_m must be non-negative")
         if self.max_replans < 0 or self.iterations < 1:
             raise ValueError("max_replans must be non-negative, iterations at least 1")
 
@@ -54,10 +61,12 @@ class GuidedApf(TangentialApf):
         self._best_arc_m = 0.0
         self._best_time_s = 0.0
         self._stats: dict[str, Any] = {}
+        self.follower: PathFollower | None = None
+        self._speed_m_s = 0.0
 
     def reset(self, task: Task) -> None:
         super().reset(task)
-        self._stats = {"replans": 0, "replan_failures": 0, "planning_time_s": 0.0}
+        self._stats = {"replans": 0, "replan_failures": 0, "planning_time_s": 0.0, "path_following_steps": 0}
         self._plan(task, 0.0)
         self._stats.update(first_plan=dict(self._last_plan_stats))
 
@@ -66,6 +75,8 @@ class GuidedApf(TangentialApf):
         self._last_plan_stats = result.stats
         self._stats["planning_time_s"] += float(result.stats.get("planning_time_s", 0.0))
         self.path = densify(result.path)
+        self.follower = PathFollower(result.path, task.robot, PursuitParams(), obstacles=task.known_obstacles)
+        self._speed_m_s = task.robot.max_speed_m_s
         self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.path, axis=0), axis=1))])
         self._index = 0
         self._best_arc_m = 0.0
@@ -100,9 +111,18 @@ class GuidedApf(TangentialApf):
                 off_path > p.off_path_m or obs.time_s - self._best_time_s > p.replan_after_s):
             self._replan(obs)
             self._follow(obs)
-        command = super().act(obs)
+        assert self.follower is not None
+        on_path = self.follower.act(obs, self._speed_m_s)  # keeps the follower's progress, used or not
+        clearance = self.follower.clearance_m
+        ahead = clearance[self.follower.index:self.follower.index + 20] if clearance is not None else None
+        if ahead is not None and len(ahead) and float(ahead.min()) < p.tight_m:
+            command, mode = on_path, "path"
+            self._stats["path_following_steps"] += 1
+        else:
+            command, mode = super().act(obs), "field"
+        self._speed_m_s = command.linear_m_s
         info = dict(command.info)
-        info["carrot"] = self._carrot.copy()
+        info.update(carrot=self._carrot.copy(), mode=mode)
         return Command(command.direction, command.linear_m_s, command.angular_rad_s, info)
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:

@@ -34,7 +34,7 @@ __all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrts
 @dataclass(frozen=True)
 class RrtStarParams:
     iterations: int = 5000  # at least this many (reproducible)
-    max_iterations: int = 50000  # past `iterations` only until the first exact solution, up to this cap
+    max_iterations: int = 200000  # past `iterations` only until the first exact solution, up to this cap
     informed: bool = True  # informed sampling once a solution exists (OMPL's InformedRRTstar)
     time_budget_s: float = 0.0  # > 0: stop on wall time instead; the result is marked not reproducible
     range_m: float = 1.0  # longest edge (tuned on barn-tune); 0 lets OMPL choose (a fifth of the space's extent)

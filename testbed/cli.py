@@ -274,8 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
         planners, robots, models = _planner_names(), _robot_names(), _model_names()
     except ValueError as exc:  # a broken plugin: named, not a traceback
         raise UsageError(str(exc)) from None
-    robot_help = f"robot: {', '.join(robots)} (default: {DEFAULT_ROBOT})"
-    model_help = f"model: {', '.join(models)} (default: pybullet)"
+    robot_help = f"robot: {', '.join(robots)}"  # the formatters add "(default: ...)"
+    model_help = f"model: {', '.join(models)}"
     formatter = argparse.ArgumentDefaultsHelpFormatter
     parser = _Parser(prog="testbed", description="Compare reactive potential-field controllers with a global "
                                                   "planner on wheeled robots in PyBullet.")
@@ -320,7 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated, of: {', '.join(planners)} (default: {','.join(DEFAULT_PLANNERS)})")
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, help="seeds 0..N-1")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (this machine's core count)")
     p.add_argument("--model", default="pybullet", choices=models, help=model_help)
     p.add_argument("--param", action="append", default=[], metavar="[PLANNER:]NAME=VALUE",
                    help="a planner parameter, for one planner or for every planner that has it (repeatable)")
@@ -342,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=formatter)
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seeds", type=int, default=3, help="PyBullet seeds per scene and planner")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: every core)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (this machine's core count)")
     p.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
     p.set_defaults(func=cmd_reproduce)
 
@@ -364,7 +366,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("kind", choices=kinds, help=f"the kind of world: {', '.join(kinds)}")
     p.add_argument("--count", type=int, default=10, help="how many worlds (default 10)")
     p.add_argument("--seed", type=int, default=0, help="the same seed writes byte-identical files (default 0)")
-    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
+    p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names),
+                   help=robot_help + f" (default: {DEFAULT_ROBOT})")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a parameter of the kind")
     p.add_argument("--out", required=True, metavar="DIR", help="the folder to write into")
     p.set_defaults(func=cmd_generate)

@@ -63,3 +63,19 @@ def test_guided_leaves_the_trap_the_tangential_field_cannot(model):
     assert raw.outcome == "stuck"
     assert guided.outcome == "goal" and guided.metrics["collisions"] == 0
     assert guided.metrics["length_ratio"] < 1.25
+
+
+def test_the_path_follower_takes_over_where_the_path_is_tight():
+    """A corridor 0.72 m wide for the compact robot (0.43 m): the field gives way to the follower inside."""
+    from planners.geometry import Rectangle
+
+    compact = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), track_width_m=0.39)
+    walls = (Rectangle((4.5, 1.0), (1.5, 0.64)), Rectangle((4.5, -1.0), (1.5, 0.64)))  # gap |y| < 0.36
+    task = Task((0.0, 0.0), (9.0, 0.0), (-1.0, -1.5, 10.0, 1.5), 0.3, compact, seed=1, known_obstacles=walls)
+    planner = GuidedApf(GuidedParams())
+    planner.reset(task)
+    assert planner.stats()["footprint"] == "disc 0.340 m"  # the disc plus margin does not fit the gap
+    assert planner.act(at(0.3, 0.0)).info["mode"] == "field"
+    assert planner.act(at(2.5, 0.0, 0.5)).info["mode"] == "path"  # the gap starts within a metre
+    assert planner.act(at(4.5, 0.0, 1.0)).info["mode"] == "path"
+    assert planner.act(at(7.5, 0.0, 1.5)).info["mode"] == "field"

@@ -157,7 +157,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("steps", "", "control steps", lambda r: max(len(r.trajectory) - 1, 0), kind=int),
     Metric("path_length_m", "m", "length of the base's trajectory sampled at the control rate",
            lambda r: path_length_m(r.xy)),
-    Metric("optimal_length_m", "m", "shortest collision-free path to the goal disc for the footprint radius",
+    Metric("optimal_length_m", "m", "shortest collision-free path to the goal disc for the robot's circumscribed "
+           "disc (footprint_radius_m, no margin; the planners' own footprint is in their stats)",
            lambda r: _finite_or_none(r.optimal_length_m)),
     Metric("length_ratio", "", "path_length_m / optimal_length_m, for successful episodes", _length_ratio,
            "median_success", "median length ratio"),
