@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, unicycle_command
-from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_rep1
+from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_force
 from planners.safety import SAFETY_MODES, SafetyLayer
 
 
@@ -122,23 +122,49 @@ class TangentialApf(FieldPlanner):
     def force(self, obs: Observation) -> tuple[np.ndarray, dict]:
         p = self.params
         terms = self.terms(obs.position_m, obs.obstacle_points_m)
-        previous = self._match_previous_sides(obs.obstacle_points_m) if p.tie_rule == "hysteresis" else None
-        rep1, sides = tangential_rep1(terms, turn_when=p.turn_when, tie_rule=p.tie_rule, previous_sides=previous,
-                                      hysteresis=p.hysteresis, safety_distance_m=p.safety_distance_m)
-        self._sides, self._previous_points = sides, np.array(obs.obstacle_points_m, dtype=float).reshape(-1, 2)
-        return terms.total(rep1), {"terms": terms, "rep1_tangential": rep1, "sides": sides}
+        points = np.array(obs.obstacle_points_m, dtype=float).reshape(-1, 2)
 
-    def _match_previous_sides(self, points: np.ndarray) -> np.ndarray | None:
-        """Carry each obstacle's side over from the last step (nearest previous point within 0.5 m)."""
+        def previous_sides(rows: np.ndarray) -> np.ndarray | None:
+            return self._match_previous_sides(points, rows)
+
+        total, rep1, sides = tangential_force(terms, turn_when=p.turn_when, tie_rule=p.tie_rule,
+                                              previous_sides=previous_sides, hysteresis=p.hysteresis,
+                                              safety_distance_m=p.safety_distance_m)
+        self._sides, self._previous_points = sides, points
+        return total, {"terms": terms, "rep1_tangential": rep1, "sides": sides}
+
+    def _match_previous_sides(self, points: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray | None:
+        """Carry each obstacle's side over from the last step (nearest previous point within 0.5 m).
+
+        `rows`: the indices of the obstacles whose side is needed (default all); the others get 0.
+        """
         if self._previous_points is None or self._sides is None or len(self._previous_points) == 0:
             return None
         points = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(points))
+        rows = np.arange(len(points)) if rows is None else np.asarray(rows, dtype=np.intp)
+        if len(rows) == 0:
+            return out
         previous = self._previous_points
-        # Squared distances by one matrix product (|a|^2 + |b|^2 - 2 a.b): no (N, M, 2) temporary.
-        d2 = (np.einsum("ij,ij->i", points, points)[:, None] + np.einsum("ij,ij->i", previous, previous)[None, :]
-              - 2.0 * points @ previous.T)
-        nearest = np.argmin(d2, axis=1)
-        return np.where(d2[np.arange(len(points)), nearest] < 0.25, self._sides[nearest], 0.0)
+        # Squared distances as |a|^2 + |b|^2 - 2 a.b, the products by BLAS: no (N, M, 2) temporary.
+        square = previous * previous
+        b2 = square[:, 0] + square[:, 1]  # as np.einsum("ij,ij->i", previous, previous)
+        if len(rows) <= 3:  # a row at a time: one matrix-vector product each
+            for row in rows.tolist():
+                a0, a1 = points[row].tolist()
+                d2 = (a0 * a0 + a1 * a1 + b2) - previous @ np.array([2.0 * a0, 2.0 * a1])
+                nearest = int(d2.argmin())
+                out[row] = self._sides[nearest] if d2[nearest] < 0.25 else 0.0
+            return out
+        points = points.take(rows, axis=0)
+        square = points * points
+        d2 = (square[:, 0] + square[:, 1])[:, None] + b2
+        d2 -= 2.0 * points @ previous.T
+        nearest = d2.argmin(axis=1)
+        carried = self._sides[nearest]
+        carried[~(d2[np.arange(len(rows)), nearest] < 0.25)] = 0.0
+        out[rows] = carried
+        return out
 
 
 def entries() -> list[PlannerEntry]:

@@ -206,3 +206,242 @@ def test_planar_rays_find_a_shape_straddling_a_full_circle_lidars_seam():
     reference = np.array([_naive_range(np.zeros(2), a, shapes, 10.0) for a in angles])
     assert np.array_equal(np.isfinite(ours), np.isfinite(reference))
     assert np.max(np.abs(ours[np.isfinite(ours)] - reference[np.isfinite(reference)])) < 2e-3
+
+
+# --- Whole-scan association against the estimator taken one group at a time ---------------------------------------
+# _Reference is a plain re-implementation of the association as it was before the whole-scan rewrite: each group
+# in scan order joins every tracked obstacle that has a sample within association_m of one of its points, or whose
+# fitted circle one of its points lies on (within association_m / 2), merged into the earliest; otherwise it starts
+# a new one. The rewrite must give the same tracks: the same cells, sums, counts and boxes, in the same order.
+
+REF_CELL_M = 0.05
+REF_KEY_OFFSET = 2**31
+
+
+def _ref_fit_circle(points, max_radius_m):
+    centroid = points.mean(axis=0)
+    if len(points) >= 3:
+        local = points - centroid
+        a = np.column_stack([local, np.ones(len(local))])
+        b = np.sum(local**2, axis=1)
+        sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+        centre_local = sol[:2] / 2
+        radius_sq = sol[2] + centre_local @ centre_local
+        if radius_sq > 0 and np.sqrt(radius_sq) <= max_radius_m:
+            return centroid + centre_local, float(np.sqrt(radius_sq))
+    radius = float(np.max(np.linalg.norm(points - centroid, axis=1))) if len(points) else 0.0
+    return centroid, radius
+
+
+def _ref_cell_keys(points):
+    cells = np.floor(points / REF_CELL_M).astype(np.int64)
+    return (cells[:, 0] << 32) + (cells[:, 1] + REF_KEY_OFFSET)
+
+
+class _RefTrack:
+    def __init__(self, max_radius_m):
+        self.keys = np.zeros(0, dtype=np.int64)
+        self.sums = np.zeros((0, 2))
+        self.counts = np.zeros(0)
+        self.lo, self.hi = np.full(2, np.inf), np.full(2, -np.inf)
+        self.max_radius_m = max_radius_m
+        self.circle = None
+
+    @property
+    def points(self):
+        return self.sums / self.counts[:, None]
+
+    def fitted(self):
+        if self.circle is None:
+            self.circle = _ref_fit_circle(self.points, self.max_radius_m)
+        return self.circle
+
+    def absorb(self, keys, sums, counts):
+        unique, inverse = np.unique(keys, return_inverse=True)
+        add_sums = np.column_stack([np.bincount(inverse, weights=sums[:, i], minlength=len(unique)) for i in range(2)])
+        add_counts = np.bincount(inverse, weights=counts, minlength=len(unique))
+        at = np.searchsorted(self.keys, unique)
+        held = at < len(self.keys)
+        held[held] = self.keys[at[held]] == unique[held]
+        self.sums[at[held]] += add_sums[held]
+        self.counts[at[held]] += add_counts[held]
+        new = ~held
+        if new.any():
+            self.keys = np.insert(self.keys, at[new], unique[new])
+            self.sums = np.insert(self.sums, at[new], add_sums[new], axis=0)
+            self.counts = np.insert(self.counts, at[new], add_counts[new])
+        self.circle = None
+
+
+class _Reference:
+    """The per-group estimator; `events` counts what the scans exercised."""
+
+    def __init__(self, params):
+        self.params = params
+        self.tracks = []
+        self.events = dict(joined_near=0, joined_on_circle=0, merged=0, joined_same_scan=0, started=0)
+
+    def segment(self, scan):
+        hit = np.isfinite(scan.ranges_m)
+        if not hit.any():
+            return []
+        points = scan.hit_points()
+        ranges = scan.ranges_m[hit]
+        index = np.flatnonzero(hit)
+        spacing = float(np.mean(np.diff(scan.angles_rad))) if len(scan.angles_rad) > 1 else 0.0
+        gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        limit = self._breakpoint(ranges[:-1], spacing)
+        breaks = np.flatnonzero((np.diff(index) != 1) | (gap > limit)) + 1
+        groups = np.split(points, breaks)
+        full_circle = abs(scan.angles_rad[-1] - scan.angles_rad[0] + spacing - 2 * np.pi) < 1e-6
+        if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
+            if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
+                groups[0] = np.concatenate([groups.pop(), groups[0]])
+        return groups
+
+    def _breakpoint(self, ranges, spacing_rad):
+        p = self.params
+        adaptive = ranges * np.sin(spacing_rad) / np.sin(p.worst_incidence_rad - spacing_rad) + 3 * p.range_noise_m
+        return np.maximum(p.split_distance_m, adaptive)
+
+    def update(self, scan):
+        touched = set()
+        for group in self.segment(scan):
+            touched.add(id(self._associate(group, touched)))
+
+    def _associate(self, group, touched):
+        reach = self.params.association_m
+        lo, hi = group.min(axis=0) - reach, group.max(axis=0) + reach
+        matched = []
+        for i, t in enumerate(self.tracks):
+            if not (np.all(t.lo <= hi) and np.all(lo <= t.hi)):
+                continue
+            if self._near(group, t, reach):
+                self.events["joined_near"] += 1
+            elif self._on_circle(group, *t.fitted(), reach / 2):
+                self.events["joined_on_circle"] += 1
+            else:
+                continue
+            self.events["joined_same_scan"] += id(t) in touched
+            matched.append(i)
+        if not matched:
+            self.tracks.append(_RefTrack(self.params.max_circle_radius_m))
+            matched = [len(self.tracks) - 1]
+            self.events["started"] += 1
+        keep = self.tracks[matched[0]]
+        for i in matched[1:]:
+            other = self.tracks[i]
+            keep.absorb(other.keys, other.sums, other.counts)
+            keep.lo, keep.hi = np.minimum(keep.lo, other.lo), np.maximum(keep.hi, other.hi)
+            self.events["merged"] += 1
+        keep.absorb(_ref_cell_keys(group), group, np.ones(len(group)))
+        keep.lo, keep.hi = np.minimum(keep.lo, group.min(axis=0)), np.maximum(keep.hi, group.max(axis=0))
+        for i in reversed(matched[1:]):
+            del self.tracks[i]
+        return keep
+
+    @staticmethod
+    def _on_circle(points, centre, radius, tolerance_m):
+        return bool(np.any(np.abs(np.linalg.norm(points - centre, axis=1) - radius) < tolerance_m))
+
+    @staticmethod
+    def _near(group, track, reach_m):
+        """Brute force: any sample closer than reach_m to a point of the group."""
+        if len(track.keys) == 0:
+            return False
+        d2 = np.sum((group[:, None, :] - track.points[None, :, :]) ** 2, axis=2)
+        return float(np.sqrt(d2.min())) < reach_m
+
+    def nearest_points(self, position):
+        if not self.tracks:
+            return np.zeros((0, 2))
+        return np.array([t.points[np.argmin(np.sum((t.points - position) ** 2, axis=1))] for t in self.tracks])
+
+
+def _assert_same_tracks(ours, reference, where):
+    assert len(ours.tracks) == len(reference.tracks), where
+    for i, (a, b) in enumerate(zip(ours.tracks, reference.tracks)):
+        for name in ("keys", "sums", "counts", "lo", "hi"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (where, i, name)
+        assert np.array_equal(a.points, b.points), (where, i)
+
+
+def _replay_and_compare(scans, params=None):
+    from testbed.sensing.estimation import EstimatorParams
+
+    params = params or EstimatorParams()
+    ours, reference = ObstacleMap(params), _Reference(params)
+    for k, scan in enumerate(scans):
+        ours_groups, reference_groups = ours.segment(scan), reference.segment(scan)
+        assert len(ours_groups) == len(reference_groups), k
+        assert all(np.array_equal(a, b) for a, b in zip(ours_groups, reference_groups)), k
+        ours.update(scan)
+        reference.update(scan)
+        _assert_same_tracks(ours, reference, k)
+        here = np.array([scan.origin.x, scan.origin.y])
+        assert np.array_equal(ours.nearest_points(here), reference.nearest_points(here)), k
+    centres, radii = ours.circles()
+    for t, centre, radius in zip(reference.tracks, centres, radii):
+        assert np.array_equal(t.fitted()[0], centre) and t.fitted()[1] == radius
+    return reference.events
+
+
+def _driven_scans(world_name, robot, count=80):
+    """Lidar scans (with the robot's noise, seeded) of a drive weaving through the world."""
+    from testbed.scenario.library import resolve_world
+
+    world = load_world(resolve_world(world_name))
+    spec = get_robot(robot)
+    rng = np.random.default_rng(0)
+    scans = []
+    with Simulation(world, spec) as sim:
+        for k in range(count):
+            sim.drive(0.8 * spec.max_speed_m_s, 0.9 * spec.max_yaw_rate_rad_s * math.sin(0.15 * k))
+            sim.step(30)
+            scans.append(sim.scan(rng))
+    return scans
+
+
+@pytest.mark.parametrize("world_name, robot", [("fig67", "husky"), ("barn:60", "compact"), ("barn:0", "compact")])
+def test_whole_scan_association_gives_the_tracks_of_one_group_at_a_time(world_name, robot):
+    events = _replay_and_compare(_driven_scans(world_name, robot))
+    assert events["started"] > 3 and events["joined_near"] > 100  # the recorded scans exercised the association
+    if world_name != "fig67":  # BARN's walls: obstacles merged, joins by circle, and groups joining this scan's tracks
+        assert events["merged"] and events["joined_on_circle"] and events["joined_same_scan"], events
+
+
+def _scene_scan(rng, origin, circles, rays, fov, dropout):
+    """A lidar scan of circles (ranges in closed form, noise 1 cm, a fraction of rays lost)."""
+    angles = np.linspace(-fov / 2, fov / 2, rays, endpoint=fov < 2 * math.pi - 1e-9)
+    if fov >= 2 * math.pi - 1e-9:
+        angles = np.linspace(-math.pi, math.pi, rays, endpoint=False)
+    world = angles + origin[2]
+    d = np.column_stack([np.cos(world), np.sin(world)])
+    ranges = np.full(rays, np.inf)
+    for (cx, cy), r in circles:
+        f = np.asarray(origin[:2]) - (cx, cy)
+        b = d @ f
+        disc = b * b - (f @ f - r * r)
+        t = -b - np.sqrt(np.where(disc >= 0, disc, 0.0))
+        ok = (disc >= 0) & (t > 0)
+        ranges = np.where(ok & (t < ranges), t, ranges)
+    ranges = ranges + rng.normal(0, 0.01, rays)
+    ranges[(ranges > 8.0) | (rng.random(rays) < dropout)] = np.inf
+    return LidarScan(Pose2D(*origin), angles, ranges, 8.0)
+
+
+def test_whole_scan_association_gives_the_tracks_of_one_group_at_a_time_on_seeded_scenes():
+    """Dense random scenes: touching and overlapping cylinders, lost rays, full-circle seams, partial fields of view."""
+    from testbed.sensing.estimation import EstimatorParams
+
+    rng = np.random.default_rng(42)
+    totals: dict[str, int] = {}
+    for scene in range(12):
+        circles = [((rng.uniform(-4, 4), rng.uniform(-4, 4)), rng.uniform(0.1, 0.9)) for _ in range(rng.integers(4, 14))]
+        rays, fov = int(rng.choice([180, 360, 720])), float(rng.choice([2 * math.pi, math.radians(270)]))
+        scans = [_scene_scan(rng, (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-math.pi, math.pi)), circles,
+                             rays, fov, dropout=float(rng.choice([0.0, 0.05, 0.3]))) for _ in range(12)]
+        params = EstimatorParams(association_m=float(rng.choice([0.25, 0.4, 0.12])))
+        for name, n in _replay_and_compare(scans, params).items():
+            totals[name] = totals.get(name, 0) + n
+    assert all(totals.values()), totals
