@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
-from planners.base import Command, Observation, RobotLimits
+from planners.base import Command, Observation, Planner, RobotLimits, Task
 from planners.geometry import Circle, Shape, signed_distance
 
 
@@ -263,3 +264,42 @@ def _polyline_distance(path: np.ndarray, position: np.ndarray) -> float:
     ab = b - a
     t = np.clip(np.einsum("ij,ij->i", position - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
     return float(np.min(np.linalg.norm(a + t[:, None] * ab - position, axis=1)))
+
+
+class PathFollowing(Planner):
+    """A planner that plans one path in `reset` (its subclass's work) and then only follows it."""
+
+    def __init__(self, params: Any) -> None:
+        super().__init__(params)
+        self.path: np.ndarray | None = None
+        self.follower: PathFollower | None = None
+        self._stats: dict[str, Any] = {}
+        self._speed_m_s = 0.0  # last commanded speed: sets the lookahead distance
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.path, self.follower, self._stats = None, None, {}
+
+    def follow(self, path: np.ndarray, task: Task, lookahead_time_s: float) -> None:
+        """Start following `path`; the path's footprint clearance goes into the stats."""
+        pursuit = replace(PursuitParams(), lookahead_time_s=lookahead_time_s)
+        self.follower = PathFollower(path, task.robot, pursuit, obstacles=task.known_obstacles)
+        self.path = path
+        self._speed_m_s = task.robot.max_speed_m_s
+        if self.follower.clearance_m is not None:
+            self._stats["path_min_clearance_m"] = float(np.min(self.follower.clearance_m))
+
+    def act(self, obs: Observation) -> Command:
+        assert self.follower is not None, "reset() first"
+        command = self.follower.act(obs, self._speed_m_s)
+        self._speed_m_s = command.linear_m_s
+        return command
+
+    def stats(self) -> dict[str, Any]:
+        out = dict(self._stats)
+        if self.follower is not None:
+            out["max_cross_track_m"] = self.follower.max_error_m
+        return out
+
+    def overlay(self) -> dict[str, np.ndarray]:
+        return {"global_path": self.path} if self.path is not None else {}

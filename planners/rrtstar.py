@@ -18,14 +18,14 @@ from __future__ import annotations
 import gc
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from planners.base import Command, Observation, Planner, PlannerEntry, Task
+from planners.base import PlannerEntry, Task
 from planners.geometry import ClearanceGrid, GrownSet, GrownShape
-from planners.pursuit import PathFollower, PursuitParams
+from planners.pursuit import PathFollowing
 from planners.shortest import Footprint, PlanningError, choose_footprint
 
 __all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrtstar"]
@@ -177,48 +177,18 @@ def _footprint_stats(footprint: Footprint, optimum_m: float) -> dict[str, Any]:
             "footprint_optimum_m": optimum_m if math.isfinite(optimum_m) else None}
 
 
-class RrtStar(Planner):
+class RrtStar(PathFollowing):
     """Global: plans once from the true map in `reset`, then only follows; it never replans."""
 
     name = "rrtstar"
     Params = RrtStarParams
     uses_map = True
 
-    def __init__(self, params: RrtStarParams) -> None:
-        super().__init__(params)
-        self.plan: PlanResult | None = None
-        self.follower: PathFollower | None = None
-        self._stats: dict[str, Any] = {}
-        self._speed_m_s = 0.0  # last commanded speed: sets the lookahead distance
-
     def reset(self, task: Task) -> None:
         super().reset(task)
-        self.plan = None
-        self.follower = None
-        self._stats = {}
         plan = plan_rrtstar(task, self.params)
-        self.plan = plan
         self._stats = dict(plan.stats)
-        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
-        self.follower = PathFollower(plan.path, task.robot, pursuit, obstacles=task.known_obstacles)
-        if self.follower.clearance_m is not None:
-            self._stats["path_min_clearance_m"] = float(np.min(self.follower.clearance_m))
-        self._speed_m_s = task.robot.max_speed_m_s
-
-    def act(self, obs: Observation) -> Command:
-        assert self.follower is not None, "reset() first"
-        command = self.follower.act(obs, self._speed_m_s)
-        self._speed_m_s = command.linear_m_s
-        return command
-
-    def stats(self) -> dict[str, Any]:
-        out = dict(self._stats)
-        if self.follower is not None:
-            out["max_cross_track_m"] = self.follower.max_error_m
-        return out
-
-    def overlay(self) -> dict[str, np.ndarray]:
-        return {"global_path": self.plan.path} if self.plan is not None else {}
+        self.follow(plan.path, task, self.params.lookahead_time_s)
 
 
 def entries() -> list[PlannerEntry]:

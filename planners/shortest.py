@@ -19,14 +19,13 @@ import heapq
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-from planners.base import Command, Observation, Planner, PlannerEntry, RobotLimits, Task
+from planners.base import PlannerEntry, RobotLimits, Task
 from planners.geometry import GrownSet, GrownShape, Rectangle
-from planners.pursuit import PathFollower, PursuitParams
+from planners.pursuit import PathFollowing
 
 TOLERANCE_M = 1e-6
 ARC_STEP_M = 0.01
@@ -452,23 +451,15 @@ class ShortestParams:
             raise ValueError("margin_m and goal_overshoot_m must be non-negative, lookahead_time_s positive")
 
 
-class Shortest(Planner):
+class Shortest(PathFollowing):
     """Global reference: the exact shortest path on the true map, followed by the same follower as rrtstar."""
 
     name = "shortest"
     Params = ShortestParams
     uses_map = True
 
-    def __init__(self, params: ShortestParams) -> None:
-        super().__init__(params)
-        self.path: np.ndarray | None = None
-        self.follower: PathFollower | None = None
-        self._stats: dict[str, Any] = {}
-        self._speed_m_s = 0.0
-
     def reset(self, task: Task) -> None:
         super().reset(task)
-        self.path, self.follower, self._stats = None, None, {}
         started = time.perf_counter()
         goal_radius = task.goal_tolerance_m if self.params.to_goal_disc else 0.0
         footprint, result = choose_footprint(task, self.params.margin_m, goal_radius)
@@ -479,10 +470,6 @@ class Shortest(Planner):
             path = np.array([task.start_m, task.goal_m], dtype=float)
         path = _overshoot(path, np.asarray(task.goal_m, dtype=float), self.params.goal_overshoot_m,
                           [GrownShape(s, footprint.radius_m) for s in task.known_obstacles or ()])
-        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
-        self.follower = PathFollower(path, task.robot, pursuit, obstacles=task.known_obstacles)
-        self.path = path
-        self._speed_m_s = task.robot.max_speed_m_s
         self._stats = {
             "planning_time_s": time.perf_counter() - started,
             "path_cost_m": float(result.length_m),
@@ -490,24 +477,8 @@ class Shortest(Planner):
             "footprint_tier": footprint.tier,
             "footprint_radius_m": footprint.radius_m,
             "goal_radius_m": goal_radius,
-            "path_min_clearance_m": float(np.min(self.follower.clearance_m))
-            if self.follower.clearance_m is not None else None,
         }
-
-    def act(self, obs: Observation) -> Command:
-        assert self.follower is not None, "reset() first"
-        command = self.follower.act(obs, self._speed_m_s)
-        self._speed_m_s = command.linear_m_s
-        return command
-
-    def stats(self) -> dict[str, Any]:
-        out = dict(self._stats)
-        if self.follower is not None:
-            out["max_cross_track_m"] = self.follower.max_error_m
-        return out
-
-    def overlay(self) -> dict[str, np.ndarray]:
-        return {"global_path": self.path} if self.path is not None else {}
+        self.follow(path, task, self.params.lookahead_time_s)
 
 
 def _overshoot(path: np.ndarray, goal: np.ndarray, distance_m: float, grown: Sequence[GrownShape]) -> np.ndarray:
