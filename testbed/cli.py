@@ -220,7 +220,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
           f"({figures['control_steps']} control steps); bare physics {figures['bare_physics_wall_s']:.3f} s")
     print(f"  overhead ratio {figures['overhead_ratio']:.2f} (episode less its one-off costs, over bare physics)")
     print(f"  one-off: setup {figures['setup_s']:.3f} s, planning {figures['planning_s']:.3f} s, "
-          f"optimum {figures['optimal_length_s']:.3f} s (uncached)")
+          f"end-of-episode evaluation {figures['evaluation_s']:.3f} s; "
+          f"optimum {figures['optimal_length_s']:.3f} s (uncached, not in the episode)")
     print(f"  per control step: scan {figures['mean_scan_ms']:.3f} ms, estimate {figures['mean_estimate_ms']:.3f} ms, "
           f"planner {figures['mean_planner_ms']:.3f} ms, metrics {figures['mean_metrics_ms']:.3f} ms, "
           f"physics {figures['loop_physics_s'] / max(figures['control_steps'], 1) * 1e3:.3f} ms, "

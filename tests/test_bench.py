@@ -9,6 +9,7 @@ import sys
 from conftest import REPO
 
 KEYS = {"episode_wall_s", "bare_physics_wall_s", "overhead_ratio", "planning_s", "optimal_length_s", "setup_s",
+        "evaluation_s",
         "mean_scan_ms", "mean_estimate_ms", "mean_planner_ms", "mean_metrics_ms", "render_ms_per_frame"}
 
 
@@ -22,5 +23,7 @@ def test_bench_json_breaks_an_episode_down():
     parts_s = (figures["mean_scan_ms"] + figures["mean_estimate_ms"] + figures["mean_metrics_ms"]
                + figures["mean_planner_ms"]) * figures["control_steps"] / 1e3
     assert parts_s + figures["loop_physics_s"] + figures["setup_s"] <= figures["episode_wall_s"]
-    expected = (figures["episode_wall_s"] - figures["setup_s"] - figures["planning_s"]) / figures["bare_physics_wall_s"]
+    one_off_s = figures["setup_s"] + figures["planning_s"] + figures["evaluation_s"]
+    assert parts_s + figures["loop_physics_s"] + one_off_s <= figures["episode_wall_s"]
+    expected = (figures["episode_wall_s"] - one_off_s) / figures["bare_physics_wall_s"]
     assert abs(figures["overhead_ratio"] - expected) < 1e-9

@@ -29,9 +29,22 @@ class _Costs:
     def __init__(self) -> None:
         self.cost_s: dict[str, float] = {}
         self.observations = 0
+        self.final_at = 0.0  # when the loop ended: what follows is the end-of-episode evaluation
+        self.commands: list[tuple[float, float]] = []  # every drive command, for the bare replay
+        self._sim: Any = None
 
     def on_step(self, env: Any, planner: Any, status: str = "", *, final: bool = False) -> None:
+        sim = getattr(env, "sim", None)
+        if sim is not None and sim is not self._sim:  # record the commands this simulation is driven with
+            self._sim, drive = sim, sim.drive
+
+            def recording_drive(linear_m_s: float, angular_rad_s: float) -> None:
+                self.commands.append((linear_m_s, angular_rad_s))
+                drive(linear_m_s, angular_rad_s)
+
+            sim.drive = recording_drive
         if final:
+            self.final_at = time.perf_counter()
             self.cost_s = dict(getattr(env, "cost_s", {}))
             self.observations = len(env.trajectory())
 
@@ -61,6 +74,22 @@ def render_ms_per_frame(world: World, robot: str, spec: Any = None, frames: int 
     return elapsed / frames * 1e3
 
 
+def bare_physics_s(world: World, spec: Any, commands: list[tuple[float, float]], repeats: int = 3) -> float:
+    """The physics alone: the same world driven with the episode's own commands, one control period
+    each, with no contact queries, sensing, estimation, planning or metrics. The least of `repeats`
+    runs, as the least noisy figure on a shared machine."""
+    substeps = round(CONTROL_DT_S / PHYSICS_DT_S)
+    best = float("inf")
+    for _ in range(repeats):
+        with Simulation(world, spec) as sim:
+            started = time.perf_counter()
+            for linear_m_s, angular_rad_s in commands:
+                sim.drive(linear_m_s, angular_rad_s)
+                sim.step(substeps, check_contacts=False)
+            best = min(best, time.perf_counter() - started)
+    return best
+
+
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
     spec = get_robot(robot)
     started = time.perf_counter()
@@ -70,14 +99,11 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
 
     costs = _Costs()
     result = run_episode(world, planner, robot=robot, seed=seed, observers=[costs])
+    evaluation_s = max(0.0, time.perf_counter() - costs.final_at) if costs.final_at else 0.0
     steps = round(result.time_s / PHYSICS_DT_S)
-    with Simulation(world, spec) as sim:
-        sim.drive(0.3 * spec.max_speed_m_s, 0.1)
-        started = time.perf_counter()
-        sim.step(steps)
-        bare_s = time.perf_counter() - started
+    bare_s = bare_physics_s(world, spec, costs.commands)
     cost = {part: costs.cost_s.get(part, 0.0) for part in (*COST_PARTS, "setup")}
-    one_off_s = result.planning_time_s + cost["setup"]
+    one_off_s = result.planning_time_s + cost["setup"] + evaluation_s
     observations = max(costs.observations, 1)
     control_steps = max(result.steps, 1)
     return {
@@ -90,6 +116,7 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "bare_physics_us_per_step": bare_s / max(steps, 1) * 1e6,
         "overhead_ratio": (result.wall_time_s - one_off_s) / bare_s if bare_s > 0 else None,
         "setup_s": cost["setup"],
+        "evaluation_s": evaluation_s,
         "planning_s": result.planning_time_s,
         "optimal_length_s": optimal_length_s,
         "loop_physics_s": cost["physics"],
