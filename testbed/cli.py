@@ -226,6 +226,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
           f"planner {figures['mean_planner_ms']:.3f} ms, metrics {figures['mean_metrics_ms']:.3f} ms, "
           f"physics {figures['loop_physics_s'] / max(figures['control_steps'], 1) * 1e3:.3f} ms, "
           f"other {figures['other_per_step_ms']:.3f} ms")
+    print(f"  apf-tangential step at 100 tracked obstacles: {figures['apf_step_ms_100_obstacles']:.3f} ms "
+          f"raw, {figures['apf_step_ms_100_obstacles_safety_on']:.3f} ms with the safety layer")
     print(f"  video: {figures['render_ms_per_frame']:.1f} ms a frame at the report's size (top-down), "
           f"{figures['render_ms_per_frame_1280x720']:.1f} ms at 1280x720, "
           f"{figures['render_ms_per_frame_camera']:.1f} ms with PyBullet's TinyRenderer camera")

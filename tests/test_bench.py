@@ -9,7 +9,7 @@ import sys
 from conftest import REPO
 
 KEYS = {"episode_wall_s", "bare_physics_wall_s", "overhead_ratio", "planning_s", "optimal_length_s", "setup_s",
-        "evaluation_s",
+        "evaluation_s", "apf_step_ms_100_obstacles",
         "mean_scan_ms", "mean_estimate_ms", "mean_planner_ms", "mean_metrics_ms", "render_ms_per_frame"}
 
 

@@ -184,3 +184,17 @@ def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
     assert len(keys) == len(set(keys)) == expected
     assert set(keys) == expected_keys
     assert incomplete == 0
+
+
+def test_workers_run_numeric_libraries_single_threaded_and_leave_the_parent_as_it_was(monkeypatch):
+    import os
+
+    from testbed.experiments.pool import run_jobs
+
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")  # a user's own setting is kept
+    seen = {o.job: o.value for o in run_jobs(os.getenv, ["OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                          "MKL_NUM_THREADS"], workers=1)}
+    assert seen == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ

@@ -8,11 +8,13 @@ global planning (`planning_s`) and the optimum (`optimal_length_s`, computed her
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from testbed.episode.envs import COST_PARTS
 from testbed.episode.runner import run_episode
 from testbed.evaluation.shortest_path import optimal_path, shortest_path
@@ -90,6 +92,27 @@ def bare_physics_s(world: World, spec: Any, commands: list[tuple[float, float]],
     return best
 
 
+def apf_step_ms(obstacles: int = 100, safety: str = "off", steps: int = 200) -> float:
+    """One `apf-tangential` control step with `obstacles` tracked obstacles around the robot (their nearest
+    points on a ring 1-4 m out, 20 surface samples each within reach), the mean of `steps` calls."""
+    from planners.base import Observation, Task
+    from testbed.episode.runner import build_params, resolve_planner
+
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(-math.pi, math.pi, obstacles)
+    distances = rng.uniform(1.0, 4.0, obstacles)
+    nearest = np.column_stack([distances * np.cos(angles), distances * np.sin(angles)])
+    surface = (nearest[:, None, :] + rng.normal(0.0, 0.1, (obstacles, 20, 2))).reshape(-1, 2)
+    entry = resolve_planner("apf-tangential")
+    planner = entry.build(build_params(entry, (f"safety={safety}",)))
+    planner.reset(Task((0.0, 0.0), (20.0, 0.5), (-25.0, -25.0, 25.0, 25.0), 0.5, get_robot("husky").limits(), 0))
+    observations = [Observation(np.array([0.01 * i, 0.0]), 0.0, 0.05 * i, nearest, surface) for i in range(steps)]
+    started = time.perf_counter()
+    for obs in observations:
+        planner.act(obs)
+    return (time.perf_counter() - started) / steps * 1e3
+
+
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
     spec = get_robot(robot)
     started = time.perf_counter()
@@ -126,6 +149,8 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "mean_metrics_ms": cost["metrics"] / observations * 1e3,
         "other_per_step_ms": max(0.0, result.wall_time_s - one_off_s - sum(cost[p] for p in COST_PARTS)
                                  - result.mean_step_ms * control_steps / 1e3) / control_steps * 1e3,
+        "apf_step_ms_100_obstacles": apf_step_ms(100, "off"),
+        "apf_step_ms_100_obstacles_safety_on": apf_step_ms(100, "on"),
         "render_ms_per_frame": render_ms_per_frame(world, robot),
         "render_ms_per_frame_1280x720": render_ms_per_frame(world, robot, VideoSpec(width=1280, height=720)),
         "render_ms_per_frame_camera": render_ms_per_frame(world, robot, VideoSpec(view="camera")),

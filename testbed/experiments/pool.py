@@ -17,6 +17,17 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 
+# An episode is single-threaded work: a worker's BLAS (numpy's OpenBLAS) must not start one thread per
+# core beside the other workers (as Ray does for its workers; on this machine's small arrays the effect
+# was within the run-to-run noise of `testbed bench --scaling`).
+SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def worker_environment() -> dict[str, str]:
+    """The variables a worker starts with: SINGLE_THREADED, except where the user has set them."""
+    return {k: v for k, v in SINGLE_THREADED.items() if k not in os.environ}
+
+
 @dataclass(frozen=True)
 class Outcome:
     job: Any
@@ -53,7 +64,13 @@ class _Worker:
     def __init__(self, context: Any, function: Callable[[Any], Any]) -> None:
         self.conn, child = context.Pipe()
         self.process = context.Process(target=_worker_main, args=(child, function, os.getpid()), daemon=True)
-        self.process.start()
+        added = worker_environment()
+        os.environ.update(added)  # a spawned child takes the environment as it is at start(), and only then
+        try:
+            self.process.start()
+        finally:
+            for key in added:
+                del os.environ[key]
         child.close()
         self.job: Any = None
         self.started = 0.0

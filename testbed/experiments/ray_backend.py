@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from testbed.errors import UsageError
-from testbed.experiments.pool import Outcome
+from testbed.experiments.pool import Outcome, worker_environment
 
 DEFAULT_RETRIES = 2
 
@@ -40,7 +40,8 @@ def connect(address: str | None, workers: int) -> bool:
     options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "ERROR",
                                "configure_logging": True}
     # The workers must import the project as this process does (a checkout on PYTHONPATH included).
-    env = {"env_vars": {k: os.environ[k] for k in ("PYTHONPATH", "TESTBED_PLANNER_MODULES") if k in os.environ}}
+    env = {"env_vars": {**worker_environment(),
+                        **{k: os.environ[k] for k in ("PYTHONPATH", "TESTBED_PLANNER_MODULES") if k in os.environ}}}
     try:
         if address:
             ray.init(address=address, runtime_env=env, **options)
