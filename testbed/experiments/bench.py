@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from testbed.episode.envs import COST_PARTS
 from testbed.episode.runner import run_episode
 from testbed.evaluation.shortest_path import optimal_path, shortest_path

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-
 # An episode is single-threaded work: a worker's BLAS (numpy's OpenBLAS) must not start one thread per
 # core beside the other workers (as Ray does for its workers; on this machine's small arrays the effect
 # was within the run-to-run noise of `testbed bench --scaling`).
