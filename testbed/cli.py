@@ -131,14 +131,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from testbed.experiments.store import export_csv
+    from testbed.results import write_ompl_logs
 
     db_path = Path(args.dir) / "results.sqlite"
     if not db_path.is_file():
         raise UsageError(f"{db_path}: no results database there (run `testbed compare --out {args.dir}` first)")
-    if not Path(args.csv).resolve().parent.is_dir():
-        raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).resolve().parent} does not exist")
-    count = export_csv(db_path, Path(args.csv))
-    print(f"{count} episodes written to {args.csv}")
+    if args.csv is None and args.ompl_log is None:
+        raise UsageError("export: say what to write: --csv FILE and/or --ompl-log FILE")
+    if args.csv is not None:
+        if not Path(args.csv).resolve().parent.is_dir():
+            raise UsageError(f"--csv {args.csv}: the folder {Path(args.csv).resolve().parent} does not exist")
+        count = export_csv(db_path, Path(args.csv))
+        print(f"{count} episodes written to {args.csv}")
+    if args.ompl_log is not None:
+        logs = write_ompl_logs(args.dir, args.ompl_log)
+        print(f"{len(logs)} OMPL benchmark logs (one experiment per world): "
+              f"ompl_benchmark_statistics {' '.join(str(p) for p in logs)} -d benchmark.db")
     return 0
 
 
@@ -337,9 +345,12 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "made on this machine; none: a local one with --workers CPUs)")
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("export", help="write a comparison's results database as CSV")
+    p = sub.add_parser("export", help="write a comparison's results as CSV and/or OMPL benchmark logs")
     p.add_argument("dir", help="the folder given to compare --out")
-    p.add_argument("--csv", required=True, metavar="FILE")
+    p.add_argument("--csv", default=None, metavar="FILE", help="one line per episode, every scalar column")
+    p.add_argument("--ompl-log", default=None, metavar="FILE",
+                   help="OMPL's benchmark log format, for ompl_benchmark_statistics and Planner Arena: FILE for "
+                        "one world, else FILE's stem + -WORLD per world")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("reproduce", help="check the paper's claims scene by scene; writes reports/paper/",

@@ -198,3 +198,55 @@ def test_workers_run_numeric_libraries_single_threaded_and_leave_the_parent_as_i
                                                           "MKL_NUM_THREADS"], workers=1)}
     assert seen == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "3"}
     assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
+
+
+def test_results_load_as_a_dataframe_with_plain_numpy_arrays(comparison):
+    import io
+
+    import numpy as np
+
+    from testbed.evaluation.metrics import METRICS
+    from testbed.results import load_results
+
+    frame = load_results(comparison)
+    assert len(frame) == 8 and {m.name for m in METRICS} <= set(frame.columns)
+    assert set(frame["planner"]) == {"apf", "rrtstar"} and frame["success"].dtype == bool
+    with sqlite3.connect(comparison / "results.sqlite") as conn:
+        stored = dict(conn.execute("SELECT key, trajectory FROM episodes").fetchall())
+    for key, trajectory in zip(frame["key"], frame["trajectory"]):
+        plain = np.load(io.BytesIO(stored[key]))  # numpy alone reads what the database holds
+        assert isinstance(trajectory, np.ndarray) and trajectory.shape[1] == 4 and len(trajectory) > 10
+        assert np.array_equal(plain, trajectory)
+    row = frame[frame["planner"] == "rrtstar"].iloc[0]
+    assert row["global_path"].shape[1] == 2 and isinstance(row["params"], dict)
+
+
+def test_ompl_benchmark_logs_build_a_planner_arena_database(comparison, tmp_path):
+    log = tmp_path / "bench.log"
+    assert main(["export", str(comparison), "--ompl-log", str(log)]) == 0
+    logs = sorted(tmp_path.glob("bench-*.log"))
+    assert [p.name for p in logs] == ["bench-fig1a.log", "bench-fig2.log"]
+    tool = Path(sys.executable).parent / "ompl_benchmark_statistics"
+    subprocess.run([str(tool), *map(str, logs), "-d", str(tmp_path / "out.db")], check=True, capture_output=True)
+    with sqlite3.connect(tmp_path / "out.db") as conn:
+        experiments = dict(conn.execute("SELECT id, name FROM experiments").fetchall())
+        runs = conn.execute("SELECT e.name, p.name, r.seed, r.solved, r.status, r.time, r.spl FROM runs r "
+                            "JOIN experiments e ON r.experimentid = e.id "
+                            "JOIN plannerConfigs p ON r.plannerid = p.id").fetchall()
+        status = dict(conn.execute("SELECT value, description FROM enums WHERE name = 'status'").fetchall())
+        settings = dict(conn.execute("SELECT name, settings FROM plannerConfigs").fetchall())
+    with sqlite3.connect(comparison / "results.sqlite") as conn:
+        stored = {(w, p, s): (ok, outcome, t, spl) for w, p, s, ok, outcome, t, spl in conn.execute(
+            "SELECT world, planner, seed, success, outcome, time_s, spl FROM episodes")}
+    assert sorted(experiments.values()) == ["fig1a", "fig2"] and len(runs) == len(stored) == 8
+    for world, planner, seed, solved, code, time_s, spl in runs:
+        ok, outcome, t, stored_spl = stored[(world, planner, seed)]
+        assert solved == ok and abs(time_s - t) < 1e-9 and abs(spl - stored_spl) < 1e-9
+        assert status[code] == ("Exact solution" if outcome == "goal" else
+                                "Timeout" if outcome == "timeout" else "Abort")
+    assert "max_iterations" in settings["rrtstar"] or "range" in settings["rrtstar"]
+
+
+def test_export_needs_something_to_write(comparison, capsys):
+    assert main(["export", str(comparison)]) == 2
+    assert "--csv FILE and/or --ompl-log FILE" in capsys.readouterr().err

@@ -65,23 +65,32 @@ class Progress:
         self.started = time.monotonic()
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        if self.tty and total:  # at once: a long first episode must not look like a hang
+            self._draw(0.0)
 
     def update(self, job: EpisodeJob, row: dict[str, Any]) -> None:
         self.done += 1
         self.errors += row.get("outcome") == "error"
         elapsed = time.monotonic() - self.started
-        eta = elapsed / self.done * (self.total - self.done)
+        rate = self.done / elapsed if elapsed > 0 else 0.0
         if self.tty:
-            width = 30
-            filled = int(width * self.done / max(self.total, 1))
-            self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} episodes, "
-                              f"{self.errors} errors, ETA {_duration(eta)}   ")
+            self._draw(rate)
             if self.done == self.total:
                 self.stream.write("\n")
         else:
             self.stream.write(f"[{self.done}/{self.total}] {job.world_name} {job.planner} seed {job.seed}: "
                               f"{row.get('outcome')} ({row.get('wall_time_s') or 0:.1f} s wall; "
-                              f"ETA {_duration(eta)})\n")
+                              f"{rate:.2f} episodes/s, ETA {self._eta(rate)})\n")
+        self.stream.flush()
+
+    def _eta(self, rate: float) -> str:
+        return _duration((self.total - self.done) / rate) if rate > 0 else "-"
+
+    def _draw(self, rate: float) -> None:
+        width = 30
+        filled = int(width * self.done / max(self.total, 1))
+        self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} episodes, "
+                          f"{rate:.2f}/s, {self.errors} errors, ETA {self._eta(rate)}   ")
         self.stream.flush()
 
 
@@ -177,7 +186,7 @@ def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backe
 
 
 def run_compare(request: CompareRequest) -> int:
-    from testbed.reporting.report import write_report
+    from testbed.reporting.report import summary_table, write_report
 
     names = list(request.planners)
     for name in names:
@@ -217,7 +226,9 @@ def run_compare(request: CompareRequest) -> int:
         print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
               file=sys.stderr)
         index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none")
+        table = summary_table([r for r in db.rows() if r["key"] in {j.key for j in jobs}], names)
     wall = time.monotonic() - started
+    print(table)
     print(f"ran {len(ran)} episodes (+{filmed} filmed again) in {wall:.0f} s; report: {index}")
     return 0
 

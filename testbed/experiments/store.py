@@ -6,6 +6,7 @@ SIGKILL) leaves only whole rows behind; SQLite's journal rolls back a half-writt
 
 from __future__ import annotations
 
+import io
 import json
 import sqlite3
 import zlib
@@ -41,16 +42,27 @@ def _column_types() -> dict[str, str]:
     return types
 
 
+def stored_columns() -> list[str]:
+    """The episodes table's columns, as `ResultsDB.rows()` gives them."""
+    return list(dict.fromkeys(["key", *_KEY_COLUMNS, *_result_columns()]))
+
+
+_NPY_MAGIC = b"\x93NUMPY"
+
+
 def pack_array(array: np.ndarray) -> bytes:
-    """(T, C) float array to compressed float32 bytes, with its column count in front."""
-    array = np.asarray(array, dtype=np.float32)
-    columns = array.shape[1] if array.ndim == 2 else 0
-    return bytes([columns]) + zlib.compress(array.tobytes(), 6)
+    """A float32 array as .npy bytes: `np.load(io.BytesIO(blob))` reads it without this project."""
+    buffer = io.BytesIO()
+    np.save(buffer, np.ascontiguousarray(array, dtype=np.float32), allow_pickle=False)
+    return buffer.getvalue()
 
 
 def unpack_array(blob: bytes | None) -> np.ndarray:
     if not blob:
         return np.zeros((0, 0), dtype=np.float32)
+    if blob.startswith(_NPY_MAGIC):
+        return np.load(io.BytesIO(blob), allow_pickle=False)
+    # Release 0.2.0 and before: the column count, then the zlib-compressed float32 values.
     columns = blob[0]
     flat = np.frombuffer(zlib.decompress(blob[1:]), dtype=np.float32)
     return flat.reshape(-1, columns) if columns else flat

@@ -99,6 +99,39 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
     return out
 
 
+def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> str:
+    """The per-planner summary as plain text, for the terminal: success with its 95% interval, how the
+    failures ended, SPL and length ratio, and the BARN score where the worlds have one."""
+    by_planner: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by_planner[r["planner"]].append(r)
+    names = [p for p in planners if by_planner.get(p)]
+    if not names:
+        return "no episodes"
+    failures = [o for o in OUTCOMES[1:] if any(r["outcome"] == o for r in rows)]
+    barn = {p: barn_summary(by_planner[p]) for p in names}
+    header = ["planner", "success", "95% interval", *failures, "mean SPL", "median length ratio"]
+    if any(b is not None for b in barn.values()):
+        header.append("mean BARN score")
+    table = [header]
+    for p in names:
+        s = planner_summary(by_planner[p])
+        low, high = s["wilson"]
+        spl = [r["spl"] for r in by_planner[p] if r.get("spl") is not None]
+        ratio = _median([r.get("length_ratio") for r in by_planner[p] if r["success"]])
+        line = [p, f"{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)", f"{100 * low:.0f}-{100 * high:.0f}%",
+                *(str(s["counts"].get(o, 0)) for o in failures),
+                f"{np.mean(spl):.3f}" if spl else "-", f"{ratio:.3f}" if ratio is not None else "-"]
+        if len(header) > len(line):
+            b = barn[p]
+            line.append(f"{b['score']:.4f}" if b is not None else "-")
+        table.append(line)
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths)))
+             for row in table]
+    return "\n".join([lines[0], "  ".join("-" * w for w in widths), *lines[1:]])
+
+
 def planner_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     successes = sum(r["success"] for r in rows)

@@ -1,0 +1,54 @@
+"""What `compare` prints: a progress bar that starts at once, and the summary table it ends with."""
+
+from __future__ import annotations
+
+import io
+
+from testbed.experiments.compare import Progress
+from testbed.reporting.report import summary_table
+
+
+class Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+class Job:
+    world_name, planner, seed = "w", "p", 0
+
+
+def test_the_bar_draws_zero_of_n_before_the_first_episode_and_then_a_rate():
+    stream = Tty()
+    progress = Progress(3, stream)
+    assert stream.getvalue().startswith("\r[") and "0/3 episodes" in stream.getvalue()
+    progress.started -= 2.0  # two seconds in
+    progress.update(Job(), {"outcome": "goal"})
+    last = stream.getvalue().split("\r")[-1]
+    assert "1/3 episodes" in last and "0.50/s" in last and "ETA 0m04s" in last
+
+
+def test_a_log_gets_one_line_per_episode_with_the_rate():
+    stream = io.StringIO()
+    progress = Progress(2, stream)
+    assert stream.getvalue() == ""
+    progress.started -= 4.0
+    progress.update(Job(), {"outcome": "stuck", "wall_time_s": 3.0})
+    assert stream.getvalue() == "[1/2] w p seed 0: stuck (3.0 s wall; 0.25 episodes/s, ETA 0m04s)\n"
+
+
+def _row(planner, outcome, spl, ratio, score=None):
+    return {"planner": planner, "outcome": outcome, "success": outcome == "goal", "spl": spl,
+            "length_ratio": ratio, "barn_score": score}
+
+
+def test_the_summary_table_counts_and_averages_per_planner():
+    rows = [_row("a", "goal", 0.9, 1.1, 0.4), _row("a", "goal", 0.7, 1.3, 0.2), _row("a", "collision", 0.0, None, 0.0),
+            _row("b", "stuck", 0.0, None, 0.0)]
+    lines = summary_table(rows, ["b", "a", "missing"]).splitlines()
+    assert lines[0].split() == ["planner", "success", "95%", "interval", "collision", "stuck", "mean", "SPL",
+                                "median", "length", "ratio", "mean", "BARN", "score"]
+    assert set(lines[1]) <= {"-", " "}
+    # a: 2/3, Wilson 95% interval of 2 in 3 is 20.8%-93.9%; mean SPL (0.9+0.7+0)/3; median ratio of 1.1, 1.3.
+    assert lines[3].split() == ["a", "2/3", "(67%)", "21-94%", "1", "0", "0.533", "1.200", "0.2000"]
+    assert lines[2].split() == ["b", "0/1", "(0%)", "0-79%", "0", "1", "0.000", "-", "0.0000"]
+    assert len(lines) == 4
