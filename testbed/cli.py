@@ -100,8 +100,30 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     world = _load(args.world, args.robot)
     check_seed(args.seed, "--seed")
+    observers = []
+    for option, suffix in (("--video", ".webm"), ("--plot", ".png")):
+        target = getattr(args, option[2:])
+        if target is None:
+            continue
+        if target.suffix.lower() != suffix:
+            raise UsageError(f"{option} {target}: the file must end in {suffix}")
+        if not target.resolve().parent.is_dir():
+            raise UsageError(f"{option} {target}: the folder {target.resolve().parent} does not exist")
+    if args.video is not None:
+        from testbed.reporting.video import EpisodeVideo
+
+        if args.model != "pybullet":
+            raise UsageError(f"--video films the pybullet model only, not --model {args.model}")
+        observers.append(EpisodeVideo(args.video, world, title=f"{world.name} {args.planner} s{args.seed}"))
     result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
-                         params=args.param)
+                         params=args.param, observers=observers)
+    if args.plot is not None:
+        from testbed.evaluation.shortest_path import optimal_path
+        from testbed.reporting.plots import episode_plot
+        from testbed.scenario.robots import get_robot
+
+        radius_m = get_robot(args.robot).footprint_radius_m
+        episode_plot(args.plot, world, radius_m, result, optimal_path(world, radius_m, world.goal_tolerance))
     data = result.to_dict(with_trajectory=args.trajectory)
     if args.json:
         print(json.dumps(data, sort_keys=False))
@@ -112,6 +134,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             unit = f" {metric.unit}" if metric.unit and data[metric.name] is not None else ""
             print(f"  {metric.name:26s} {_format_value(data[metric.name])}{unit}")
         print(f"  {'params':26s} {' '.join(f'{k}={v}' for k, v in data['params'].items())}")
+    if args.video is not None:
+        frames = int(result.metrics.get("video_frames") or 0)
+        print(f"video: {args.video} ({frames} frames)" if frames else f"video: {args.video} not written",
+              file=sys.stderr)
+    if args.plot is not None:
+        print(f"plot: {args.plot}", file=sys.stderr)
     return 0 if result.outcome != "error" else 1
 
 
@@ -318,6 +346,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="set a planner parameter (repeatable; `testbed planners` lists them)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
+    p.add_argument("--video", type=Path, default=None, metavar="FILE.webm",
+                   help="film the episode (top-down, VP9 WebM; pybullet model)")
+    p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
+                   help="the trajectory over the map, with the optimum")
     p.set_defaults(func=cmd_run)
 
     from testbed.experiments.compare import DEFAULT_PLANNERS, DEFAULT_SEEDS, VIDEO_MODES, backend_registry

@@ -134,3 +134,30 @@ def test_a_planner_that_fails_before_the_episode_starts_is_an_error_row_with_met
     result = runner.run_episode(load_world(resolve_world("barn:6")), "fails", robot="compact")
     assert result.outcome == "error" and "no path in this world" in result.message
     assert result.barn_score == 0.0 and result.spl == 0.0 and result.steps == 0
+
+
+def test_run_films_and_plots_one_episode(tmp_path, capsys):
+    import cv2
+
+    from testbed.reporting.video import count_frames
+
+    video, plot = tmp_path / "one.webm", tmp_path / "one.png"
+    assert main(["run", "fig5a", "--planner", "apf-tangential", "--json", "--video", str(video),
+                 "--plot", str(plot)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["outcome"] == "goal" and data["video_frames"] > 10
+    assert count_frames(video) == data["video_frames"]  # every frame written was read back
+    image = cv2.imread(str(plot))
+    assert image is not None and image.shape[0] > 300 and image.shape[1] > 400
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--video", "x.mp4"], "--video x.mp4: the file must end in .webm"),
+    (["--plot", "/no/such/folder/x.png"], "--plot /no/such/folder/x.png: the folder /no/such/folder does not exist"),
+    (["--video", "x.webm", "--model", "pointmass"], "--video films the pybullet model only"),
+])
+def test_run_refuses_a_video_or_plot_it_cannot_write(argv, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "fig5a", *argv]) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

@@ -45,6 +45,31 @@ def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> No
     ax.set_ylabel("y [m]")
 
 
+def episode_plot(path: Path, world: World, robot_radius_m: float, result: Any, optimum: Any) -> None:
+    """One episode's trajectory over the map, with the optimum (the exact shortest path for the robot's
+    disc, which the length ratio divides by) and any global path the planner made."""
+    fig, ax = figure(7, 6)
+    draw_world(ax, world, robot_radius_m)
+    if len(optimum.waypoints) > 1:
+        ax.plot(optimum.waypoints[:, 0], optimum.waypoints[:, 1], color="0.15", lw=1.0, ls="--", zorder=3,
+                label=f"optimum ({optimum.length_m:.2f} m, disc {robot_radius_m:.2f} m)")
+    if len(result.global_path) > 1:
+        ax.plot(result.global_path[:, 0], result.global_path[:, 1], color="tab:green", lw=1.0, ls="-.", zorder=3,
+                label="the planner's global path")
+    trajectory = result.trajectory
+    if len(trajectory) > 1:
+        length = result.metrics.get("path_length_m")
+        ax.plot(trajectory[:, 1], trajectory[:, 2], color=colour(result.planner), lw=1.8, zorder=4,
+                label=f"{result.planner}" + (f" ({length:.2f} m)" if length is not None else ""))
+        if not result.success:
+            ax.plot(trajectory[-1, 1], trajectory[-1, 2], "x", color="tab:red", ms=11, mew=2.5, zorder=6,
+                    label=f"{result.outcome} at t={trajectory[-1, 0]:.1f} s")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{world.name} / {result.planner} / {result.robot} / seed {result.seed}: {result.outcome}",
+                 fontsize=10)
+    save(fig, path)
+
+
 def save(fig: Any, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110, bbox_inches="tight")
