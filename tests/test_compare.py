@@ -100,7 +100,7 @@ def test_report_links_are_relative_and_resolve(comparison):
         assert (comparison / link).is_file(), link
 
 
-def test_report_in_a_real_headless_browser(comparison):
+def test_report_in_a_real_headless_browser(comparison, tmp_path):
     from playwright.sync_api import sync_playwright
 
     chromium = "/usr/bin/chromium"
@@ -119,10 +119,19 @@ def test_report_in_a_real_headless_browser(comparison):
         page.evaluate("document.querySelector('video').play()")
         page.wait_for_function("document.querySelector('video').readyState >= 2", timeout=15000)
         state = page.evaluate("(() => { const v = document.querySelector('video'); return [v.readyState, v.duration, v.error] })()")
+        headings = page.evaluate("Array.from(document.querySelectorAll('h2')).map(h => h.textContent)")
+        lead = page.evaluate("document.querySelector('p.answer').textContent")
+        page.screenshot(path=str(tmp_path / "report.png"), full_page=True)
         browser.close()
     assert errors == []
     assert images and all(ok for _, ok in images), images
     assert state[0] >= 2 and state[1] > 0 and state[2] is None
+    assert headings[:2] == ["The answer", "Summary per planner"]
+    assert lead.startswith("On the paper scenes, rrtstar reaches the goal most often")
+    import cv2
+
+    shot = cv2.imread(str(tmp_path / "report.png"))
+    assert shot is not None and shot.shape[0] > 1500  # the whole page, not the first screen
 
 
 def test_a_planner_that_kills_its_worker_is_an_error_row_and_the_rest_finish(tmp_path, monkeypatch):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -18,11 +19,15 @@ from testbed.scenario.shapes import world_shapes  # noqa: E402
 from testbed.scenario.world import World  # noqa: E402
 
 PLANNER_COLOURS = {"apf": "tab:red", "apf-improved": "tab:orange", "apf-tangential": "tab:blue",
-                   "rrtstar": "tab:green"}
+                   "rrtstar": "tab:green", "apf-guided": "tab:purple", "dwa": "tab:brown", "shortest": "tab:gray"}
+OTHER_COLOURS = ("tab:cyan", "tab:pink", "tab:olive", "navy", "darkgoldenrod", "teal")
 
 
 def colour(planner: str) -> str:
-    return PLANNER_COLOURS.get(planner, "tab:purple")
+    """A planner's colour; variants (`NAME@P=V`) and plugins get one of OTHER_COLOURS by their name."""
+    if planner in PLANNER_COLOURS:
+        return PLANNER_COLOURS[planner]
+    return OTHER_COLOURS[int(hashlib.sha256(planner.encode()).hexdigest(), 16) % len(OTHER_COLOURS)]
 
 
 def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> None:

@@ -21,6 +21,7 @@ from testbed.evaluation.metrics import METRICS, aggregate, wilson_interval
 from testbed.evaluation.result import OUTCOMES
 from testbed.experiments.jobs import VERSIONED, EpisodeJob
 from testbed.experiments.store import ResultsDB
+from testbed.reporting.answer import BARN_PUBLISHED_DWA, answer_figure, answer_sentences, failure_words, grouped
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
 
@@ -47,8 +48,6 @@ def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
     return "–" if value is None else f"{value:.{digits}f}{unit}"
 
 
-# The benchmark's published baseline on its test split (its README): ROS move_base with DWA, in Gazebo.
-BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "score": 0.1693}
 
 
 def barn_summary(rows: Sequence[dict[str, Any]]) -> dict[str, float] | None:
@@ -243,7 +242,10 @@ text-align:right}th{background:#f4f4f6}td.l,th.l{text-align:left}
 .ok{color:#1a7f37;font-weight:600}.bad{color:#c62828;font-weight:600}
 .grid{display:grid;grid-template-columns:repeat(auto-fill,minmax(360px,1fr));gap:12px}
 figure{margin:0;border:1px solid #eee;padding:8px;border-radius:6px}figcaption{font-size:.85em;color:#555}
-img{max-width:100%}video{max-width:100%;background:#000}.world td{vertical-align:top}
+img{max-width:100%}.answer{font-size:1.08em;line-height:1.5;max-width:60em}
+figure.lead{border:none;padding:0}figure.lead img{max-width:100%;width:900px}
+ul.why{margin:2px 0 6px 18px;padding:0;font-size:.85em;color:#555}
+video{max-width:100%;background:#000}.world td{vertical-align:top}
 """
 
 
@@ -262,6 +264,7 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
 
     summaries = {p: planner_summary(by_planner[p]) for p in planners if by_planner.get(p)}
     shown_metrics = [m for m in SUMMARY_METRICS if any(s["metrics"][m.name] is not None for s in summaries.values())]
+    failures = [o for o in OUTCOMES[1:] if any(r["outcome"] == o for r in rows)]  # the columns worth a look
     render_s = sum(r["render_s"] or 0.0 for r in rows)
     frames = sum(int(r["video_frames"] or 0) for r in rows)
     parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Comparison: {html.escape(robot.name)}"
@@ -269,9 +272,19 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
              "<h1>Reactive potential fields against a global planner</h1>",
              f"<p class='sub'>Robot <b>{html.escape(robot.name)}</b>, model <b>{html.escape(model)}</b>, "
              f"{len(worlds)} worlds, {len(planners)} planners, {len(rows)} episodes. "
-             f"{html.escape(_versions_line(rows))}</p>",
-             "<h2>Summary per planner</h2><table><tr><th class='l'>planner</th><th>success</th><th>95% interval</th>"
-             + "".join(f"<th>{o}</th>" for o in OUTCOMES[1:])
+             f"{html.escape(_versions_line(rows))}</p>"]
+    groups = grouped(rows, worlds)
+    if groups:
+        answer_figure(out / "plots" / "answer.png", groups, planners)
+        parts += ["<h2>The answer</h2>",
+                  "<p class='answer'>" + " ".join(html.escape(t) for t in answer_sentences(groups, planners)) + "</p>",
+                  "<figure class='lead'><a href='plots/answer.png'><img src='plots/answer.png' "
+                  "alt='Success rate per planner and suite, with 95% intervals'></a><figcaption>Success rate per "
+                  "planner for each suite of worlds in this run, with 95% Wilson intervals"
+                  + (", and the mean BARN score beside the published DWA baseline" if "BARN" in groups else "")
+                  + ".</figcaption></figure>"]
+    parts += ["<h2>Summary per planner</h2><table><tr><th class='l'>planner</th><th>success</th><th>95% interval</th>"
+             + "".join(f"<th>{o}</th>" for o in failures)
              + "".join(f"<th>{html.escape(m.report)}</th>" for m in shown_metrics) + "</tr>"]
     for p in planners:
         if not by_planner.get(p):
@@ -281,7 +294,7 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
             f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>{html.escape(p)}</td>"
             f"<td>{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)</td>"
             f"<td>{100 * s['wilson'][0]:.0f}–{100 * s['wilson'][1]:.0f}%</td>"
-            + "".join(f"<td>{s['counts'].get(o, 0)}</td>" for o in OUTCOMES[1:])
+            + "".join(f"<td>{s['counts'].get(o, 0)}</td>" for o in failures)
             + "".join(f"<td>{_fmt(s['metrics'][m.name], 3)}</td>" for m in shown_metrics) + "</tr>")
     parts.append("</table><p class='sub'>Length ratio: path length over the exact shortest path to the goal disc "
                  "for the robot's footprint radius (successful episodes). SPL: success x optimal / max(path, optimal). "
@@ -311,9 +324,14 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
             good = sum(r["success"] for r in pr)
             others = Counter(r["outcome"] for r in pr if not r["success"])
             cls = "ok" if good == len(pr) else "bad"
+            failed = sorted((r for r in pr if not r["success"]), key=lambda r: r["seed"])
+            why = "".join(f"<li>seed {r['seed']}: {html.escape(failure_words(r, world))}</li>" for r in failed[:4])
+            if len(failed) > 4:
+                why += f"<li>and {len(failed) - 4} more</li>"
             outcome_cells.append(f"<div><span class='swatch' style='background:{plots.colour(p)}'></span>"
                                  f"{html.escape(p)}: <span class='{cls}'>{good}/{len(pr)}</span> "
-                                 + html.escape(", ".join(f"{k} {v}" for k, v in others.items())) + "</div>")
+                                 + html.escape(", ".join(f"{k} {v}" for k, v in others.items()))
+                                 + (f"<ul class='why'>{why}</ul>" if why else "") + "</div>")
         videos = []
         if sbs:
             videos.append(f"<video src='{sbs}' controls muted loop preload='metadata' width='480'></video>"
@@ -323,7 +341,8 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
             videos.append("<div>" + " · ".join(links) + "</div>")
         parts.append(f"<tr><td class='l'><b>{html.escape(world.name)}</b><br><span class='sub'>"
                      f"{html.escape(world.description)}</span></td>"
-                     f"<td><a href='{plot}'><img src='{plot}' width='320' alt='{html.escape(world.name)}'></a></td>"
+                     f"<td><a href='{plot}' title='full size'><img src='{plot}' width='480' "
+                     f"alt='{html.escape(world.name)}'></a></td>"
                      f"<td class='l'>{''.join(outcome_cells)}</td><td class='l'>{''.join(videos) or '–'}</td></tr>")
     parts.append("</table><h2>Plots</h2><div class='grid'>")
     for path, caption in figures:
@@ -331,10 +350,12 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
                      f"</figcaption></figure>")
     parts.append("</div>")
     if frames:
-        parts.append(f"<p class='sub'>Video: {frames} frames rendered offscreen by PyBullet's TinyRenderer in "
+        parts.append(f"<p class='sub'>Video: {frames} frames rendered offscreen in "
                      f"{render_s:.1f} s ({1000 * render_s / frames:.0f} ms a frame, overlays included).</p>")
     parts.append("<p class='sub'>Data: <code>results.sqlite</code> (one row per episode); "
-                 "<code>testbed export DIR --csv FILE</code> writes a CSV.</p></body></html>")
+                 "<code>testbed export DIR --csv FILE</code> writes a CSV, <code>--ompl-log FILE</code> OMPL "
+                 "benchmark logs (Planner Arena); <code>testbed.results.load_results(DIR)</code> reads it as a "
+                 "pandas DataFrame.</p></body></html>")
     index = out / "index.html"
     tmp = out / ".index.html.tmp"
     tmp.write_text("\n".join(parts))

@@ -1,0 +1,162 @@
+"""The top of the report: which planner wins where, and by how much, from the data alone.
+
+One figure (success rate with its 95% Wilson interval per planner, for each suite of worlds in the
+run; beside it the mean BARN score where there is one) and a few sentences: the best planner, the
+biggest difference between two planners, and how the reactive method fails. Also, per failed
+episode, what happened in words (`failure_words`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from testbed.evaluation.metrics import wilson_interval
+from testbed.scenario.library import PAPER_SCENES
+from testbed.scenario.world import World
+
+# The benchmark's published baseline on its test split (its README): ROS move_base with DWA, in Gazebo.
+BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "score": 0.1693}
+REACTIVE_METHOD = "apf-tangential"  # the paper's method: the sentence on failures is about it when it ran
+SUITE_ORDER = ("paper scenes", "BARN", "other worlds")
+
+
+def suite_of(world: World) -> str:
+    if world.benchmark is not None and world.benchmark.name.lower() == "barn":
+        return "BARN"
+    if world.name in PAPER_SCENES:
+        return "paper scenes"
+    return "other worlds"
+
+
+def _rate(rows: Sequence[dict[str, Any]]) -> tuple[int, int, float, float, float]:
+    n = len(rows)
+    k = sum(bool(r["success"]) for r in rows)
+    low, high = wilson_interval(k, n)
+    return k, n, (k / n if n else 0.0), low, high
+
+
+def grouped(rows: Sequence[dict[str, Any]], worlds: Sequence[World]) -> dict[str, dict[str, list[dict]]]:
+    """suite -> planner -> rows, suites in SUITE_ORDER."""
+    suite_by_sha = {w.content_sha256: suite_of(w) for w in worlds}
+    groups: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        groups[suite_by_sha.get(r["world_sha256"], "other worlds")][r["planner"]].append(r)
+    return {s: dict(groups[s]) for s in SUITE_ORDER if s in groups}
+
+
+def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners: Sequence[str]) -> None:
+    from testbed.reporting import plots
+
+    barn = {p: [r["barn_score"] for r in groups.get("BARN", {}).get(p, []) if r.get("barn_score") is not None]
+            for p in planners}
+    with_score = any(barn.values())
+    fig, axes = plots.subplots(1, 2 if with_score else 1, 11 if with_score else 8, 0.9 + 0.42 * len(planners)
+                               * len(groups) + 0.3 * len(groups))
+    ax = axes[0, 0]
+    labels, y = [], 0.0
+    for suite, by_planner in groups.items():
+        for p in planners:
+            if p not in by_planner:
+                continue
+            k, n, rate, low, high = _rate(by_planner[p])
+            ax.barh(y, rate, color=plots.colour(p), height=0.8)
+            ax.errorbar(rate, y, xerr=[[max(rate - low, 0.0)], [max(high - rate, 0.0)]], color="k", capsize=4, lw=1.2)
+            ax.text(0.01, y, f" {k}/{n}", va="center", ha="left", fontsize=9, color="white", fontweight="bold")
+            labels.append((y, f"{p} ({suite})" if len(groups) > 1 else p))
+            y += 1
+        y += 0.6
+    ax.set_yticks([t for t, _ in labels], [label for _, label in labels], fontsize=9)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1.0)
+    ax.set_xlabel("success rate (bars: 95% Wilson interval)")
+    if len(groups) == 1:
+        ax.set_title(next(iter(groups)), fontsize=10)
+    ax.grid(axis="x", alpha=0.3)
+    if with_score:
+        ax2 = axes[0, 1]
+        names = [p for p in planners if barn[p]]
+        means = [float(np.mean(barn[p])) for p in names]
+        ax2.barh(range(len(names)), means, color=[plots.colour(p) for p in names], height=0.7)
+        ax2.axvline(BARN_PUBLISHED_DWA["score"], color="k", ls="--", lw=1)
+        ax2.text(BARN_PUBLISHED_DWA["score"], -0.6, " published DWA (Gazebo)", fontsize=8, va="bottom")
+        ax2.set_yticks(range(len(names)), names, fontsize=9)
+        ax2.invert_yaxis()
+        ax2.set_xlim(0, 0.5)
+        ax2.set_xlabel("mean BARN score (best possible 0.5)")
+        ax2.grid(axis="x", alpha=0.3)
+    plots.save(fig, path)
+
+
+def _suite_phrase(suite: str) -> str:
+    return suite if suite == "BARN" else f"the {suite}"
+
+
+def _percent(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequence[str]) -> list[str]:
+    """The best planner per suite, the biggest difference, and where the reactive method fails."""
+    sentences = []
+    for suite, by_planner in groups.items():
+        rates = {p: _rate(by_planner[p]) for p in planners if p in by_planner}
+        if not rates:
+            continue
+        best = max(rates, key=lambda p: (rates[p][2], rates[p][3]))
+        worst = min(rates, key=lambda p: (rates[p][2], rates[p][4]))
+        k, n, rate, low, high = rates[best]
+        text = (f"On {_suite_phrase(suite)}, {best} reaches the goal most often: {k} of {n} episodes "
+                f"({_percent(rate)}, 95% interval {_percent(low)}–{_percent(high)})")
+        scores = {p: [r["barn_score"] for r in by_planner[p] if r.get("barn_score") is not None] for p in rates}
+        if suite == "BARN" and any(scores.values()):
+            top = max((p for p in scores if scores[p]), key=lambda p: float(np.mean(scores[p])))
+            text += f"; the best mean BARN score is {top}'s, {float(np.mean(scores[top])):.3f}"
+        if worst != best:
+            wk, wn, wrate, wlow, whigh = rates[worst]
+            apart = ("the intervals do not overlap" if whigh < low else
+                     "the intervals overlap, so the runs do not yet tell them apart")
+            text += (f". The biggest difference is {best} against {worst}: {_percent(rate - wrate)} points "
+                     f"({wk} of {wn} for {worst}; {apart})")
+        sentences.append(text + ".")
+    reactive = [r for by_planner in groups.values() for r in by_planner.get(REACTIVE_METHOD, [])]
+    failed = [r for r in reactive if not r["success"]]
+    if reactive:
+        if failed:
+            how = Counter(r["outcome"] for r in failed)
+            worlds = Counter(r["world"] for r in failed).most_common(3)
+            repeated = worlds[0][1] > 1
+            sentences.append(
+                f"The paper's method ({REACTIVE_METHOD}) fails {len(failed)} of {len(reactive)} episodes: "
+                + ", ".join(f"{count} {outcome}" for outcome, count in how.most_common())
+                + ("; most often on " + ", ".join(f"{w} ({c} times)" for w, c in worlds) if repeated
+                   else "; for example on " + ", ".join(w for w, _ in worlds)) + ".")
+        else:
+            sentences.append(f"The paper's method ({REACTIVE_METHOD}) reaches the goal in all {len(reactive)} "
+                             "episodes.")
+    return sentences
+
+
+def failure_words(row: dict[str, Any], world: World) -> str:
+    """What happened to a failed episode, in words: how it ended, where and when."""
+    trajectory = np.asarray(row.get("trajectory"))
+    outcome = row["outcome"]
+    if trajectory.ndim != 2 or len(trajectory) == 0:
+        return f"{outcome}: {row.get('message') or 'before the first step'}"
+    t, x, y = (float(v) for v in trajectory[-1, :3])
+    to_goal = math.dist((x, y), world.goal)
+    where = f"at ({x:.1f}, {y:.1f}), {to_goal:.1f} m from the goal"
+    if outcome == "collision":
+        return f"collision at t={t:.1f} s {where}"
+    if outcome == "stuck":
+        return f"stuck {where} (no progress towards the goal; stopped at t={t:.1f} s)"
+    if outcome == "timeout":
+        return f"out of time after {t:.0f} s, {where}"
+    if outcome == "out_of_bounds":
+        return f"left the world at t={t:.1f} s at ({x:.1f}, {y:.1f})"
+    return f"{outcome} at t={t:.1f} s: {row.get('message') or 'no message'}"

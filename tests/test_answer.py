@@ -1,0 +1,53 @@
+"""The report's lead: sentences and failure descriptions generated from hand-made rows."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from testbed.reporting.answer import answer_sentences, failure_words, grouped
+from testbed.scenario.library import bundled_worlds, resolve_world
+from testbed.scenario.world import load_world
+
+
+def _row(world, planner, outcome, seed=0, score=None, end=(0.0, 0.0, 0.0)):
+    trajectory = np.array([[0.0, *world.start, 0.0], [end[0], end[1], end[2], 0.0]])
+    return {"world": world.name, "world_sha256": world.content_sha256, "planner": planner, "seed": seed,
+            "outcome": outcome, "success": outcome == "goal", "barn_score": score, "trajectory": trajectory,
+            "message": ""}
+
+
+def test_sentences_name_the_best_planner_the_biggest_gap_and_how_the_paper_method_fails():
+    fig1a = load_world(bundled_worlds()["fig1a"])
+    fig2 = load_world(bundled_worlds()["fig2"])
+    rows = ([_row(fig1a, "rrtstar", "goal", s) for s in range(10)]
+            + [_row(fig1a, "apf-tangential", "goal" if s < 3 else "stuck", s) for s in range(10)]
+            + [_row(fig2, "apf-tangential", "collision", s) for s in range(2)])
+    groups = grouped(rows, [fig1a, fig2])
+    assert list(groups) == ["paper scenes"]
+    first, second = answer_sentences(groups, ["apf-tangential", "rrtstar"])
+    # rrtstar 10/10: Wilson 72-100%; apf-tangential 3/12: 25%, its interval (9%-53%) below rrtstar's.
+    assert first == ("On the paper scenes, rrtstar reaches the goal most often: 10 of 10 episodes (100%, 95% interval "
+                     "72%–100%). The biggest difference is rrtstar against apf-tangential: 75% points (3 of 12 for "
+                     "apf-tangential; the intervals do not overlap).")
+    assert second == ("The paper's method (apf-tangential) fails 9 of 12 episodes: 7 stuck, 2 collision; most often "
+                      "on fig1a (7 times), fig2 (2 times).")
+
+
+def test_barn_worlds_are_their_own_suite_with_the_best_score():
+    barn = load_world(resolve_world("barn:0"))
+    rows = [_row(barn, "dwa", "goal", 0, 0.3), _row(barn, "dwa", "collision", 1, 0.0), _row(barn, "rrtstar", "goal", 0, 0.2)]
+    (sentence,) = answer_sentences(grouped(rows, [barn]), ["dwa", "rrtstar"])
+    assert sentence.startswith("On BARN, rrtstar reaches the goal most often: 1 of 1")
+    assert "the best mean BARN score is rrtstar's, 0.200" in sentence
+    assert "the intervals overlap, so the runs do not yet tell them apart" in sentence
+
+
+def test_failures_are_described_with_where_and_when():
+    world = load_world(bundled_worlds()["fig5a"])
+    gx, gy = world.goal
+    row = _row(world, "apf", "collision", end=(3.25, gx - 3.0, gy + 4.0))
+    assert failure_words(row, world) == f"collision at t=3.2 s at ({gx - 3.0:.1f}, {gy + 4.0:.1f}), 5.0 m from the goal"
+    row["outcome"] = "timeout"
+    assert failure_words(row, world).startswith("out of time after 3 s, at (")
+    row["outcome"], row["trajectory"], row["message"] = "error", np.zeros((0, 4)), "ValueError: boom"
+    assert failure_words(row, world) == "error: ValueError: boom"
