@@ -68,12 +68,14 @@ class FieldPlanner(Planner):
         self._sides: np.ndarray | None = None
         self._previous_points: np.ndarray | None = None
         self._safety: SafetyLayer | None = None
+        self._last_field: tuple[np.ndarray, dict] | None = None  # the position and force info of the last step
 
     def reset(self, task: Task) -> None:
         super().reset(task)
         self._sides = None
         self._previous_points = None
         self._safety = SafetyLayer(task.robot) if self.params.safety == "on" else None
+        self._last_field = None
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:
         assert self.task is not None, "reset() first"
@@ -89,6 +91,7 @@ class FieldPlanner(Planner):
     def act(self, obs: Observation) -> Command:
         assert self.task is not None, "reset() first"
         force, info = self.force(obs)
+        self._last_field = (np.array(obs.position_m, dtype=float), info)
         norm = float(np.linalg.norm(force))
         direction = force / norm if norm > 1e-12 else np.zeros(2)
         distance = float(np.linalg.norm(np.asarray(self.task.goal_m) - obs.position_m))
@@ -101,6 +104,23 @@ class FieldPlanner(Planner):
         info["force_norm"] = norm
         command = Command(direction, linear, angular, info)
         return self._safety.filter(obs, command) if self._safety is not None else command
+
+    def overlay(self) -> dict[str, np.ndarray]:
+        """The last step's field at the robot: `forces` (4, 2) rows attraction, radial repulsion (sum of
+        F_rep1, what the paper's field pushes before any turn), its tangential turn (sum of the turned
+        F_rep1; zero for a field that turns nothing) and the resultant followed (attraction + sum of F_rep2
+        + the repulsion actually used); `force_origin` (1, 2). Worked out only when asked for (a video)."""
+        if self._last_field is None:
+            return {}
+        position, info = self._last_field
+        terms = info["terms"]
+        radial = terms.rep1.sum(axis=0) if len(terms.rep1) else np.zeros(2)
+        turned = info.get("rep1_tangential")
+        tangential = turned.sum(axis=0) if turned is not None and len(turned) else np.zeros(2)
+        rep2 = terms.rep2.sum(axis=0) if len(terms.rep2) else np.zeros(2)
+        resultant = terms.attraction + rep2 + (tangential if turned is not None else radial)
+        return {"forces": np.array([terms.attraction, radial, tangential, resultant], dtype=float),
+                "force_origin": position[None, :]}
 
 
 class ClassicApf(FieldPlanner):

@@ -118,6 +118,7 @@ class GuidedApf(TangentialApf):
         if ahead is not None and len(ahead) and float(ahead.min()) < p.tight_m:
             command, mode = on_path, "path"
             self._stats["path_following_steps"] += 1
+            self._last_field = None  # no field drives this step: none is drawn
         else:
             command, mode = super().act(obs), "field"
         self._speed_m_s = command.linear_m_s
@@ -132,7 +133,10 @@ class GuidedApf(TangentialApf):
                            robot_radius_m=self.task.robot.footprint_radius_m, min_rho_m=p.min_rho_m)
 
     def overlay(self) -> dict[str, np.ndarray]:
-        return {"global_path": self.path, "carrot": self._carrot[None, :].copy()} if len(self.path) else {}
+        drawn = super().overlay()
+        if len(self.path):
+            drawn.update(global_path=self.path, carrot=self._carrot[None, :].copy())
+        return drawn
 
     def stats(self) -> dict[str, Any]:
         out = dict(self._stats)

@@ -69,13 +69,32 @@ def test_videos_have_their_frame_counts(comparison):
     assert len(list((comparison / "videos").glob("fig1a__*__all_planners.webm"))) == 1
 
 
+def _size(path: Path) -> tuple[int, int]:
+    import cv2
+
+    capture = cv2.VideoCapture(str(path))
+    try:
+        return int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    finally:
+        capture.release()
+
+
+def test_videos_are_hd_and_the_side_by_side_gives_each_planner_a_640x360_tile(comparison):
+    for _, world, planner, seed, outcome, video in _rows(comparison):
+        if video:
+            assert _size(comparison / video) == (960, 540)
+    (both,) = (comparison / "videos").glob("fig1a__*__all_planners.webm")
+    assert _size(both) == (1280, 720)  # two planners: two 640x360 tiles in a row, a row kept free below
+
+
 def test_episode_video_frame_count_is_as_expected(tmp_path):
     spec = VideoSpec(width=160, height=120)
     world = load_world(bundled_worlds()["fig1a"])
     result = run_episode(world, "apf-tangential", observers=[EpisodeVideo(tmp_path / "v.webm", world, spec)])
     # A frame at t = 0 and every 0.25 s of simulated time after it while the episode runs (the last control
     # step before the end is at time_s - 0.05), and one more at the end.
-    expected = int((result.time_s - 0.05) / spec.frame_every_s + 1e-9) + 2
+    # The last frame, with the outcome on it, is held for hold_s.
+    expected = int((result.time_s - 0.05) / spec.frame_every_s + 1e-9) + 2 + round(spec.hold_s * spec.fps)
     assert result.video_frames == expected
     assert count_frames(tmp_path / "v.webm") == expected
 

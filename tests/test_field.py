@@ -325,3 +325,29 @@ def test_tangential_planner_matches_the_planner_as_it_was_over_episodes(params):
             assert np.allclose(force, ref_force, rtol=0, atol=1e-12 * scale), (episode, step)
             assert np.allclose(info["rep1_tangential"], ref_info["rep1_tangential"], rtol=0, atol=1e-12 * scale)
             _assert_terms_equal(info["terms"], ref_info["terms"])
+
+
+@pytest.mark.parametrize("planner_type, turned", [("apf", False), ("apf-improved", False), ("apf-tangential", True)])
+def test_the_overlay_forces_add_up_to_the_direction_the_planner_moves(planner_type, turned):
+    from planners.apf import ClassicApf, ImprovedApf, ImprovedParams
+    from planners.apf import ApfParams as ClassicParams
+
+    build = {"apf": (ClassicApf, ClassicParams), "apf-improved": (ImprovedApf, ImprovedParams),
+             "apf-tangential": (TangentialApf, TangentialParams)}[planner_type]
+    planner = build[0](build[1](safety="off"))
+    task = Task((0, 0), (10, 0), (-5, -5, 15, 5), 0.3, RobotLimits(0.3, 1.0, 1.0), seed=0)
+    planner.reset(task)
+    assert planner.overlay() == {}  # nothing before the first step
+    points = np.array([[2.0, 0.3], [1.5, -1.2]])
+    command = planner.act(Observation(np.array([0.5, 0.0]), 0.0, 0.0, points))
+    drawn = planner.overlay()
+    attraction, radial, tangential, resultant = drawn["forces"]
+    terms = planner.terms(np.array([0.5, 0.0]), points)
+    assert np.allclose(attraction, terms.attraction) and np.allclose(radial, terms.rep1.sum(axis=0))
+    assert np.allclose(drawn["force_origin"], [[0.5, 0.0]])
+    assert (np.linalg.norm(tangential) > 0) == turned
+    if turned:  # the turned repulsion is perpendicular to the radial one, obstacle by obstacle
+        assert np.allclose(resultant, attraction + terms.rep2.sum(axis=0) + tangential)
+    else:
+        assert np.allclose(resultant, terms.total())
+    assert np.allclose(resultant / np.linalg.norm(resultant), command.direction)

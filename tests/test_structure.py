@@ -378,3 +378,31 @@ def test_planner_stats_is_on_the_base_class():
     from planners.base import Planner
 
     assert Planner.stats is ClassicApf.stats and ClassicApf(ApfParams()).stats() == {}
+
+
+def test_the_top_down_frame_draws_the_field_the_panel_and_the_outcome():
+    from testbed.reporting import topdown
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.world import load_world
+
+    world = load_world(bundled_worlds()["fig5a"])
+    renderer = topdown.TopDownRenderer(world, topdown.TopDownView(960, 540, panel_px=230))
+    pose = (2.0, 0.5, 0.0)
+    forces = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]])  # attraction +x, resultant +y
+    plain = renderer.frame(pose, 0.3)
+    drawn = renderer.frame(pose, 0.3, forces=forces, outcome=("collision at t=3.0 s", False), time_s=3.0)
+    cx, cy = renderer.pixels(np.array([pose[:2]]))[0]
+    longest = max(40, int(2.5 * 0.3 * renderer.scale))
+
+    def has(colour, rows, cols):
+        patch = drawn[rows, cols].astype(int)
+        return bool(np.any(np.abs(patch - np.array(colour)).sum(axis=2) < 60))
+
+    attraction, resultant = topdown.FORCES[0][1], topdown.FORCES[3][1]
+    assert has(attraction, slice(cy - 2, cy + 3), slice(cx + longest // 2, cx + longest - 4))  # to the right
+    assert has(resultant, slice(cy - longest + 4, cy - longest // 2), slice(cx - 3, cx + 4))  # upwards (y up)
+    assert not has(attraction, slice(cy - 2, cy + 3), slice(cx - longest, cx - 8))
+    assert has(topdown.FAILED, slice(cy - 10, cy + 11), slice(cx - 10, cx + 11))  # the failure's cross
+    panel = slice(960 - 230, 960)
+    assert (drawn[:, panel] != plain[:, panel]).any()  # the time and the outcome are written in the panel
+    assert (drawn[:, :960 - 230][:, :100] == plain[:, :960 - 230][:, :100]).all()  # nothing over the far map

@@ -141,8 +141,7 @@ class PhysicsEnv(_Recording):
         t1 = time.perf_counter()
         self.map.update(scan)
         points = self.map.nearest_points(pose.xy)
-        surface = _within(np.vstack([t.points for t in self.map.tracks]) if self.map.tracks else np.zeros((0, 2)),
-                          pose.xy, LOCAL_RADIUS_M)
+        surface = _within(self.map.surface_points(), pose.xy, LOCAL_RADIUS_M)
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
@@ -194,8 +193,7 @@ class PhysicsEnv(_Recording):
     def estimation_figures(self) -> dict[str, Any]:
         """Surface error and coverage of the estimate (testbed.sensing.quality), and `centre_errors_m`:
         per seen isolated true cylinder, the distance from its centre to the centre of its estimate."""
-        tracks = [t.points for t in self.map.tracks]
-        figures: dict[str, Any] = estimate_quality(np.vstack(tracks) if tracks else np.zeros((0, 2)), self._shapes,
+        figures: dict[str, Any] = estimate_quality(self.map.surface_points(), self._shapes,
                                                    self.trajectory()[:, 1:3] if self._rows else np.zeros((0, 2)),
                                                    self.robot.lidar.range_m)
         figures["centre_errors_m"] = self._centre_errors_m()

@@ -27,10 +27,11 @@ VIEWS = ("topdown", "camera")
 
 @dataclass(frozen=True)
 class VideoSpec:
-    width: int = 400
-    height: int = 300
-    frame_every_s: float = 0.25  # simulated seconds between frames
-    fps: float = 8.0  # playback: twice real time at the defaults
+    width: int = 960
+    height: int = 540
+    frame_every_s: float = 0.2  # simulated seconds between frames
+    fps: float = 10.0  # playback: twice real time at the defaults
+    hold_s: float = 1.0  # the last frame, with the outcome on it, stays this long
     pitch_deg: float = -80.0  # the camera view's
     fov_deg: float = 50.0
     # "topdown": an exact orthographic drawing (OpenCV, a few ms a frame); "camera": PyBullet's TinyRenderer in 3D
@@ -92,7 +93,8 @@ class EpisodeVideo:
         if spec.view == "topdown":
             from testbed.reporting.topdown import TopDownRenderer, TopDownView
 
-            self.topdown = TopDownRenderer(world, TopDownView(spec.width, spec.height))
+            panel = 230 if spec.width >= 640 else 0  # text and legend beside the map, never over it
+            self.topdown = TopDownRenderer(world, TopDownView(spec.width, spec.height, panel_px=panel))
         else:
             self.camera = Camera(world.bounds, spec)
         self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
@@ -112,12 +114,19 @@ class EpisodeVideo:
         started = time.perf_counter()
         self._next_time_s = env.time_s + self.spec.frame_every_s
         trajectory = env.trajectory()
-        global_path = planner.overlay().get("global_path")
+        drawn = planner.overlay()
+        global_path = drawn.get("global_path")
+        ended = outcome_words(status, env.time_s) if final and status else None
         if self.topdown is not None:
+            from testbed.reporting.topdown import wrap_text
+
             pose = trajectory[-1, 1:4] if len(trajectory) else (*self.world.start, self.world.start_yaw)
             rgb = self.topdown.frame(pose, env.robot.footprint_radius_m, trail=trajectory[:, 1:3],
                                      hits=env.last_hits, estimate=env.map.circles(), path=global_path,
-                                     text=f"{self.title}  t={env.time_s:5.1f}s  {status}".strip())
+                                     estimate_points=env.map.surface_points(), carrot=drawn.get("carrot"),
+                                     forces=drawn.get("forces"),
+                                     text=f"{self.title}  t={env.time_s:5.1f}s  {status}".strip(),
+                                     lines=wrap_text(self.title, 24), time_s=env.time_s, outcome=ended)
             frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
         else:
             assert self.camera is not None
@@ -125,8 +134,9 @@ class EpisodeVideo:
             frame = np.ascontiguousarray(rgb[:, :, ::-1])
             self._overlay(frame, env.time_s, trajectory[:, 1:3] if len(trajectory) else np.zeros((0, 2)),
                           env.last_hits, env.map.circles(), global_path, status)
-        self.writer.write(frame)
-        self.frames += 1
+        for _ in range(1 + (round(self.spec.hold_s * self.spec.fps) if final else 0)):
+            self.writer.write(frame)
+            self.frames += 1
         self.render_s += time.perf_counter() - started
 
     def _overlay(self, frame, time_s, trajectory, hits, circles, global_path, status) -> None:
@@ -162,6 +172,13 @@ class EpisodeVideo:
         return {"video_frames": count, "render_s": self.render_s}
 
 
+def outcome_words(outcome: str, time_s: float) -> tuple[str, bool]:
+    """How an episode ended, for its last frames: (words, reached the goal)."""
+    words = {"goal": "goal reached", "collision": "collision", "stuck": "stuck: no progress",
+             "timeout": "out of time", "out_of_bounds": "left the world", "error": "error"}.get(outcome, outcome)
+    return f"{words} at t={time_s:.1f} s", outcome == "goal"
+
+
 def open_writer(path: Path, fps: float, size: tuple[int, int]) -> Any:
     """A VP9 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal."""
     import cv2
@@ -189,15 +206,21 @@ def count_frames(path: Path) -> int:
     return count
 
 
+SIDE_BY_SIDE_TILE = (640, 360)  # every planner's clip at this size, two to a row: at least 1280x720 in all
+
+
 def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> int:
-    """All planners at once: the episode videos tiled in a grid of half-size tiles (two columns),
-    so the composite costs no more to encode than one episode; shorter clips hold their last frame."""
+    """All planners at once: the episode videos tiled two to a row at SIDE_BY_SIDE_TILE each (one clip
+    alone fills 1280x720), each labelled with its planner; shorter clips hold their last frame."""
     import cv2
 
     captures = [(label, cv2.VideoCapture(str(p))) for label, p in videos]
     last: list[np.ndarray | None] = [None] * len(captures)
-    columns = 1 if len(captures) == 1 else 2
-    rows = math.ceil(len(captures) / columns)
+    tw, th = SIDE_BY_SIDE_TILE
+    if len(captures) == 1:
+        columns, rows, tw, th = 1, 1, 2 * tw, 2 * th
+    else:
+        columns, rows = 2, max(2, math.ceil(len(captures) / 2))
     writer = None
     frames = 0
     try:
@@ -210,15 +233,15 @@ def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> i
                     last[i] = read
             if not alive:
                 break
-            shape = next(f.shape for f in last if f is not None)
-            th, tw = shape[0] // 2, shape[1] // 2
-            canvas = np.zeros((rows * th, columns * tw, 3), np.uint8)
+            canvas = np.full((rows * th, columns * tw, 3), 40, np.uint8)
             for i, ((label, _), frame) in enumerate(zip(captures, last)):
                 if frame is None:
                     continue
                 tile = cv2.resize(frame, (tw, th), interpolation=cv2.INTER_AREA)
-                cv2.putText(tile, label, (6, th - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-                cv2.putText(tile, label, (6, th - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+                (text_w, text_h), base = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.7, 2)
+                cv2.rectangle(tile, (0, th - text_h - base - 12), (text_w + 16, th), (30, 30, 30), -1)
+                cv2.putText(tile, label, (8, th - base - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2,
+                            cv2.LINE_AA)
                 r, c = divmod(i, columns)
                 canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile
             if writer is None:

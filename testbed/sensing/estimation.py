@@ -439,6 +439,10 @@ class ObstacleMap:
         first = (d2 == np.minimum.reduceat(d2, starts).repeat(sizes)).nonzero()[0]
         return pts.take(first[first.searchsorted(starts)], axis=0)
 
+    def surface_points(self) -> np.ndarray:
+        """Every tracked obstacle's surface samples, (M, 2)."""
+        return np.vstack([t.points for t in self.tracks]) if self.tracks else np.zeros((0, 2))
+
     def circles(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (N, 2) and radii (N,) of the circle estimates."""
         if not self.tracks:
