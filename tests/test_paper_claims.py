@@ -62,3 +62,28 @@ def test_pybullet_tangential_reaches_paper_scenes_over_seeds():
     failures = {k: r.outcome for k, r in outcomes.items() if not r.success}
     assert successes >= MIN_SUCCESSES, failures
     assert all(r.collisions == 0 for r in outcomes.values()), failures
+
+
+def test_reproduce_runs_through_the_pool_into_its_own_database_and_resumes(tmp_path, monkeypatch):
+    import io
+    import sqlite3
+
+    from testbed.experiments.reproduce import Reproduction
+
+    cells = [("fig1a", "apf", "pointmass", "defaults", ()), ("fig1a", "apf-tangential", "pybullet", "defaults", ())]
+    monkeypatch.setattr(Reproduction, "jobs", lambda self: cells)
+    lines: list[str] = []
+    first = Reproduction(tmp_path, "husky", 1, log=lines.append)
+    progress = io.StringIO()
+    assert first.run(workers=2, progress_stream=progress) == 2
+    assert lines[0].startswith("2 episodes, 0 already in") and progress.getvalue().count("\n") == 2
+    assert first.cell("fig1a", "apf", "pointmass").results[0].outcome == "stuck"  # the paper's GNRON failure
+    assert first.cell("fig1a", "apf-tangential", "pybullet").results[0].params["safety"] == "off"  # the raw method
+    with sqlite3.connect(tmp_path / "results.sqlite") as conn:
+        assert conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0] == 2
+    again = Reproduction(tmp_path, "husky", 1, log=lines.append)
+    assert again.run(workers=2) == 0  # resumed: nothing left to run
+    for key in [("fig1a", "apf", "pointmass"), ("fig1a", "apf-tangential", "pybullet")]:
+        a, b = first.cell(*key).results[0], again.cell(*key).results[0]
+        assert (a.outcome, a.metrics["time_s"], a.metrics["path_length_m"]) == (
+            b.outcome, b.metrics["time_s"], b.metrics["path_length_m"])

@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from planners.apf import ApfParams, ImprovedParams, TangentialParams
 from planners.field import field_terms, potential, tangential_rep1
 from planners.geometry import nearest_point, signed_distance
 from planners.params import params_dict
-from testbed.episode.runner import run_episode
+from testbed.evaluation.metrics import METRICS
 from testbed.evaluation.result import EpisodeResult
 from testbed.scenario.library import PAPER_SCENES, bundled_worlds
 from testbed.scenario.robots import get_robot
@@ -34,22 +35,13 @@ CHOICE_VARIANTS = ("tie_rule=ccw", "turn_when=opposing", "safety_distance_m=0.3"
 RAW = ("safety=off",)  # the paper's methods as written: no safety layer choosing the speed
 
 
-def _episode(args: tuple) -> EpisodeResult:
-    world, planner, robot, seed, model, params = args
-    return run_episode(world, planner, robot=robot, seed=seed, model=model, params=params)
-
-
-def _map(episodes: list[tuple], worlds: dict[str, World], robot: str, workers: int) -> list[EpisodeResult]:
-    """Run episodes, in `workers` spawned processes when more than one (each its own physics client)."""
-    calls = [(worlds[scene], planner, robot, seed, model, (*RAW, *params))
-             for scene, planner, model, variant, params, seed in episodes]
-    if workers <= 1:
-        return [_episode(c) for c in calls]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_episode, calls, chunksize=1))
+def _result(row: dict) -> EpisodeResult:
+    """A stored row as the EpisodeResult it was made from (arrays in float32, as stored)."""
+    return EpisodeResult(world=row["world"], planner=row["planner"], robot=row["robot"], seed=row["seed"],
+                         model=row["model"], outcome=row["outcome"], success=bool(row["success"]),
+                         message=row["message"] or "", metrics={m.name: row.get(m.name) for m in METRICS},
+                         params=row["params"], planner_stats=row["planner_stats"], trajectory=row["trajectory"],
+                         global_path=row["global_path"])
 
 
 @dataclass
@@ -104,18 +96,34 @@ class Reproduction:
                  for s in SCENES for m in MODELS]
         return jobs
 
-    def run(self, workers: int = 1) -> None:
+    def run(self, workers: int = 1, progress_stream: Any = None) -> int:
+        """Every episode through compare's pool (a crashed episode is an error row, not a lost run) into
+        `out/results.sqlite`, so a run stopped part way resumes there. Returns the episodes run now."""
+        from testbed.experiments.compare import Progress, run_suite
+        from testbed.experiments.jobs import make_jobs
+        from testbed.experiments.store import ResultsDB
+
         jobs = self.jobs()
-        episodes = [(scene, planner, model, variant, params, seed)
-                    for scene, planner, model, variant, params in jobs
-                    for seed in (range(1) if model == "pointmass" else range(self.seeds))]  # the particle has no noise
-        results = _map(episodes, self.worlds, self.robot.name, workers)
+        episodes: dict[tuple[str, str, str, str], list[Any]] = {}
+        for scene, planner, model, variant, params in jobs:
+            seeds = range(1) if model == "pointmass" else range(self.seeds)  # the particle has no noise
+            episodes[(scene, planner, model, variant)] = make_jobs(
+                [self.worlds[scene]], [planner], {planner: (*RAW, *params)}, self.robot.name, seeds, model,
+                self.out, "none")
+        every = list({j.key: j for cell in episodes.values() for j in cell}.values())
+        self.out.mkdir(parents=True, exist_ok=True)
+        with ResultsDB(self.out / "results.sqlite") as db:
+            before = len(db.keys() & {j.key for j in every})
+            self.log(f"{len(every)} episodes, {before} already in {self.out / 'results.sqlite'}; {workers} workers")
+            ran = run_suite(every, db, workers=workers, progress=Progress(len(every) - before, progress_stream))
+            rows = {r["key"]: r for r in db.rows()}
         for n, (scene, planner, model, variant, _) in enumerate(jobs, 1):
-            mine = [r for e, r in zip(episodes, results) if e[:4] == (scene, planner, model, variant)]
+            mine = [_result(rows[j.key]) for j in episodes[(scene, planner, model, variant)]]
             cell = Cell(scene, planner, model, variant, mine)
             self.cells[(scene, planner, model, variant)] = cell
             self.log(f"[{n}/{len(jobs)}] {scene} {planner} {model} {variant}: "
                      f"{cell.successes}/{len(mine)} reached the goal ({', '.join(r.outcome for r in mine)})")
+        return len(ran)
 
     def cell(self, scene: str, planner: str, model: str, variant: str = "defaults") -> Cell:
         return self.cells[(scene, planner, model, variant)]
