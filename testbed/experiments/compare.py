@@ -225,7 +225,8 @@ def run_compare(request: CompareRequest) -> int:
         filmed = film_failures(jobs, db, request.workers, backend) if request.video == "failures" else 0
         print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
               file=sys.stderr)
-        index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none")
+        index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none",
+                             workers=request.workers)
         table = summary_table([r for r in db.rows() if r["key"] in {j.key for j in jobs}], names)
     wall = time.monotonic() - started
     print(table)

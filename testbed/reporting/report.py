@@ -249,8 +249,36 @@ video{max-width:100%;background:#000}.world td{vertical-align:top}
 """
 
 
+def _world_media(out: Path, world: World, rows: Sequence[dict], robot: RobotSpec, planners: Sequence[str],
+                 video: bool) -> tuple[str, str | None]:
+    """A world's trajectory plot and side-by-side video (each world's apart: they are made in parallel)."""
+    plot = _world_plot(out, world, rows, robot, planners)
+    existing = f"videos/{_slug(world)}__all_planners.webm"
+    if not video:  # a run without video keeps the videos earlier runs made
+        return plot, existing if (out / existing).is_file() else None
+    try:
+        sbs, _ = _side_by_side(out, world, rows, planners)
+    except Exception as exc:  # noqa: BLE001 - one broken clip must not cost the whole report
+        print(f"report: no side-by-side video for {world.name}: {exc}", file=sys.stderr)
+        sbs = None
+    return plot, sbs
+
+
+def _world_media_all(out: Path, worlds: Sequence[World], by_world: dict[str, list[dict]], robot: RobotSpec,
+                     planners: Sequence[str], video: bool, workers: int) -> list[tuple[str, str | None]]:
+    calls = [(out, w, by_world.get(w.content_sha256, []), robot, list(planners), video) for w in worlds]
+    if workers <= 1 or len(calls) <= 1 or not video:
+        return [_world_media(*c) for c in calls]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(calls)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_world_media, *zip(*calls)))
+
+
 def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: Sequence[World],
-                 planners: Sequence[str], robot: RobotSpec, model: str, *, video: bool) -> Path:
+                 planners: Sequence[str], robot: RobotSpec, model: str, *, video: bool, workers: int = 1) -> Path:
     from testbed.reporting import plots
 
     keys = {j.key for j in jobs}
@@ -304,18 +332,9 @@ def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: S
 
     parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
                  "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")
-    for world in worlds:
+    media = _world_media_all(out, worlds, by_world, robot, planners, video, workers)
+    for world, (plot, sbs) in zip(worlds, media):
         wrows = by_world.get(world.content_sha256, [])
-        plot = _world_plot(out, world, wrows, robot, planners)
-        existing = f"videos/{_slug(world)}__all_planners.webm"
-        if video:
-            try:
-                sbs, _ = _side_by_side(out, world, wrows, planners)
-            except Exception as exc:  # noqa: BLE001 - one broken clip must not cost the whole report
-                print(f"report: no side-by-side video for {world.name}: {exc}", file=sys.stderr)
-                sbs = None
-        else:  # a run without video keeps the videos earlier runs made
-            sbs = existing if (out / existing).is_file() else None
         outcome_cells = []
         for p in planners:
             pr = [r for r in wrows if r["planner"] == p]
