@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -443,17 +445,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, or a usage error already printed as one line
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     func: Callable[[argparse.Namespace], int] = args.func
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None  # a stop ends a sweep as Ctrl-C
     try:
         return func(args)
     except TestbedError as exc:
         print(f"testbed: error: {exc}", file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt:
-        print("testbed: interrupted", file=sys.stderr)
+        out = getattr(args, "out", None)
+        if args.func in (cmd_compare, cmd_reproduce) and out is not None:
+            print(f"testbed: stopped; every finished episode is stored in {Path(out) / 'results.sqlite'}: "
+                  "run the same command again to resume", file=sys.stderr)
+        else:
+            print("testbed: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `testbed worlds | head`: the reader left; not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

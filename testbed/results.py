@@ -45,7 +45,7 @@ def _database(folder: Path) -> Path:
 def _rows(folder: Path) -> list[dict[str, Any]]:
     from testbed.experiments.store import ResultsDB
 
-    with ResultsDB(_database(folder)) as db:
+    with ResultsDB(_database(folder), read_only=True) as db:
         return list(db.rows())
 
 

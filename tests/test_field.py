@@ -329,8 +329,8 @@ def test_tangential_planner_matches_the_planner_as_it_was_over_episodes(params):
 
 @pytest.mark.parametrize("planner_type, turned", [("apf", False), ("apf-improved", False), ("apf-tangential", True)])
 def test_the_overlay_forces_add_up_to_the_direction_the_planner_moves(planner_type, turned):
-    from planners.apf import ClassicApf, ImprovedApf, ImprovedParams
     from planners.apf import ApfParams as ClassicParams
+    from planners.apf import ClassicApf, ImprovedApf, ImprovedParams
 
     build = {"apf": (ClassicApf, ClassicParams), "apf-improved": (ImprovedApf, ImprovedParams),
              "apf-tangential": (TangentialApf, TangentialParams)}[planner_type]

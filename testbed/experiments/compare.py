@@ -27,7 +27,7 @@ from testbed.experiments.jobs import (
     video_name,
 )
 from testbed.experiments.pool import run_jobs
-from testbed.experiments.store import ResultsDB
+from testbed.experiments.store import ResultsDB, folder_lock
 from testbed.scenario.library import PAPER_SCENES, bundled_worlds, resolve_world
 from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import check_placement
@@ -217,7 +217,7 @@ def run_compare(request: CompareRequest) -> int:
         raise UsageError(f"--out {out}: cannot be used as the output folder ({exc.strerror})") from None
     jobs = make_jobs(worlds, names, params, spec.name, range(request.seeds), request.model, out, request.video)
     started = time.monotonic()
-    with ResultsDB(out / "results.sqlite") as db:
+    with folder_lock(out), ResultsDB(out / "results.sqlite") as db:
         before = len(db.keys() & {j.key for j in jobs})
         print(f"{len(jobs)} episodes ({len(worlds)} worlds x {len(names)} planners x {request.seeds} seeds), "
               f"{before} already in {out / 'results.sqlite'}; {request.workers} workers", file=sys.stderr)

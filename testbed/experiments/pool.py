@@ -43,7 +43,10 @@ def _watch_parent(parent_pid: int) -> None:
 
 
 def _worker_main(conn: Connection, function: Callable[[Any], Any], parent_pid: int) -> None:
+    import signal
     import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent stops the workers
 
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     while True:

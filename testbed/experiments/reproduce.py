@@ -101,7 +101,7 @@ class Reproduction:
         `out/results.sqlite`, so a run stopped part way resumes there. Returns the episodes run now."""
         from testbed.experiments.compare import Progress, run_suite
         from testbed.experiments.jobs import make_jobs
-        from testbed.experiments.store import ResultsDB
+        from testbed.experiments.store import ResultsDB, folder_lock
 
         jobs = self.jobs()
         episodes: dict[tuple[str, str, str, str], list[Any]] = {}
@@ -112,7 +112,7 @@ class Reproduction:
                 self.out, "none")
         every = list({j.key: j for cell in episodes.values() for j in cell}.values())
         self.out.mkdir(parents=True, exist_ok=True)
-        with ResultsDB(self.out / "results.sqlite") as db:
+        with folder_lock(self.out), ResultsDB(self.out / "results.sqlite") as db:
             before = len(db.keys() & {j.key for j in every})
             self.log(f"{len(every)} episodes, {before} already in {self.out / 'results.sqlite'}; {workers} workers")
             ran = run_suite(every, db, workers=workers, progress=Progress(len(every) - before, progress_stream))

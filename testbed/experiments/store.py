@@ -6,11 +6,15 @@ SIGKILL) leaves only whole rows behind; SQLite's journal rolls back a half-writt
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
+import os
 import sqlite3
+import sys
 import zlib
 from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -68,9 +72,90 @@ def unpack_array(blob: bytes | None) -> np.ndarray:
     return flat.reshape(-1, columns) if columns else flat
 
 
+_SQLITE_HEADER = b"SQLite format 3\x00"
+_OURS = {"episodes", "meta"}
+
+
+def check_results_file(path: Path, *, writable: bool = True) -> None:
+    """Refuse, before anything is written, a file that is not a results database of ours.
+
+    Read only: the file stays byte for byte as it was. An absent or empty file is a new database.
+    """
+    advice = "give another --out folder, or move the file away"
+    if path.is_dir():
+        raise TestbedError(f"{path}: is a folder, where the results database should be; {advice}")
+    if not path.exists():
+        return
+    try:
+        with path.open("rb") as f:
+            header = f.read(len(_SQLITE_HEADER))
+    except OSError as exc:
+        raise TestbedError(f"{path}: cannot be read ({exc.strerror}); {advice}") from None
+    if not header:
+        return
+    if header != _SQLITE_HEADER:
+        raise TestbedError(f"{path}: is not an SQLite database (another program's file, or a damaged copy?); "
+                           f"{advice}")
+    try:
+        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30)
+        try:
+            tables = {row[0] for row in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            version = (conn.execute("SELECT value FROM meta WHERE name='schema_version'").fetchone()
+                       if "meta" in tables else None)
+            health = conn.execute("PRAGMA quick_check").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        raise TestbedError(f"{path}: is a damaged or unreadable SQLite database ({exc}); {advice}") from None
+    if health != "ok":
+        raise TestbedError(f"{path}: is a damaged SQLite database ({health}); {advice}")
+    if tables and not _OURS <= tables:
+        raise TestbedError(f"{path}: is another program's database (tables: {', '.join(sorted(tables))}); {advice}")
+    if version is not None and version[0] != str(SCHEMA_VERSION):
+        raise TestbedError(f"{path}: results database schema {version[0]}, this testbed reads and writes "
+                           f"{SCHEMA_VERSION} (a newer release wrote it?); {advice}")
+    if writable and not os.access(path, os.W_OK):
+        raise TestbedError(f"{path}: is read-only; make it writable or {advice}")
+
+
+LOCK_NAME = ".testbed.lock"
+
+
+@contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """One sweep per output folder at a time: an exclusive lock on FOLDER/.testbed.lock.
+
+    The operating system drops the lock when its holder ends, however it ends (kill -9 included), so a
+    lock left by a killed run never blocks the next one. The file names the holder, for the message.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)  # not inherited by worker processes (O_CLOEXEC)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 400, 0).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        raise TestbedError(f"{folder}: another testbed run is writing there ({holder}); wait for it to end, "
+                           "or give another --out folder") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"process {os.getpid()}: {' '.join(sys.argv[:1] + sys.argv[1:8])}".encode(), 0)
+    try:
+        yield
+    finally:
+        os.close(fd)
+
+
 class ResultsDB:
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, read_only: bool = False) -> None:
         self.path = path
+        check_results_file(path, writable=not read_only)
+        if read_only and not path.is_file():
+            raise TestbedError(f"{path}: no results database there")
+        if read_only:  # exports and analysis: never a write, not even the schema's
+            self.conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30)
+            self.added_columns: list[str] = []
+            return
         path.parent.mkdir(parents=True, exist_ok=True)
         self.conn = sqlite3.connect(str(path), timeout=30)
         self.conn.execute("PRAGMA journal_mode=WAL")
@@ -149,7 +234,7 @@ def export_csv(db_path: Path, csv_path: Path) -> int:
     """One line per episode: every scalar column (arrays left out, JSON kept as text)."""
     import csv
 
-    with ResultsDB(db_path) as db:
+    with ResultsDB(db_path, read_only=True) as db:
         rows = list(db.rows())
     columns = [c for c in ("key", *(_result_columns()), *_KEY_COLUMNS[1:]) if c not in _ARRAY_COLUMNS]
     columns = list(dict.fromkeys(columns))
