@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import signal
 import sqlite3
@@ -143,3 +144,36 @@ def test_sigterm_stops_the_sweep_with_every_finished_episode_stored_and_the_work
     assert 5 <= stored < 8 * 2 * 6
     finished = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert finished.returncode == 0 and f"{stored} already in" in finished.stderr
+
+
+@pytest.mark.parametrize("planner, words", [
+    ("test-nan", "the planner returned a non-finite command at t=0.25 s (linear nan"),
+    ("test-inf", "the planner returned a non-finite command at t=0.25 s (linear inf"),
+    ("test-raise", "ZeroDivisionError: the plugin divided by zero"),
+])
+def test_a_planner_that_misbehaves_is_an_error_and_nothing_non_finite_reaches_the_engine(planner, words, monkeypatch):
+    from testbed.episode.runner import run_episode
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.world import load_world
+    from testbed.sim.simulation import Simulation
+
+    monkeypatch.setenv("TESTBED_PLANNER_MODULES", "crashing_planner")
+    monkeypatch.syspath_prepend(str(Path(__file__).parent))
+    sent: list[tuple[float, float]] = []
+    drive = Simulation.drive
+    monkeypatch.setattr(Simulation, "drive", lambda self, v, w: (sent.append((v, w)), drive(self, v, w))[1])
+    result = run_episode(load_world(bundled_worlds()["fig5a"]), planner)
+    assert result.outcome == "error" and words in result.message, result.message
+    assert len(sent) == (5 if planner != "test-raise" else 0)
+    assert all(math.isfinite(x) for command in sent for x in command)
+
+
+def test_the_simulation_refuses_a_non_finite_drive_command():
+    from testbed.scenario.library import bundled_worlds
+    from testbed.scenario.robots import get_robot
+    from testbed.scenario.world import load_world
+    from testbed.sim.simulation import Simulation
+
+    with Simulation(load_world(bundled_worlds()["fig5a"]), get_robot("husky")) as sim:
+        with pytest.raises(ValueError, match="non-finite drive command"):
+            sim.drive(float("nan"), 0.0)

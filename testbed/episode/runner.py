@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
 
-from planners.base import Planner, PlannerEntry, Task
+from planners.base import Command, Planner, PlannerEntry, Task
 from planners.catalogue import PluginError, planner_registry
 from planners.params import ParamError, params_dict, parse_params
 from testbed.episode.envs import Env, model_registry
@@ -69,6 +70,18 @@ def make_env(world: World, robot: RobotSpec, model: str) -> Env:
     return model_registry().get(model)(world, robot)
 
 
+def check_command(command: Any, time_s: float) -> None:
+    """A planner's command must be a Command of finite numbers: anything else ends the episode as an
+    error, and never reaches the physics engine."""
+    if not isinstance(command, Command):
+        raise TypeError(f"the planner returned {type(command).__name__}, not a Command, at t={time_s:.2f} s")
+    values = (command.linear_m_s, command.angular_rad_s, *np.asarray(command.direction, dtype=float).ravel())
+    if not all(math.isfinite(float(v)) for v in values):
+        raise ValueError(f"the planner returned a non-finite command at t={time_s:.2f} s (linear "
+                         f"{command.linear_m_s}, angular {command.angular_rad_s}, direction "
+                         f"{np.asarray(command.direction).tolist()})")
+
+
 def check_seed(seed: int, label: str = "seed") -> None:
     if not 0 <= seed <= MAX_SEED:
         raise UsageError(f"{label} must be an integer from 0 to {MAX_SEED}, got {seed}")
@@ -108,6 +121,7 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
             t0 = time.perf_counter()
             command = controller.act(obs)
             step_ms.append((time.perf_counter() - t0) * 1e3)
+            check_command(command, inner.time_s)
             obs, terminated, truncated, info = env.step(command)
             if terminated or truncated:
                 outcome, message = info["outcome"], info.get("message", "")

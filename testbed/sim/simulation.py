@@ -160,6 +160,8 @@ class Simulation:
 
     def drive(self, linear_m_s: float, angular_rad_s: float) -> None:
         """Unicycle command to differential wheel speeds (skid-steer slip is left to physics)."""
+        if not (math.isfinite(linear_m_s) and math.isfinite(angular_rad_s)):
+            raise ValueError(f"non-finite drive command ({linear_m_s}, {angular_rad_s}): not sent to the engine")
         r = self.robot
         v = float(np.clip(linear_m_s, -r.max_speed_m_s, r.max_speed_m_s))
         w = float(np.clip(angular_rad_s, -r.max_yaw_rate_rad_s, r.max_yaw_rate_rad_s))
