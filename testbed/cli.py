@@ -229,7 +229,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from testbed.episode.runner import check_seed, resolve_planner
-    from testbed.experiments.bench import run_bench
+    from testbed.experiments.bench import run_bench, run_soak
     from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S
 
     world = _load(args.world, args.robot)
@@ -247,6 +247,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
             print(f"{world.name} / {args.planner} / {args.robot}: {scaling['episodes']} episodes, "
                   f"{scaling['episodes_per_s_1']:.3f} episodes/s with 1 worker, "
                   f"{scaling['episodes_per_s_2']:.3f} with 2: {scaling['speedup']:.2f}x")
+        return 0
+    if args.soak is not None:
+        if args.soak <= 10:
+            raise UsageError(f"--soak needs more than 10 episodes (the first 10 settle the memory), got {args.soak}")
+        soak = run_soak(world, args.planner, args.robot, args.soak)
+        if args.json:
+            print(json.dumps(soak))
+        else:
+            print(f"{world.name} / {args.planner} / {args.robot}: {soak['episodes']} episodes in one process in "
+                  f"{soak['wall_s']:.0f} s; resident memory {soak['rss_mb_start']:.1f} MiB after the first "
+                  f"{soak['warm_up']}, {soak['rss_mb_end']:.1f} MiB at the end ({soak['growth_pct']:+.1f}%)")
         return 0
     figures = run_bench(world, args.planner, args.robot, args.seed)
     if args.json:
@@ -430,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--scaling", type=int, default=None, metavar="N",
                    help="instead: N episodes (seeds 0..N-1) with 1 worker, then with 2; episodes per second")
+    p.add_argument("--soak", type=int, default=None, metavar="N",
+                   help="instead: N episodes in this one process; resident memory after the first 10 and at the end")
     p.set_defaults(func=cmd_bench)
     return parser
 

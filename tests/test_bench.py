@@ -27,3 +27,19 @@ def test_bench_json_breaks_an_episode_down():
     assert parts_s + figures["loop_physics_s"] + one_off_s <= figures["episode_wall_s"]
     expected = (figures["episode_wall_s"] - one_off_s) / figures["bare_physics_wall_s"]
     assert abs(figures["overhead_ratio"] - expected) < 1e-9
+
+
+def test_a_soak_reports_flat_memory_over_episodes_in_one_process():
+    proc = subprocess.run([sys.executable, "-m", "testbed", "bench", "fig5a", "--planner", "apf-tangential",
+                           "--soak", "16", "--json"], capture_output=True, text=True, cwd=REPO, check=True)
+    soak = json.loads(proc.stdout)
+    assert soak["episodes"] == 16 and soak["outcomes"] == {"goal": 16}
+    assert 50 < soak["rss_mb_start"] < 2000
+    # Every episode builds and drops a physics client, an estimate and a planner: nothing may pile up.
+    assert soak["growth_pct"] <= 10, soak
+
+
+def test_a_soak_too_short_to_settle_is_refused():
+    proc = subprocess.run([sys.executable, "-m", "testbed", "bench", "fig5a", "--soak", "5"], capture_output=True,
+                          text=True, cwd=REPO)
+    assert proc.returncode == 2 and "--soak needs more than 10 episodes" in proc.stderr

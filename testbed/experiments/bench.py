@@ -159,6 +159,37 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
     }
 
 
+def rss_mb() -> float:
+    """This process's resident memory now (Linux /proc), in MiB."""
+    import os
+
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def run_soak(world: World, planner: str, robot: str, episodes: int, warm_up: int = 10) -> dict[str, Any]:
+    """`episodes` episodes (seeds 0..N-1) one after another in this one process: its memory after the first
+    `warm_up` (imports, caches and allocator pools settled) and at the end."""
+    import gc
+
+    if episodes <= warm_up:
+        raise ValueError(f"--soak needs more than {warm_up} episodes, got {episodes}")
+    outcomes: dict[str, int] = {}
+    start_mb = 0.0
+    started = time.perf_counter()
+    for seed in range(episodes):
+        result = run_episode(world, planner, robot=robot, seed=seed)
+        outcomes[result.outcome] = outcomes.get(result.outcome, 0) + 1
+        if seed + 1 == warm_up:
+            gc.collect()
+            start_mb = rss_mb()
+    gc.collect()
+    end_mb = rss_mb()
+    return {"world": world.name, "planner": planner, "robot": robot, "episodes": episodes, "warm_up": warm_up,
+            "rss_mb_start": start_mb, "rss_mb_end": end_mb, "growth_pct": 100 * (end_mb - start_mb) / start_mb,
+            "wall_s": time.perf_counter() - started, "outcomes": outcomes}
+
+
 def run_scaling(world: World, planner: str, robot: str, episodes: int, workers: int = 2) -> dict[str, Any]:
     """Episodes per second with 1 worker and with `workers`, the same episodes (seeds 0..N-1) in one run."""
     from testbed.experiments.jobs import execute, make_jobs
