@@ -177,3 +177,27 @@ def test_the_simulation_refuses_a_non_finite_drive_command():
     with Simulation(load_world(bundled_worlds()["fig5a"]), get_robot("husky")) as sim:
         with pytest.raises(ValueError, match="non-finite drive command"):
             sim.drive(float("nan"), 0.0)
+
+
+def test_a_disk_that_fills_up_gives_a_clear_error_and_an_intact_database(tmp_path):
+    import resource
+
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "testbed", "compare", "--planners", "apf-tangential", "--seeds", "6",
+            "--model", "pointmass", "--workers", "2", "--video", "none", "--out", str(out)]
+
+    def small_disk() -> None:  # files of this process and its workers stop growing at 80 KiB
+        resource.setrlimit(resource.RLIMIT_FSIZE, (80 * 1024, 80 * 1024))
+
+    full = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=300, preexec_fn=small_disk)
+    assert full.returncode == 2, full.stderr
+    last = full.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"testbed: error: {out / 'results.sqlite'}: cannot store another episode")
+    assert "are intact: free some space and run the same command again to resume" in last
+    assert "Traceback" not in full.stderr
+    with sqlite3.connect(out / "results.sqlite") as conn:
+        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        stored = conn.execute("SELECT COUNT(*) FROM episodes WHERE trajectory IS NOT NULL").fetchone()[0]
+    assert 1 <= stored < 48
+    again = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and f"{stored} already in" in again.stderr

@@ -210,9 +210,14 @@ class ResultsDB:
                 value = int(value)
             row[column] = value
         names = list(row)
-        with self.conn:  # a transaction: the whole row or nothing
-            self.conn.execute(f"INSERT OR REPLACE INTO episodes ({', '.join(names)}) VALUES "
-                              f"({', '.join('?' for _ in names)})", [row[n] for n in names])
+        try:
+            with self.conn:  # a transaction: the whole row or nothing
+                self.conn.execute(f"INSERT OR REPLACE INTO episodes ({', '.join(names)}) VALUES "
+                                  f"({', '.join('?' for _ in names)})", [row[n] for n in names])
+        except (sqlite3.OperationalError, OSError) as exc:  # a full disk, a file size limit, a vanished folder
+            stored = self.count()
+            raise TestbedError(f"{self.path}: cannot store another episode ({exc}); the {stored} stored before "
+                               "are intact: free some space and run the same command again to resume") from None
 
     def rows(self, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
         cursor = self.conn.execute(f"SELECT * FROM episodes {where} ORDER BY world, planner, seed, model", args)
