@@ -29,14 +29,22 @@ def _stored(db_path):
         return {r["key"]: r for r in db.rows()}
 
 
-def test_ray_gives_the_same_rows_as_the_local_pool(tmp_path):
+def test_the_same_sweep_gives_the_same_rows_with_one_worker_two_workers_and_ray(tmp_path):
     jobs = _jobs(tmp_path)
     with ResultsDB(tmp_path / "local.sqlite") as db:
         run_suite(jobs, db, workers=2)
+    some = jobs[::2]  # one worker: half of the episodes, to keep the test short
+    with ResultsDB(tmp_path / "one.sqlite") as db:
+        run_suite(some, db, workers=1)
     with ResultsDB(tmp_path / "ray.sqlite") as db:
         run_suite(jobs, db, workers=2, backend=Backend("ray"))
-    local, remote = _stored(tmp_path / "local.sqlite"), _stored(tmp_path / "ray.sqlite")
-    assert set(local) == set(remote) == {j.key for j in jobs}
+    local = _stored(tmp_path / "local.sqlite")
+    _same_rows(local, _stored(tmp_path / "ray.sqlite"), {j.key for j in jobs})
+    _same_rows({k: local[k] for k in {j.key for j in some}}, _stored(tmp_path / "one.sqlite"), {j.key for j in some})
+
+
+def _same_rows(local, remote, keys):
+    assert set(local) == set(remote) == keys
     for key, row in local.items():
         other = remote[key]
         for column, value in row.items():
