@@ -463,7 +463,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return func(args)
     except TestbedError as exc:
-        print(f"testbed: error: {exc}", file=sys.stderr)
+        print(f"testbed: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
         return exc.exit_status
     except KeyboardInterrupt:
         out = getattr(args, "out", None)

@@ -14,10 +14,10 @@ class TestbedError(Exception):
 class WorldError(TestbedError):
     def __init__(self, source: Path | str, field: str, problem: str) -> None:
         self.source = str(source)
-        self.field = field
-        self.problem = problem
-        where = f"{self.source}: {field}" if field else self.source
-        super().__init__(f"{where}: {problem}")
+        self.field = field if field.isprintable() else repr(field)[1:-1]  # a key with a newline stays one line
+        self.problem = " ".join(str(problem).split())  # one line, whatever a library's message held
+        where = f"{self.source}: {self.field}" if field else self.source
+        super().__init__(f"{where}: {self.problem}")
 
 
 class UsageError(TestbedError):

@@ -91,7 +91,7 @@ def _parse_yaml(source: Path, text: str) -> Any:
         problem = exc.problem or exc.context or "malformed YAML"
         raise WorldError(source, "", f"YAML syntax error at {line}: {problem}") from None
     except yaml.YAMLError as exc:
-        raise WorldError(source, "", f"YAML error: {exc}") from None
+        raise WorldError(source, "", f"YAML error: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise WorldError(source, "", "YAML is nested too deeply") from None
 
