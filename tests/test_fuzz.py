@@ -161,9 +161,17 @@ def test_random_argument_lists_exit_0_or_2_without_a_traceback(tmp_path, capsys,
     assert "Traceback" not in err, (argv, err)
 
 
-@pytest.mark.parametrize("kind", ["malformed", "missing mesh", "escaping mesh", "no collision"])
-def test_a_bad_urdf_obstacle_is_one_line(tmp_path, capsys, kind):
-    mesh = {"missing mesh": "meshes/none.obj", "escaping mesh": "../../../../etc/passwd"}.get(kind, "")
+@pytest.mark.parametrize("kind, words", [
+    ("malformed", "is not well-formed XML"), ("missing mesh", "mesh 'meshes/none.obj': no such file"),
+    ("escaping mesh", "mesh '../../../../etc/passwd' resolves outside the world file's folder"),
+    ("huge mesh", "mesh 'huge.obj' is 65 MiB, over the 64 MiB a mesh may be"),
+    ("no collision", "this URDF has no collision shape")])
+def test_a_bad_urdf_obstacle_is_one_line(tmp_path, capsys, kind, words):
+    mesh = {"missing mesh": "meshes/none.obj", "escaping mesh": "../../../../etc/passwd",
+            "huge mesh": "huge.obj"}.get(kind, "")
+    if kind == "huge mesh":
+        with open(tmp_path / "huge.obj", "wb") as f:
+            f.truncate(65 * 2**20)  # sparse: costs no disk
     text = {"malformed": "<robot name='x'><link name='a'>",
             "no collision": "<robot name='x'><link name='a'><visual><geometry><box size='1 1 1'/></geometry>"
                             "</visual></link></robot>"}.get(
@@ -178,3 +186,4 @@ def test_a_bad_urdf_obstacle_is_one_line(tmp_path, capsys, kind):
         status = main(["run", str(path), "--model", "pointmass"])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "thing.urdf" in err and "Traceback" not in err, err
+    assert words in err, err

@@ -111,7 +111,7 @@ def test_bad_world_exits_2_with_file_field_and_problem(case, text, field, messag
 
 
 def test_urdf_that_pybullet_cannot_load_is_refused_naming_world_and_field(write_world, capsys):
-    bad = write_world("<robot name='x'><link name='a'>", "broken.urdf")
+    bad = write_world("<html><body>not a robot</body></html>", "broken.urdf")  # well-formed, not a URDF
     path = write_world(GOOD + f"  - {{type: urdf, path: {bad.name}, xy: [6, 1]}}\n")
     assert main(["run", str(path), "--planner", "apf", "--model", "pointmass"]) == 2
     err = capsys.readouterr().err

@@ -150,6 +150,35 @@ def urdf_footprint(path: Path) -> tuple[tuple[float, float], tuple[float, float]
     return centre, half
 
 
+MAX_MESH_BYTES = 64 * 2**20  # a mesh file larger than this is refused: loading it would stall every episode
+
+
+def _check_meshes(c: Checker, field: str, urdf: Path, text: bytes, folder: Path) -> None:
+    """The URDF is well-formed XML and every mesh it names is a file inside the world's folder, of a sane size."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as exc:
+        c.fail(field, f"{urdf} is not well-formed XML ({exc})")
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://") or not name.strip():
+            c.fail(field, f"{urdf}: mesh filename {short(name)} must be a path relative to the URDF")
+        try:
+            target = (urdf.parent / name).resolve()
+            inside, size = target.is_relative_to(folder.resolve()), target.stat().st_size if target.is_file() else -1
+        except (OSError, RuntimeError, ValueError) as exc:
+            c.fail(field, f"{urdf}: mesh {short(name)} cannot be resolved: {getattr(exc, 'strerror', None) or exc}")
+        if not inside:
+            c.fail(field, f"{urdf}: mesh {short(name)} resolves outside the world file's folder ({folder})")
+        if size < 0:
+            c.fail(field, f"{urdf}: mesh {short(name)}: no such file")
+        if size > MAX_MESH_BYTES:
+            c.fail(field, f"{urdf}: mesh {short(name)} is {size / 2**20:.0f} MiB, over the "
+                          f"{MAX_MESH_BYTES // 2**20} MiB a mesh may be")
+
+
 @dataclass(frozen=True)
 class UrdfObstacle:
     """A URDF file of one's own; planned around as the ground-plane box of its collision AABB
@@ -181,9 +210,10 @@ class UrdfObstacle:
         if not regular:
             c.fail(f"{field}.path", f"not a regular file: {resolved}")
         try:
-            resolved.read_bytes()
+            text = resolved.read_bytes()
         except OSError as exc:
             c.fail(f"{field}.path", f"{resolved} cannot be read: {exc.strerror}")
+        _check_meshes(c, f"{field}.path", resolved, text, folder)
         return cls(
             path=resolved,
             xy=c.vector(raw["xy"], f"{field}.xy", 2),  # type: ignore[arg-type]
