@@ -116,7 +116,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         if args.model != "pybullet":
             raise UsageError(f"--video films the pybullet model only, not --model {args.model}")
-        observers.append(EpisodeVideo(args.video, world, title=f"{world.name} {args.planner} s{args.seed}"))
+        from testbed.reporting.video import VideoSpec
+
+        observers.append(EpisodeVideo(args.video, world, VideoSpec(view=args.view),
+                                      title=f"{world.name} {args.planner} s{args.seed}"))
     result = run_episode(world, args.planner, robot=args.robot, seed=args.seed, model=args.model,
                          params=args.param, observers=observers)
     if args.plot is not None:
@@ -361,6 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.add_argument("--video", type=Path, default=None, metavar="FILE.webm",
                    help="film the episode (top-down, VP9 WebM; pybullet model)")
+    p.add_argument("--view", default="topdown", choices=("topdown", "camera"),
+                   help="with --video: the exact top-down drawing, or PyBullet's own 3D camera (TinyRenderer)")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
                    help="the trajectory over the map, with the optimum")
     p.set_defaults(func=cmd_run)

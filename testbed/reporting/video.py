@@ -159,8 +159,9 @@ class EpisodeVideo:
         cv2.polylines(frame, [cam.pixels(tol)], True, _bgr((220, 180, 0)), 2, cv2.LINE_AA)
         cv2.drawMarker(frame, goal, _bgr((220, 180, 0)), cv2.MARKER_STAR, 14, 2)
         text = f"{self.title}  t={time_s:5.1f}s  {status}".strip()
-        cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(frame, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+        scale = 0.7 if self.spec.width >= 640 else 0.45  # 19 px capitals at video sizes
+        cv2.putText(frame, text, (10, 30), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 4, cv2.LINE_AA)
+        cv2.putText(frame, text, (10, 30), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 2, cv2.LINE_AA)
 
     def close(self) -> dict[str, Any]:
         """Finish the file and read it back: its frame count must match, or the video is not counted."""
