@@ -230,6 +230,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures(args: argparse.Namespace, figures: dict[str, Any], text: str) -> int:
+    """One JSON object with --json, else the sentence."""
+    print(json.dumps(figures) if args.json else text)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from testbed.episode.runner import check_seed, resolve_planner
     from testbed.experiments.bench import run_bench, run_soak
@@ -244,24 +250,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
         if not 2 <= args.scaling <= 1000:
             raise UsageError(f"--scaling takes 2 to 1000 episodes, got {args.scaling}")
         scaling = run_scaling(world, args.planner, args.robot, args.scaling)
-        if args.json:
-            print(json.dumps(scaling))
-        else:
-            print(f"{world.name} / {args.planner} / {args.robot}: {scaling['episodes']} episodes, "
-                  f"{scaling['episodes_per_s_1']:.3f} episodes/s with 1 worker, "
-                  f"{scaling['episodes_per_s_2']:.3f} with 2: {scaling['speedup']:.2f}x")
-        return 0
+        return _figures(args, scaling, f"{world.name} / {args.planner} / {args.robot}: {scaling['episodes']} "
+                        f"episodes, {scaling['episodes_per_s_1']:.3f} episodes/s with 1 worker, "
+                        f"{scaling['episodes_per_s_2']:.3f} with 2: {scaling['speedup']:.2f}x")
     if args.soak is not None:
         if args.soak <= 10:
             raise UsageError(f"--soak needs more than 10 episodes (the first 10 settle the memory), got {args.soak}")
         soak = run_soak(world, args.planner, args.robot, args.soak)
-        if args.json:
-            print(json.dumps(soak))
-        else:
-            print(f"{world.name} / {args.planner} / {args.robot}: {soak['episodes']} episodes in one process in "
-                  f"{soak['wall_s']:.0f} s; resident memory {soak['rss_mb_start']:.1f} MiB after the first "
-                  f"{soak['warm_up']}, {soak['rss_mb_end']:.1f} MiB at the end ({soak['growth_pct']:+.1f}%)")
-        return 0
+        return _figures(args, soak, f"{world.name} / {args.planner} / {args.robot}: {soak['episodes']} episodes in "
+                        f"one process in {soak['wall_s']:.0f} s; resident memory {soak['rss_mb_start']:.1f} MiB "
+                        f"after the first {soak['warm_up']}, {soak['rss_mb_end']:.1f} MiB at the end "
+                        f"({soak['growth_pct']:+.1f}%)")
     figures = run_bench(world, args.planner, args.robot, args.seed)
     if args.json:
         print(json.dumps(figures))
