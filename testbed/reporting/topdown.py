@@ -145,16 +145,14 @@ class TopDownRenderer:
         if path is not None and len(path) > 1:
             cv2.polylines(out, [self.pixels(path)], False, PATH, 2, cv2.LINE_AA)
         if estimate_points is not None and len(estimate_points):
-            for p in self.pixels(estimate_points):
-                cv2.circle(out, (int(p[0]), int(p[1])), 1, ESTIMATE, -1)
+            self._dots(out, estimate_points, ESTIMATE)
         if estimate is not None:
             for c, radius in zip(*estimate):
                 if radius <= MAX_DRAWN_CIRCLE_M:
                     cv2.circle(out, tuple(int(v) for v in self.pixels(c)[0]), max(1, int(radius * self.scale)),
                                ESTIMATE, 1, cv2.LINE_AA)
         if hits is not None and len(hits):
-            for p in self.pixels(hits):
-                cv2.circle(out, (int(p[0]), int(p[1])), 1, HITS, -1)
+            self._dots(out, hits, HITS)
         if trail is not None and len(trail) > 1:
             cv2.polylines(out, [self.pixels(trail)], False, TRAIL, 2, cv2.LINE_AA)
         cv2.circle(out, centre, max(2, int(footprint_radius_m * self.scale)), ROBOT, 2, cv2.LINE_AA)
@@ -187,6 +185,15 @@ class TopDownRenderer:
                 self._text(out, part, (left, row), 0.6, REACHED if reached else FAILED, 2)
                 row += 24
         return out
+
+    def _dots(self, out: np.ndarray, xy: np.ndarray, colour: tuple[int, int, int]) -> None:
+        """2x2-pixel dots at many points at once (a loop of cv2.circle costs ~5 us a point)."""
+        px = self.pixels(xy)
+        height, width = out.shape[:2]
+        for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            x, y = px[:, 0] + dx, px[:, 1] + dy
+            keep = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+            out[y[keep], x[keep]] = colour
 
     def _arrows(self, out: np.ndarray, centre: tuple[int, ...], forces: np.ndarray, footprint_radius_m: float) -> None:
         """Arrows from the robot, all on one scale: the largest is 2.5 robot radii (at least 40 px) long."""
