@@ -8,13 +8,12 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, wait_for_rows
 from testbed.cli import main
 from testbed.episode.runner import run_episode
 from testbed.experiments.compare import run_suite
@@ -186,17 +185,7 @@ def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
     expected = len(PAPER_SCENES) * 3 * 8
     proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
-    done = 0
-    while time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        try:
-            with sqlite3.connect(out / "results.sqlite", timeout=1) as conn:
-                done = conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-        except sqlite3.Error:
-            continue
-        if done >= 20:
-            break
+    wait_for_rows(out, proc, 20)
     os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, mid-run
     proc.wait()
     with sqlite3.connect(out / "results.sqlite") as conn:

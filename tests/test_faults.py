@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, wait_for_rows
 from testbed.cli import main
 from testbed.experiments.store import LOCK_NAME, ResultsDB, folder_lock
 
@@ -115,15 +115,7 @@ def test_sigterm_stops_the_sweep_with_every_finished_episode_stored_and_the_work
     argv = [sys.executable, "-m", "testbed", "compare", "--planners", "apf,apf-tangential", "--seeds", "6",
             "--model", "pointmass", "--workers", "2", "--video", "none", "--out", str(out)]
     proc = subprocess.Popen(argv, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    done = 0
-    while time.monotonic() < deadline and proc.poll() is None and done < 5:
-        time.sleep(0.2)
-        try:
-            with sqlite3.connect(out / "results.sqlite", timeout=1) as conn:
-                done = conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
-        except sqlite3.Error:
-            continue
+    done = wait_for_rows(out, proc, 5)
     workers = _children(proc.pid)
     assert proc.poll() is None and done >= 5 and workers
     proc.send_signal(signal.SIGTERM)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from planners.geometry import Circle
+from testbed.reporting.topdown import wrap_text
 
 FOURCC = "VP90"  # OpenCV's wheel has no H.264; VP9 WebM plays in browsers
 
@@ -118,8 +119,6 @@ class EpisodeVideo:
         global_path = drawn.get("global_path")
         ended = outcome_words(status, env.time_s) if final and status else None
         if self.topdown is not None:
-            from testbed.reporting.topdown import wrap_text
-
             pose = trajectory[-1, 1:4] if len(trajectory) else (*self.world.start, self.world.start_yaw)
             rgb = self.topdown.frame(pose, env.robot.footprint_radius_m, trail=trajectory[:, 1:3],
                                      hits=env.last_hits, estimate=env.map.circles(), path=global_path,
