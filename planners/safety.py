@@ -15,6 +15,13 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
 4. If it cannot advance at all: brake straight while the base still moves; then turn in place
    towards the method's direction if the turning footprint stays clear; else back up straight
    for room if that is clear; else turn the other way; else stop.
+5. Already inside the margin (the base's real motion is not the model's arc: a skid-steer base
+   slips, and does not turn about its origin), only a move that gains `recover_gain_m` of
+   clearance over its horizon is taken, in the order of 4, and on the way it may come no closer
+   than `inside_floor_m` (a rectangle beside a wall cannot turn away without swinging a corner
+   towards it), nor closer at all once it is inside that; else it stops. A move that merely
+   kept the clearance let the real base creep closer, a tenth of a millimetre a step, into a
+   contact (measured: barn-126, seed 1, 9 cm in 13 s).
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -43,12 +50,16 @@ class SafetyParams:
     samples: int = 20  # poses along the arc
     turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
+    recover_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance over its horizon
+    inside_floor_m: float = 0.02  # ... and come no closer than this on the way
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.slow_clearance_m <= self.margin_m:
             raise ValueError("safety margin_m must be non-negative and below slow_clearance_m")
         if self.horizon_s <= 0 or self.samples < 2 or self.turn_check_rad <= 0 or self.min_speed_m_s < 0:
             raise ValueError("safety horizon_s, turn_check_rad must be positive, samples at least 2")
+        if self.recover_gain_m < 0 or not 0 <= self.inside_floor_m <= self.margin_m:
+            raise ValueError("safety recover_gain_m must be non-negative, inside_floor_m within [0, margin_m]")
 
 
 class SafetyLayer:
@@ -94,8 +105,11 @@ class SafetyLayer:
             state = "slowed"
         if len(points) == 0:
             return _with(command, v, w, state, clearance, speed)
-        # Already closer than the margin: only moves that come no closer count as clear.
-        floor = min(p.margin_m, clearance - 1e-4)
+        if clearance < p.margin_m:
+            if speed > 0.15:
+                return _with(command, 0.0, 0.0, "braking", clearance, speed)
+            return self._recover(obs, command, pose, points, v, w, clearance, speed)
+        floor = p.margin_m
         if v > 1e-6:
             # Checked at the larger of the commanded and the measured speed: the base takes a moment to slow.
             free_m = self._free_distance(pose, moving, w * moving / v, points, floor)
@@ -120,10 +134,35 @@ class SafetyLayer:
             return math.inf
         return abs(v) * (times[blocked[0] - 1] if blocked[0] > 0 else 0.0)
 
-    def _turn_free(self, pose: tuple[float, float, float], sense: float, points: np.ndarray, floor: float) -> bool:
+    def _turn_poses(self, pose: tuple[float, float, float], sense: float) -> np.ndarray:
         angles = pose[2] + sense * np.linspace(0.0, self.params.turn_check_rad, 8)[1:]
-        poses = np.column_stack([np.full(len(angles), pose[0]), np.full(len(angles), pose[1]), angles])
-        return bool(np.all(footprint_clearance(poses, points, self.limits) >= floor))
+        return np.column_stack([np.full(len(angles), pose[0]), np.full(len(angles), pose[1]), angles])
+
+    def _turn_free(self, pose: tuple[float, float, float], sense: float, points: np.ndarray, floor: float) -> bool:
+        return bool(np.all(footprint_clearance(self._turn_poses(pose, sense), points, self.limits) >= floor))
+
+    def _recover(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
+                 v: float, w: float, clearance: float, speed: float) -> Command:
+        """Inside the margin: the first move of 4's order that gains clearance (within the floor); else stop."""
+        p = self.params
+        need, lowest = clearance + p.recover_gain_m, min(clearance, p.inside_floor_m)
+
+        def gains(poses: np.ndarray) -> bool:
+            along = footprint_clearance(poses, points, self.limits)
+            return bool(np.all(along >= lowest) and along[-1] >= need)
+
+        times = np.linspace(0.0, p.horizon_s, p.samples + 1)[1:]
+        if v > 0.02 and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
+            return _with(command, v, w, "recovering", clearance, speed)
+        sense = _wanted_sense(obs, command)
+        turn_rate = min(self.limits.max_yaw_rate_rad_s, 1.5)
+        if gains(self._turn_poses(pose, sense)):
+            return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
+        if gains(rollout(pose, np.array([-p.reverse_m_s]), np.array([0.0]), times)[0]):
+            return _with(command, -p.reverse_m_s, 0.0, "reversing", clearance, speed)
+        if gains(self._turn_poses(pose, -sense)):
+            return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
+        return _with(command, 0.0, 0.0, "stopped", clearance, speed)
 
     def _blocked(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
                  floor: float, clearance: float, speed: float) -> Command:
@@ -132,12 +171,7 @@ class SafetyLayer:
         if command.linear_m_s <= 0.02 and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
                                                                                 points, floor):
             return _with(command, 0.0, raw_w, "clear", clearance, speed)  # the method itself turns in place
-        wanted = raw_w
-        norm = float(np.linalg.norm(command.direction))
-        if norm > 1e-9:
-            error = wrap_angle(math.atan2(command.direction[1], command.direction[0]) - obs.yaw_rad)
-            wanted = error if abs(error) > 1e-3 else wanted
-        sense = 1.0 if wanted >= 0 else -1.0
+        sense = _wanted_sense(obs, command)
         turn_rate = min(limits.max_yaw_rate_rad_s, 1.5)
         if self._turn_free(pose, sense, points, floor):
             return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
@@ -149,6 +183,15 @@ class SafetyLayer:
         if self._turn_free(pose, -sense, points, floor):
             return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)
+
+
+def _wanted_sense(obs: Observation, command: Command) -> float:
+    """+1 (left) or -1: the way the method's direction lies from the heading, else its own turn."""
+    wanted = command.angular_rad_s
+    if float(np.linalg.norm(command.direction)) > 1e-9:
+        error = wrap_angle(math.atan2(command.direction[1], command.direction[0]) - obs.yaw_rad)
+        wanted = error if abs(error) > 1e-3 else wanted
+    return 1.0 if wanted >= 0 else -1.0
 
 
 def _with(command: Command, linear: float, angular: float, state: str, clearance: float, speed: float) -> Command:

@@ -96,15 +96,53 @@ def test_blocked_ahead_turns_in_place_then_backs_up_then_stops():
     behind = np.vstack([post, -post])  # and with no room behind (a post by the rear right), it turns the free way
     out = SafetyLayer(COMPACT).filter(obs(behind), Command(np.array([0.0, -1.0]), 1.0, -2.0))
     assert out.linear_m_s == 0.0 and out.angular_rad_s > 0 and out.info["safety"] == "turning"
-    front = wall(0.254 + 0.03, 0.5)  # 3 cm ahead of the nose
+    front = wall(0.254 + 0.06, 0.5)  # 6 cm ahead of the nose: outside the margin, but no room to go on
     # Sides too close to turn (a turning corner would sweep into them), the way back clear.
-    sides = np.vstack([front, np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, 0.24)]),
-                       np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, -0.24)])])
+    sides = np.vstack([front, np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, 0.215 + 0.06)]),
+                       np.column_stack([np.linspace(-0.2, 0.25, 50), np.full(50, -0.215 - 0.06)])])
     out = SafetyLayer(COMPACT).filter(obs(sides), ahead(1.0))
     assert out.info["safety"] == "reversing" and out.linear_m_s < 0 and out.angular_rad_s == 0.0
-    boxed = np.vstack([sides, wall(-0.254 - 0.03, 0.5)])
+    boxed = np.vstack([sides, wall(-0.254 - 0.06, 0.5)])
     out = SafetyLayer(COMPACT).filter(obs(boxed), ahead(1.0))
     assert (out.linear_m_s, out.angular_rad_s, out.info["safety"]) == (0.0, 0.0, "stopped")
+
+
+def test_inside_the_margin_only_a_move_that_gains_clearance():
+    """3 cm from a surface (the margin is 5 cm): a move must gain clearance, and come no closer than 2 cm."""
+    p = SafetyParams()
+    front = wall(0.254 + 0.03)  # 3 cm ahead of the nose: turning would swing a front corner into it
+    out = SafetyLayer(COMPACT, p).filter(obs(front), ahead(1.0))
+    assert out.info["safety"] == "reversing" and out.linear_m_s < 0 and out.angular_rad_s == 0.0
+    left = np.column_stack([np.arange(-3, 3, 0.01), np.full(600, 0.215 + 0.03)])  # 3 cm beside the left side
+    # Along the wall keeps 3 cm (no gain); any turn swings a corner to within 2 cm: it stops rather than creep.
+    for command in (ahead(1.0), Command(np.array([1.0, -1.0]), 0.5, -1.0), Command(np.array([0.0, -1.0]), 0.0, -1.0)):
+        out = SafetyLayer(COMPACT, p).filter(obs(left), command)
+        assert (out.linear_m_s, out.angular_rad_s, out.info["safety"]) == (0.0, 0.0, "stopped")
+    # Headed 30 deg away from it, going on gains clearance at once: taken, at the proximity cap.
+    out = SafetyLayer(COMPACT, p).filter(obs(left, yaw=-math.pi / 6), Command(np.array([1.0, -0.6]), 1.0, 0.0))
+    assert out.info["safety"] == "recovering" and out.linear_m_s == pytest.approx(p.min_speed_m_s)
+
+
+def test_a_base_that_drifts_sideways_is_stopped_before_it_touches():
+    """The plant slips 0.5 mm a step towards the wall whenever it moves (as a skid-steer base turning in place
+    does); the method keeps asking to go along the wall and into it. Taking moves that only keep the clearance
+    would creep into a contact; the layer must end up stopped with clearance left."""
+    layer = SafetyLayer(COMPACT)
+    wall_y = 0.215 + 0.08
+    points = np.column_stack([np.arange(-3, 8, 0.01), np.full(1100, wall_y)])
+    x = y = yaw = t = 0.0
+    closest = math.inf
+    for step in range(600):
+        wants = Command(np.array([1.0, 0.3 if step % 2 else -0.1]), 0.6, 0.8 if step % 2 else -0.8)
+        out = layer.filter(obs(points, (x, y), yaw, t), wants)
+        v, w = out.linear_m_s, out.angular_rad_s
+        x += v * math.cos(yaw) * 0.05
+        y += v * math.sin(yaw) * 0.05 + (0.0005 if (v or w) else 0.0)
+        yaw += w * 0.05
+        t += 0.05
+        closest = min(closest, float(footprint_clearance(np.array([x, y, yaw]), points, COMPACT)))
+    assert closest > 0.0
+    assert out.info["safety"] == "stopped"
 
 
 def test_turns_are_held_to_the_lateral_grip():
