@@ -279,7 +279,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
           f"other {figures['other_per_step_ms']:.3f} ms")
     print(f"  apf-tangential step at 100 tracked obstacles: {figures['apf_step_ms_100_obstacles']:.3f} ms "
           f"raw, {figures['apf_step_ms_100_obstacles_safety_on']:.3f} ms with the safety layer")
-    print(f"  video: {figures['render_ms_per_frame']:.1f} ms a frame at the report's size (top-down), "
+    print(f"  video: {figures['render_ms_per_frame_episode']:.1f} ms a frame filming this episode at the report's "
+          f"size (top-down); a still frame: {figures['render_ms_per_frame']:.1f} ms, "
           f"{figures['render_ms_per_frame_1280x720']:.1f} ms at 1280x720, "
           f"{figures['render_ms_per_frame_camera']:.1f} ms with PyBullet's TinyRenderer camera")
     return 0
@@ -362,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.add_argument("--video", type=Path, default=None, metavar="FILE.webm",
-                   help="film the episode (top-down, VP9 WebM; pybullet model)")
+                   help="film the episode (top-down, VP8 WebM; pybullet model)")
     p.add_argument("--view", default="topdown", choices=("topdown", "camera"),
                    help="with --video: the exact top-down drawing, or PyBullet's own 3D camera (TinyRenderer)")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",

@@ -10,7 +10,8 @@ from conftest import REPO
 
 KEYS = {"episode_wall_s", "bare_physics_wall_s", "overhead_ratio", "planning_s", "optimal_length_s", "setup_s",
         "evaluation_s", "apf_step_ms_100_obstacles",
-        "mean_scan_ms", "mean_estimate_ms", "mean_planner_ms", "mean_metrics_ms", "render_ms_per_frame"}
+        "mean_scan_ms", "mean_estimate_ms", "mean_planner_ms", "mean_metrics_ms", "render_ms_per_frame",
+        "render_ms_per_frame_episode"}
 
 
 def test_bench_json_breaks_an_episode_down():

@@ -56,7 +56,8 @@ class _Costs:
 
 
 def render_ms_per_frame(world: World, robot: str, spec: Any = None, frames: int = 20) -> float:
-    """One frame of an episode video (drawing, overlays, VP9 encoding), on the first scan of an episode."""
+    """A still frame of an episode video (drawing, overlays, VP8 encoding), the first scan's, written over
+    and over: per frame written (each call writes the held last frames too), the encoder's flush included."""
     from planners.base import Planner
     from testbed.episode.envs import PhysicsEnv
     from testbed.reporting.video import EpisodeVideo, VideoSpec
@@ -70,11 +71,25 @@ def render_ms_per_frame(world: World, robot: str, spec: Any = None, frames: int 
             started = time.perf_counter()
             for _ in range(frames):
                 video.on_step(env, planner, final=True)
+            video.writer.release()  # the encoder may hold frames back (VP9 does): their cost shows here
             elapsed = time.perf_counter() - started
+            written = video.frames
             video.close()
     finally:
         env.close()
-    return elapsed / frames * 1e3
+    return elapsed / max(written, 1) * 1e3
+
+
+def filmed_ms_per_frame(world: World, planner: str, robot: str, seed: int, spec: Any = None) -> float:
+    """Rendering cost per frame over the bench's own episode filmed (drawing, overlays and encoding of
+    frames whose content changes, as in a report's videos), from the video's own accounting."""
+    from testbed.reporting.video import EpisodeVideo
+
+    with tempfile.TemporaryDirectory() as folder:
+        video = EpisodeVideo(Path(folder) / "bench.webm", world, spec or VideoSpec(), title=world.name)
+        run_episode(world, planner, robot=robot, seed=seed, observers=[video])
+        filmed = video.close()  # its render_s includes the encoder's flush
+    return filmed["render_s"] / max(video.frames, 1) * 1e3
 
 
 def bare_physics_s(world: World, spec: Any, commands: list[tuple[float, float]], repeats: int = 3) -> float:
@@ -153,6 +168,7 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "apf_step_ms_100_obstacles": apf_step_ms(100, "off"),
         "apf_step_ms_100_obstacles_safety_on": apf_step_ms(100, "on"),
         "render_ms_per_frame": render_ms_per_frame(world, robot),
+        "render_ms_per_frame_episode": filmed_ms_per_frame(world, planner, robot, seed),
         "render_ms_per_frame_1280x720": render_ms_per_frame(world, robot, VideoSpec(width=1280, height=720)),
         "render_ms_per_frame_camera": render_ms_per_frame(world, robot, VideoSpec(view="camera")),
         "physics_hz": 1 / PHYSICS_DT_S, "control_hz": 1 / CONTROL_DT_S,

@@ -1,4 +1,4 @@
-"""Offscreen video: PyBullet's TinyRenderer frames with overlays, written as VP9 WebM.
+"""Offscreen video: PyBullet's TinyRenderer frames with overlays, written as VP8 WebM.
 
 The camera frames the whole world from above. Overlays are drawn on each frame by
 projecting world points through the same view and projection matrices: the goal, the
@@ -20,7 +20,7 @@ import numpy as np
 from planners.geometry import Circle
 from testbed.reporting.topdown import wrap_text
 
-FOURCC = "VP90"  # OpenCV's wheel has no H.264; VP9 WebM plays in browsers
+FOURCC = "VP80"  # OpenCV's wheel has no H.264; VP8 WebM plays in browsers (and see open_writer)
 
 
 VIEWS = ("topdown", "camera")
@@ -102,7 +102,7 @@ class EpisodeVideo:
         if not self.writer.isOpened():
             raise VideoError(f"OpenCV cannot write {FOURCC} to {path}")
         self.frames = 0
-        self.render_s = 0.0  # rendering, overlays and encoding (VP9 costs about as much as the render)
+        self.render_s = 0.0  # rendering, overlays and encoding (the VP8 encoding is most of it)
         self._next_time_s = 0.0
 
     def due(self, time_s: float) -> bool:
@@ -164,7 +164,9 @@ class EpisodeVideo:
 
     def close(self) -> dict[str, Any]:
         """Finish the file and read it back: its frame count must match, or the video is not counted."""
-        self.writer.release()
+        started = time.perf_counter()
+        self.writer.release()  # an encoder may hold frames back until here: part of the rendering cost
+        self.render_s += time.perf_counter() - started
         count = count_frames(self.path)
         if count != self.frames:
             return {"video_frames": 0, "render_s": self.render_s,
@@ -180,7 +182,10 @@ def outcome_words(outcome: str, time_s: float) -> tuple[str, bool]:
 
 
 def open_writer(path: Path, fps: float, size: tuple[int, int]) -> Any:
-    """A VP9 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal."""
+    """A VP8 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal.
+
+    VP8, not VP9: OpenCV passes no options to the encoder, and libvpx's VP9 at its default speed costs
+    about 4x VP8's per frame (measured at 960x540: 88 against 20 ms, same frames, similar size)."""
     import cv2
 
     from testbed.sim.bullet import quiet_native_output
