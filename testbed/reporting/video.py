@@ -1,4 +1,4 @@
-"""Offscreen video: PyBullet's TinyRenderer frames with overlays, written as VP8 WebM.
+"""Offscreen video: top-down drawings (or PyBullet's TinyRenderer frames) with overlays, as VP8 WebM.
 
 The camera frames the whole world from above. Overlays are drawn on each frame by
 projecting world points through the same view and projection matrices: the goal, the
@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -19,9 +20,6 @@ import numpy as np
 
 from planners.geometry import Circle
 from testbed.reporting.topdown import wrap_text
-
-FOURCC = "VP80"  # OpenCV's wheel has no H.264; VP8 WebM plays in browsers (and see open_writer)
-
 
 VIEWS = ("topdown", "camera")
 
@@ -100,7 +98,7 @@ class EpisodeVideo:
             self.camera = Camera(world.bounds, spec)
         self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
         if not self.writer.isOpened():
-            raise VideoError(f"OpenCV cannot write {FOURCC} to {path}")
+            raise VideoError(f"cannot write the video {path}")
         self.frames = 0
         self.render_s = 0.0  # rendering, overlays and encoding (the VP8 encoding is most of it)
         self._next_time_s = 0.0
@@ -181,18 +179,55 @@ def outcome_words(outcome: str, time_s: float) -> tuple[str, bool]:
     return f"{words} at t={time_s:.1f} s", outcome == "goal"
 
 
-def open_writer(path: Path, fps: float, size: tuple[int, int]) -> Any:
-    """A VP8 WebM writer; FFmpeg's note that it maps the tag itself is kept off the terminal.
+class WebmWriter:
+    """VP8 WebM through PyAV (FFmpeg's libvpx), at libvpx's real-time setting.
 
-    VP8, not VP9: OpenCV passes no options to the encoder, and libvpx's VP9 at its default speed costs
-    about 4x VP8's per frame (measured at 960x540: 88 against 20 ms, same frames, similar size)."""
-    import cv2
+    OpenCV's writer passes no options to the encoder: its VP9 ran at libvpx's slowest setting (88 ms a
+    960x540 frame here) and its VP8 at 20 ms; libvpx's real-time VP8 costs about 9 ms for the same frames
+    at a similar file size. VP8 WebM plays in every browser. One encoder thread: workers run in parallel."""
 
-    from testbed.sim.bullet import quiet_native_output
+    CODEC = "libvpx"
+    BITS_PER_PIXEL = 0.4  # the bit-rate target, per pixel per frame: sharp lines on a plain ground
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with quiet_native_output():
-        return cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*FOURCC), fps, size)
+    def __init__(self, path: Path, fps: float, size: tuple[int, int]) -> None:
+        import av
+
+        self.path = path
+        width, height = size
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._file = av.open(str(path), mode="w", format="webm")
+        except (OSError, av.FFmpegError) as e:
+            raise VideoError(f"cannot write the video {path}: {e}") from None
+        stream = self._file.add_stream(self.CODEC, rate=Fraction(fps).limit_denominator(1000),
+                                       options={"deadline": "realtime", "cpu-used": "8"})
+        assert isinstance(stream, av.VideoStream)
+        self._stream = stream
+        self._stream.width, self._stream.height, self._stream.pix_fmt = width, height, "yuv420p"
+        self._stream.bit_rate = int(self.BITS_PER_PIXEL * width * height * fps)
+        self._stream.thread_count = 1
+        self._frame_type = av.VideoFrame
+        self._open = True
+
+    def isOpened(self) -> bool:  # noqa: N802 - the name OpenCV's writer has, so both read alike
+        return self._open
+
+    def write(self, bgr: np.ndarray) -> None:
+        frame = self._frame_type.from_ndarray(np.ascontiguousarray(bgr), format="bgr24")
+        for packet in self._stream.encode(frame):
+            self._file.mux(packet)
+
+    def release(self) -> None:
+        if not self._open:
+            return
+        self._open = False
+        for packet in self._stream.encode():  # the frames the encoder still holds
+            self._file.mux(packet)
+        self._file.close()
+
+
+def open_writer(path: Path, fps: float, size: tuple[int, int]) -> WebmWriter:
+    return WebmWriter(path, fps, size)
 
 
 def count_frames(path: Path) -> int:
@@ -252,7 +287,7 @@ def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> i
             if writer is None:
                 writer = open_writer(out, fps, (canvas.shape[1], canvas.shape[0]))
                 if not writer.isOpened():
-                    raise VideoError(f"OpenCV cannot write {FOURCC} to {out}")
+                    raise VideoError(f"cannot write the video {out}")
             writer.write(canvas)
             frames += 1
     finally:
