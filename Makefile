@@ -21,10 +21,11 @@ browser:
 	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	  else echo "make test needs Debian's chromium: sudo apt-get install chromium" >&2; exit 1; fi; }
 
+# pytest in two processes (pytest-xdist), each taking whole test files (their module fixtures are built once).
 test: setup browser
 	$(BIN)/ruff check testbed planners tests
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 compare: setup
 	$(BIN)/testbed compare --out reports/compare
