@@ -80,6 +80,8 @@ class DwaParams:
     margin_m: float = 0.03  # footprint clearance below this is a collision ...
     speed_margin_s: float = 0.05  # ... plus this times |v| (tracking error grows with speed)
     latency_s: float = 0.1  # the base's lag: each arc starts where the measured motion takes the robot in this time
+    noise_allowance_m: float = 0.005  # inside the margin, an arc may come this much closer than where it stands ...
+    inside_floor_m: float = 0.02  # ... but not below this (see standing_floor)
     # --- objective weights (see the module docstring); all in metres of navigation-function cost
     nav_weight: float = 1.0
     clear_weight: float = 0.6
@@ -109,11 +111,21 @@ class DwaParams:
                      "nav_cell_m", "inflation_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
-        for name in ("max_speed_m_s", "reverse_m_s", "margin_m", "speed_margin_s", "latency_s", "nav_weight",
+        for name in ("max_speed_m_s", "reverse_m_s", "margin_m", "speed_margin_s", "latency_s", "noise_allowance_m",
+                     "inside_floor_m", "nav_weight",
                      "clear_weight", "speed_weight", "turn_weight", "forward_point_m", "near_weight", "outside_cost",
                      "stall_s", "stall_m", "block_ahead_m", "block_radius_m"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
+
+
+def standing_floor(here_m: float, params: DwaParams) -> float:
+    """The least clearance an arc may come to when the robot already stands at `here_m`, inside the margin.
+
+    `here - noise_allowance_m`, so that the estimate's noise does not freeze the robot, but not below
+    `inside_floor_m`, and no lower than `here` once inside that: an allowance taken afresh at every step
+    let the real base (it slips, and lags) creep into a contact at walking pace (barn-248, t = 10.7 s)."""
+    return max(here_m - params.noise_allowance_m, min(here_m, params.inside_floor_m))
 
 
 # --- the dynamic window -----------------------------------------------------------------------------
@@ -164,7 +176,8 @@ class PointIndex:
     A k-d tree gives each pose its nearest points by centre distance; the rectangle's distance is computed
     exactly to those k (`arcs.footprint_clearance`'s formula). A point not among the k nearest lies at least
     (k-th centre distance - circumscribed radius) from the footprint, so the minimum of the two is a lower
-    bound, exact wherever the nearest point is among the k (nearly always: k covers a footprint's side).
+    bound, exact wherever the nearest point is among the k; where the bound decides (a wall along the
+    rectangle's side), the pose is done again with 16 k points.
     """
 
     def __init__(self, points: np.ndarray, limits: RobotLimits, cap_m: float, k: int = 8) -> None:
@@ -181,28 +194,41 @@ class PointIndex:
         out = np.full(len(flat), self.cap_m)
         if self.tree is None or len(flat) == 0:
             return out.reshape(shape)
-        limits, radius, k = self.limits, self.limits.footprint_radius_m, self.k
-        reach = radius + self.cap_m
+        reach = self.limits.footprint_radius_m + self.cap_m
         d1, _ = self.tree.query(flat[:, :2], k=1, distance_upper_bound=reach)
         close = np.flatnonzero(np.isfinite(d1))
         if len(close) == 0:
             return out.reshape(shape)
-        d, idx = self.tree.query(flat[close, :2], k=k, distance_upper_bound=reach)
-        d, idx = d.reshape(len(close), k), idx.reshape(len(close), k)
+        best, loose = self._nearest_k(flat[close], self.k, reach)
+        if loose.any():
+            # Alongside a wall the k nearest by centre distance need not hold the nearest to the rectangle's
+            # side (k = 8 points 5 cm apart cover +-0.2 m of a 0.51 m side): the bound went negative there
+            # and hid every arc's real clearance. Those poses are done again with many more points.
+            again = close[loose]
+            best[loose], _ = self._nearest_k(flat[again], min(len(self.points), 16 * self.k), reach)
+        out[close] = np.minimum(best, self.cap_m)
+        return out.reshape(shape)
+
+    def _nearest_k(self, flat: np.ndarray, k: int, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """The clearance to the k points nearest each pose's centre, bounded by the k-th (a lower bound for the
+        rest), and whether that bound is what decided it (the exact answer may lie beyond the k)."""
+        assert self.tree is not None
+        limits, radius = self.limits, self.limits.footprint_radius_m
+        d, idx = self.tree.query(flat[:, :2], k=k, distance_upper_bound=reach)
+        d, idx = d.reshape(len(flat), k), idx.reshape(len(flat), k)
         valid = np.isfinite(d)
         if limits.half_extents_m is None:
             exact = np.where(valid, d - radius, np.inf)
         else:
-            offset = self.points[np.where(valid, idx, 0)] - flat[close, None, :2]  # (C, k, 2)
-            c, s = np.cos(flat[close, 2])[:, None], np.sin(flat[close, 2])[:, None]
+            offset = self.points[np.where(valid, idx, 0)] - flat[:, None, :2]  # (C, k, 2)
+            c, s = np.cos(flat[:, 2])[:, None], np.sin(flat[:, 2])[:, None]
             along = np.abs(c * offset[..., 0] + s * offset[..., 1]) - limits.half_extents_m[0]
             across = np.abs(-s * offset[..., 0] + c * offset[..., 1]) - limits.half_extents_m[1]
             outside = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
             exact = np.where(valid, outside + np.minimum(np.maximum(along, across), 0.0), np.inf)
         best = exact.min(axis=1)
-        best = np.where(valid[:, -1], np.minimum(best, d[:, -1] - radius), best)  # beyond the k-th: at least this
-        out[close] = np.minimum(best, self.cap_m)
-        return out.reshape(shape)
+        bound = np.where(valid[:, -1], d[:, -1] - radius, np.inf)  # beyond the k-th: at least this
+        return np.minimum(best, bound), bound < best
 
 
 def clearances(poses: np.ndarray, points: np.ndarray, limits: RobotLimits, cap_m: float, k: int = 8) -> np.ndarray:
@@ -467,8 +493,9 @@ class Dwa(Planner):
         index = PointIndex(points, limits, max(p.clear_ref_m, p.margin_m + p.speed_margin_s * limits.max_speed_m_s))
         here = float(index.clearance(start[None])[0])
         clear = np.minimum(index.clearance(poses), bounds_clearance(poses, self.task.bounds, limits.footprint_radius_m))
-        # Below the margin is a collision; where the robot already stands closer, anything closer still.
-        threshold = np.minimum(p.margin_m + p.speed_margin_s * np.abs(v), here - 0.005)
+        # Below the margin is a collision; where the robot already stands closer, anything closer still
+        # (less a little for the estimate's noise, but never below inside_floor_m: see standing_floor).
+        threshold = np.minimum(p.margin_m + p.speed_margin_s * np.abs(v), standing_floor(here, p))
         bad = clear < threshold[:, None]
         first_bad = np.where(bad.any(axis=1), bad.argmax(axis=1), len(times))  # index of the first bad pose
         t_clear = np.where(first_bad > 0, times[np.maximum(first_bad - 1, 0)], 0.0)  # the last pose known clear
@@ -506,7 +533,7 @@ class Dwa(Planner):
                                     np.full_like(angles, obs.position_m[1]), angles])
             here = float(scored["here_clearance"])
             clear = scored["index"].clearance(spin)
-            if abs(error) > 0.05 and bool(np.all(clear >= min(p.margin_m, here - 0.005))):
+            if abs(error) > 0.05 and bool(np.all(clear >= min(p.margin_m, standing_floor(here, p)))):
                 want = sense * min(limits.max_yaw_rate_rad_s, math.sqrt(2 * limits.max_yaw_accel_rad_s2 * abs(error)))
                 return v_cmd, float(np.clip(want, w0 - dw, w0 + dw)), "rotate"
         return v_cmd, float(np.clip(0.0, w0 - dw, w0 + dw)), "stop"

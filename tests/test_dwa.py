@@ -9,7 +9,7 @@ import pytest
 
 from planners import arcs
 from planners.base import Observation, RobotLimits, Task
-from planners.dwa import Dwa, DwaParams, NavGrid, dynamic_window, sample_window
+from planners.dwa import Dwa, DwaParams, NavGrid, PointIndex, dynamic_window, sample_window, standing_floor
 
 # The compact robot's limits (testbed.scenario.robots), written out so the test needs no testbed.
 COMPACT = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, max_yaw_accel_rad_s2=8.0,
@@ -135,3 +135,20 @@ def test_it_does_not_drive_into_a_dead_end():
     assert not inside.any()
     assert arcs.footprint_clearance(poses, u, COMPACT).min() > 0.0
     assert np.linalg.norm(poses[-1, :2] - [5.0, 0.0]) < 1.5  # and it made its way round to the goal
+
+
+def test_inside_the_margin_an_arc_may_lose_a_little_clearance_but_never_below_the_floor():
+    p = DwaParams()
+    assert standing_floor(0.04, p) == pytest.approx(0.035)  # here - the noise allowance (0.005)
+    assert standing_floor(0.022, p) == pytest.approx(0.02)  # not below inside_floor_m (0.02)
+    assert standing_floor(0.015, p) == pytest.approx(0.015)  # inside it: no closer at all
+
+
+def test_the_fast_clearance_is_exact_beside_a_wall():
+    """The k-d tree's k nearest points miss the nearest to a long side: the exact formula must still hold."""
+    rng = np.random.default_rng(3)
+    wall = _line((-3.0, 0.3), (3.0, 0.3))
+    poses = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-0.2, 0.05, 200), rng.uniform(-0.3, 0.3, 200)])
+    fast = PointIndex(wall, COMPACT, cap_m=0.5).clearance(poses)
+    exact = np.minimum(arcs.footprint_clearance(poses, wall, COMPACT), 0.5)
+    assert fast == pytest.approx(exact, abs=1e-9)
