@@ -82,6 +82,7 @@ class DwaParams:
     latency_s: float = 0.1  # the base's lag: each arc starts where the measured motion takes the robot in this time
     noise_allowance_m: float = 0.005  # inside the margin, an arc may come this much closer than where it stands ...
     inside_floor_m: float = 0.02  # ... but not below this (see standing_floor)
+    inside_speed_m_s: float = 0.2  # inside the margin, only arcs at most this fast are admissible
     # --- objective weights (see the module docstring); all in metres of navigation-function cost
     nav_weight: float = 1.0
     clear_weight: float = 0.6
@@ -112,7 +113,7 @@ class DwaParams:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
         for name in ("max_speed_m_s", "reverse_m_s", "margin_m", "speed_margin_s", "latency_s", "noise_allowance_m",
-                     "inside_floor_m", "nav_weight",
+                     "inside_floor_m", "inside_speed_m_s", "nav_weight",
                      "clear_weight", "speed_weight", "turn_weight", "forward_point_m", "near_weight", "outside_cost",
                      "stall_s", "stall_m", "block_ahead_m", "block_radius_m"):
             if getattr(self, name) < 0:
@@ -503,6 +504,8 @@ class Dwa(Planner):
         # at half the braking time: admissible if that lies within the part known clear.
         t_brake = np.maximum(np.abs(v) / limits.max_accel_m_s2, np.abs(w) / limits.max_yaw_accel_rad_s2)
         admissible = (first_bad == len(times)) | (t_clear >= t_brake / 2)
+        if here < p.margin_m:  # already inside the margin: creep out, never drive on at speed (barn-111)
+            admissible &= np.abs(v) <= p.inside_speed_m_s + 1e-9
         last_safe = np.maximum(first_bad - 1, 0)
         end = np.where((first_bad == 0)[:, None], start[None, :], poses[np.arange(len(v)), last_safe])  # (K, 3)
         ahead = np.where(v < 0, 0.0, p.forward_point_m)  # a reversing arc is read at its own end

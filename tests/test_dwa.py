@@ -89,7 +89,7 @@ def test_a_wall_ahead_makes_the_robot_turn_and_never_touch_it():
     # The goal lies behind a 3 m wall; driving straight at it is the shortest way, but the planner turns off.
     planner = _planner(goal=(5.0, 0.0))
     wall = _line((2.0, -1.5), (2.0, 1.5))
-    poses, commands = _drive(planner, (0.0, 0.0, 0.0), wall, 120)
+    poses, commands = _drive(planner, (0.0, 0.0, 0.0), wall, 160)
     clearance = arcs.footprint_clearance(poses, wall, COMPACT)
     assert clearance.min() > 0.0
     assert np.max(np.abs(poses[:, 2])) > 0.6  # it turned to pass an end of the wall
