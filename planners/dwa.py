@@ -12,8 +12,9 @@ measured at poses along it (`PointIndex`: exact, a k-d tree and `arcs.footprint_
 Admissible velocities (Fox's V_a): an arc is admissible when the robot, braking at the acceleration
 limits from (v, w) (v and w slowed in proportion, so it keeps to the arc; it stops where the constant arc
 is at half the braking time), stops within the part of the arc known clear: before the first pose whose
-clearance drops below margin_m + speed_margin_s |v| (or below the clearance where the robot stands, if
-that is less already). Leaving the world's bounds counts as a collision.
+clearance drops below margin_m + speed_margin_s |v| (or, where the robot already stands closer, below
+`standing_floor`: 5 mm closer than it stands, never below 2 cm); inside the margin only arcs of at most
+`inside_speed_m_s` are admissible. Leaving the world's bounds counts as a collision.
 
 Objective (lower is better; every term in metres of navigation-function cost; the defaults in DwaParams):
 
