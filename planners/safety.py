@@ -30,6 +30,7 @@ as the paper reproduction does.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,10 +110,9 @@ class SafetyLayer:
             if speed > 0.15:
                 return _with(command, 0.0, 0.0, "braking", clearance, speed)
             return self._recover(obs, command, pose, points, v, w, clearance, speed)
-        floor = p.margin_m
         if v > 1e-6:
             # Checked at the larger of the commanded and the measured speed: the base takes a moment to slow.
-            free_m = self._free_distance(pose, moving, w * moving / v, points, floor)
+            free_m = self._free_distance(pose, moving, w * moving / v, points, p.margin_m)
             stop_v = math.sqrt(2.0 * limits.max_accel_m_s2 * max(free_m - moving * CONTROL_PERIOD_S, 0.0))
             if stop_v < v:
                 w *= stop_v / v
@@ -122,7 +122,7 @@ class SafetyLayer:
                 return _with(command, v, w, state, clearance, speed)
         if speed > 0.15:
             return _with(command, 0.0, 0.0, "braking", clearance, speed)
-        return self._blocked(obs, command, pose, points, floor, clearance, speed)
+        return self._blocked(obs, command, pose, points, clearance, speed)
 
     def _free_distance(self, pose: tuple[float, float, float], v: float, w: float, points: np.ndarray,
                        floor: float) -> float:
@@ -154,33 +154,33 @@ class SafetyLayer:
         times = np.linspace(0.0, p.horizon_s, p.samples + 1)[1:]
         if v > 0.02 and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
             return _with(command, v, w, "recovering", clearance, speed)
-        sense = _wanted_sense(obs, command)
-        turn_rate = min(self.limits.max_yaw_rate_rad_s, 1.5)
-        if gains(self._turn_poses(pose, sense)):
-            return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
-        if gains(rollout(pose, np.array([-p.reverse_m_s]), np.array([0.0]), times)[0]):
-            return _with(command, -p.reverse_m_s, 0.0, "reversing", clearance, speed)
-        if gains(self._turn_poses(pose, -sense)):
-            return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
-        return _with(command, 0.0, 0.0, "stopped", clearance, speed)
+        return self._escape(obs, command, clearance, speed,
+                            turn_ok=lambda sense: gains(self._turn_poses(pose, sense)),
+                            back_ok=lambda: gains(rollout(pose, np.array([-p.reverse_m_s]), np.array([0.0]), times)[0]))
 
     def _blocked(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
-                 floor: float, clearance: float, speed: float) -> Command:
-        limits = self.limits
-        raw_w = command.angular_rad_s
+                 clearance: float, speed: float) -> Command:
+        p, raw_w = self.params, command.angular_rad_s
         if command.linear_m_s <= 0.02 and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
-                                                                                points, floor):
+                                                                                points, p.margin_m):
             return _with(command, 0.0, raw_w, "clear", clearance, speed)  # the method itself turns in place
+        return self._escape(
+            obs, command, clearance, speed,
+            turn_ok=lambda sense: self._turn_free(pose, sense, points, p.margin_m),
+            back_ok=lambda: self._free_distance(pose, -p.reverse_m_s, 0.0, points, p.margin_m)
+            > p.reverse_m_s * p.horizon_s * 0.5)
+
+    def _escape(self, obs: Observation, command: Command, clearance: float, speed: float,
+                turn_ok: Callable[[float], bool], back_ok: Callable[[], bool]) -> Command:
+        """Turn in place the way the method wants; else back up for room (turning the other way would only be
+        undone by the method at the next step); else turn the other way; else stop. Each if `*_ok` allows it."""
         sense = _wanted_sense(obs, command)
-        turn_rate = min(limits.max_yaw_rate_rad_s, 1.5)
-        if self._turn_free(pose, sense, points, floor):
+        turn_rate = min(self.limits.max_yaw_rate_rad_s, 1.5)
+        if turn_ok(sense):
             return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
-        # The way the method wants to turn is blocked: back up for room (turning the other way would only
-        # be undone by the method at the next step).
-        back = self._free_distance(pose, -self.params.reverse_m_s, 0.0, points, floor)
-        if back > self.params.reverse_m_s * self.params.horizon_s * 0.5:
+        if back_ok():
             return _with(command, -self.params.reverse_m_s, 0.0, "reversing", clearance, speed)
-        if self._turn_free(pose, -sense, points, floor):
+        if turn_ok(-sense):
             return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)
 
