@@ -68,16 +68,12 @@ def render_ms_per_frame(world: World, robot: str, spec: Any = None, frames: int 
         with tempfile.TemporaryDirectory() as folder:
             video = EpisodeVideo(Path(folder) / "bench.webm", world, spec or VideoSpec())
             planner = Planner(None)
-            started = time.perf_counter()
             for _ in range(frames):
                 video.on_step(env, planner, final=True)
-            video.writer.release()  # the encoder may hold frames back (VP9 does): their cost shows here
-            elapsed = time.perf_counter() - started
-            written = video.frames
-            video.close()
+            filmed = video.close()  # its render_s includes the encoder's flush
     finally:
         env.close()
-    return elapsed / max(written, 1) * 1e3
+    return filmed["render_s"] / max(video.frames, 1) * 1e3
 
 
 def filmed_ms_per_frame(world: World, planner: str, robot: str, seed: int, spec: Any = None) -> float:

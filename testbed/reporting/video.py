@@ -96,9 +96,7 @@ class EpisodeVideo:
             self.topdown = TopDownRenderer(world, TopDownView(spec.width, spec.height, panel_px=panel))
         else:
             self.camera = Camera(world.bounds, spec)
-        self.writer = open_writer(path, spec.fps, (spec.width, spec.height))
-        if not self.writer.isOpened():
-            raise VideoError(f"cannot write the video {path}")
+        self.writer = WebmWriter(path, spec.fps, (spec.width, spec.height))
         self.frames = 0
         self.render_s = 0.0  # rendering, overlays and encoding (the VP8 encoding is most of it)
         self._next_time_s = 0.0
@@ -213,9 +211,6 @@ class WebmWriter:
         self._frame_type = av.VideoFrame
         self._open = True
 
-    def isOpened(self) -> bool:  # noqa: N802 - the name OpenCV's writer has, so both read alike
-        return self._open
-
     def write(self, bgr: np.ndarray) -> None:
         # OpenCV's conversion to the encoder's 4:2:0 is 2-4 ms a frame faster than FFmpeg's, and as exact
         yuv = self._cv2.cvtColor(np.ascontiguousarray(bgr), self._cv2.COLOR_BGR2YUV_I420)
@@ -230,10 +225,6 @@ class WebmWriter:
         for packet in self._stream.encode():  # the frames the encoder still holds
             self._file.mux(packet)
         self._file.close()
-
-
-def open_writer(path: Path, fps: float, size: tuple[int, int]) -> WebmWriter:
-    return WebmWriter(path, fps, size)
 
 
 def count_frames(path: Path) -> int:
@@ -291,9 +282,7 @@ def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> i
                 r, c = divmod(i, columns)
                 canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile
             if writer is None:
-                writer = open_writer(out, fps, (canvas.shape[1], canvas.shape[0]))
-                if not writer.isOpened():
-                    raise VideoError(f"cannot write the video {out}")
+                writer = WebmWriter(out, fps, (canvas.shape[1], canvas.shape[0]))
             writer.write(canvas)
             frames += 1
     finally:
