@@ -30,9 +30,9 @@ test: setup browser
 compare: setup
 	$(BIN)/testbed compare --out reports/compare
 
-# The planners on BARN's 50 test worlds, the compact (Jackal-sized) robot, one seed, no video; the paper's
+# Every planner on BARN's 50 test worlds, the compact (Jackal-sized) robot, one seed, no video; the paper's
 # method both with the safety layer and raw.
-BARN_PLANNERS := apf-tangential,apf-tangential@safety=off,apf-guided,dwa,rrtstar,shortest
+BARN_PLANNERS := apf,apf-improved,apf-tangential,apf-tangential@safety=off,apf-guided,dwa,rrtstar,shortest
 barn: setup
 	$(BIN)/testbed compare --suite barn-test --planners $(BARN_PLANNERS) --robot compact --seeds 1 --video none \
 	  --out reports/barn

@@ -12,7 +12,8 @@ from testbed.scenario.world import load_world
 def _row(world, planner, outcome, seed=0, score=None, end=(0.0, 0.0, 0.0)):
     trajectory = np.array([[0.0, *world.start, 0.0], [end[0], end[1], end[2], 0.0]])
     return {"world": world.name, "world_sha256": world.content_sha256, "planner": planner, "seed": seed,
-            "outcome": outcome, "success": outcome == "goal", "barn_score": score, "trajectory": trajectory,
+            "outcome": outcome, "success": outcome == "goal", "barn_score": score,
+            "barn_score_2022": None if score is None else min(score, 0.25), "trajectory": trajectory,
             "message": ""}
 
 
@@ -38,8 +39,21 @@ def test_barn_worlds_are_their_own_suite_with_the_best_score():
     rows = [_row(barn, "dwa", "goal", 0, 0.3), _row(barn, "dwa", "collision", 1, 0.0), _row(barn, "rrtstar", "goal", 0, 0.2)]
     (sentence,) = answer_sentences(grouped(rows, [barn]), ["dwa", "rrtstar"])
     assert sentence.startswith("On BARN, rrtstar reaches the goal most often: 1 of 1")
-    assert "the best mean BARN score is rrtstar's, 0.200" in sentence
+    assert ("the best mean BARN score is rrtstar's, 0.200 under the benchmark's 2022 rule (time clipped to at least "
+            "4x the optimal time), the rule of the published DWA baseline's 0.169 (ROS in Gazebo), and 0.200 under the "
+            "current rule (2x)") in sentence
     assert "the intervals overlap, so the runs do not yet tell them apart" in sentence
+
+
+def test_the_best_barn_score_is_judged_under_the_rule_of_the_published_figure_beside_it():
+    """Two planners the rules order differently: fast (0.5, 0.0) leads under the current rule (mean 0.25 against
+    0.24), steady (0.24, 0.24) under the 2022 rule (0.24 against 0.125), the rule the sentence compares with."""
+    barn = load_world(resolve_world("barn:0"))
+    rows = [_row(barn, "fast", "goal", 0, 0.5), _row(barn, "fast", "collision", 1, 0.0),
+            _row(barn, "steady", "goal", 0, 0.24), _row(barn, "steady", "goal", 1, 0.24)]
+    (sentence,) = answer_sentences(grouped(rows, [barn]), ["fast", "steady"])
+    assert "the best mean BARN score is steady's, 0.240 under the benchmark's 2022 rule" in sentence
+    assert "and 0.240 under the current rule (2x)" in sentence
 
 
 def test_failures_are_described_with_where_and_when():

@@ -43,7 +43,7 @@ def test_the_data_and_its_licence_ship_with_the_project_and_nothing_reads_shared
     assert "MIT License" in (folder / "LICENSE").read_text() and "Zifan Xu" in (folder / "LICENSE").read_text()
     assert (folder / "obstacles.csv.gz").stat().st_size < 400_000
     code = [p for top in ("testbed", "planners") for p in (REPO / top).rglob("*.py")]
-    assert not [p for p in code if "../shared" in p.read_text() or "shared/benchmarks" in p.read_text()]
+    assert not [p for p in code if "../" + "shared" in p.read_text() or "shared/" + "benchmarks" in p.read_text()]
 
 
 def test_suites():
@@ -160,3 +160,60 @@ def test_a_goal_disc_that_overlaps_an_obstacle_is_reached_along_its_arc():
     targets = [(1.5 + 1.2 * math.cos(t), 1.2 * math.sin(t)) for t in np.linspace(0, 2 * math.pi, 720)]
     brute = min(sp.shortest_path((-3.0, 0.0), p, disc).length_m for p in targets if math.hypot(*p) >= 1.0)
     assert exact == pytest.approx(brute, abs=2e-3) and exact <= brute + 1e-9
+
+
+# --- BARN's two score rules, end to end -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def barn_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("barn")
+    assert main(["compare", "barn:0", "barn:6", "--planners", "apf-tangential,shortest", "--model", "pointmass",
+                 "--robot", "compact", "--seeds", "1", "--video", "none", "--out", str(out)]) == 0
+    return out
+
+
+def test_both_scores_are_in_the_store_csv_dataframe_and_ompl_log(barn_run, tmp_path):
+    from testbed.results import load_results
+
+    frame = load_results(barn_run)
+    assert len(frame) == 4 and frame["barn_score"].notna().all() and frame["barn_time_s"].notna().all()
+    assert (frame["barn_score_2022"] == frame["barn_score"].clip(upper=0.25)).all()
+    assert (frame["barn_score"] > frame["barn_score_2022"]).any()  # a fast success: the rules differ here
+    assert main(["export", str(barn_run), "--csv", str(tmp_path / "all.csv"), "--ompl-log",
+                 str(tmp_path / "b.log")]) == 0
+    rows = list(csv.DictReader((tmp_path / "all.csv").open()))
+    by_key = frame.set_index("key")
+    for row in rows:
+        assert float(row["barn_score_2022"]) == by_key.loc[row["key"], "barn_score_2022"]
+        assert float(row["barn_score"]) == by_key.loc[row["key"], "barn_score"]
+    log = (tmp_path / "b-barn-000.log").read_text()
+    assert "\nbarn_score REAL\n" in log and "\nbarn_score_2022 REAL\n" in log and "\nbarn_time_s REAL\n" in log
+
+
+def test_the_report_sets_the_published_dwa_beside_the_2022_rule_only(barn_run):
+    text = (barn_run / "index.html").read_text()
+    table = text[text.index("<h2>BARN</h2>"):]
+    table = table[:table.index("</table>")]
+    headings = [h.split("</th>")[0] for h in table.split("<th")[1:]]
+    headings = [h.split(">", 1)[1] for h in headings]
+    reference = table[table.index("<tr class='reference'>"):]
+    cells = [c.split("</td>")[0].split(">", 1)[1] for c in reference.split("<td")[1:]]
+    assert cells[headings.index("mean score, 2022 rule (4x)")] == "0.1693"
+    assert cells[headings.index("mean score, current rule (2x)")] == "–"
+    assert "the rule of the published DWA baseline" in text and "0.1 m from its start" in text
+
+
+def test_a_barn_json_line_has_both_scores_under_the_benchmarks_clock(capsys):
+    assert main(["run", "barn:0", "--planner", "shortest", "--model", "pointmass", "--robot", "compact",
+                 "--json", "--trajectory"]) == 0
+    import json
+
+    data = json.loads(capsys.readouterr().out)
+    trajectory = np.array(data["trajectory"])
+    moved = np.hypot(*(trajectory[:, 1:3] - trajectory[0, 1:3]).T) >= 0.1
+    started = trajectory[int(np.argmax(moved)), 0]
+    assert started > 0 and data["barn_time_s"] == pytest.approx(data["time_s"] - started, abs=1e-12)
+    optimal = barn.reference_times()[0]
+    assert data["barn_score"] == pytest.approx(optimal / np.clip(data["barn_time_s"], 2 * optimal, 8 * optimal))
+    assert data["barn_score_2022"] == pytest.approx(optimal / np.clip(data["barn_time_s"], 4 * optimal, 8 * optimal))

@@ -187,13 +187,54 @@ def test_metrics_from_a_hand_made_record():
     assert m["estimation_error_mean_m"] == pytest.approx(0.2) and m["obstacles_seen"] == 2
     assert m["estimate_coverage"] == 0.5 and m["surface_error_mean_m"] is None
     assert m["spl"] == pytest.approx(5.0 / 7.0) and m["barn_score"] is None
-    barn = compute_metrics(_record(benchmark_optimal_time_s=0.5))  # time 2.0 = 4 x reference: 0.5 / 2.0
-    assert barn["barn_score"] == pytest.approx(0.25)
-    fast = compute_metrics(_record(benchmark_optimal_time_s=2.0))  # faster than 2 x reference counts as 2x
-    assert fast["barn_score"] == pytest.approx(0.5)
+    assert m["barn_score_2022"] is None
     failed = compute_metrics(_record(outcome="collision", optimal_length_m=float("inf")))
     assert failed["length_ratio"] is None and failed["optimal_length_m"] is None and failed["spl"] is None
     assert compute_metrics(_record(outcome="timeout", benchmark_optimal_time_s=1.0))["barn_score"] == 0.0
+
+
+# Both BARN rules by hand, the episode taking 2.0 s on BARN's clock (moved 0.1 m at t = 0.5 s, done at 2.5 s):
+# (optimal time OT, 2x-rule score, 4x-rule score).
+BARN_TRAJECTORY = np.array([[0.0, 0, 0, 0], [0.5, 0.1, 0, 0], [2.5, 3.0, 0, 0]])
+BARN_CASES = [
+    (2.0, 0.5, 0.25),     # faster than 2 OT (t = 1 OT): clipped up to 2 OT = 4 s -> 0.5; to 4 OT = 8 s -> 0.25
+    (0.8, 0.4, 0.25),     # between 2 OT and 4 OT (t = 2.5 OT): 0.8 / 2.0 = 0.4 under the 2x rule; 0.8 / 3.2
+    (0.4, 0.2, 0.2),      # between 4 OT and 8 OT (t = 5 OT): both 0.4 / 2.0
+    (0.2, 0.125, 0.125),  # slower than 8 OT (t = 10 OT): both clipped down to 8 OT = 1.6 s -> 0.2 / 1.6
+]
+
+
+@pytest.mark.parametrize("optimal_time_s, current, rule_2022", BARN_CASES)
+def test_both_barn_scores_by_hand(optimal_time_s, current, rule_2022):
+    m = compute_metrics(_record(trajectory=BARN_TRAJECTORY, time_s=2.5, benchmark_optimal_time_s=optimal_time_s))
+    assert m["barn_time_s"] == 2.0
+    assert m["barn_score"] == pytest.approx(current, abs=1e-12)
+    assert m["barn_score_2022"] == pytest.approx(rule_2022, abs=1e-12)
+    failed = compute_metrics(_record(outcome="collision", trajectory=BARN_TRAJECTORY, time_s=2.5,
+                                     benchmark_optimal_time_s=optimal_time_s))
+    assert failed["barn_score"] == 0.0 and failed["barn_score_2022"] == 0.0
+
+
+def test_barn_clock_starts_when_the_base_has_first_moved_a_tenth_of_a_metre():
+    """As the benchmark's run.py: 0.05 m at t = 1 s, 0.1 m at t = 2 s (the clock starts), the end at t = 3 s."""
+    trajectory = np.array([[0.0, 0, 0, 0], [1.0, 0.05, 0, 0], [2.0, 0.0, 0.1, 0], [3.0, 1.0, 1.0, 0]])
+    m = compute_metrics(_record(trajectory=trajectory, time_s=3.0, benchmark_optimal_time_s=0.4))
+    assert m["barn_time_s"] == 1.0
+    assert m["barn_score"] == pytest.approx(0.4)  # 0.4 / clip(1.0, 0.8, 3.2)
+    assert m["barn_score_2022"] == pytest.approx(0.25)  # 0.4 / clip(1.0, 1.6, 3.2)
+    still = compute_metrics(_record(trajectory=trajectory[:2], time_s=1.0, outcome="stuck", benchmark_optimal_time_s=1))
+    assert still["barn_time_s"] == 0.0 and still["barn_score"] == 0.0
+    assert compute_metrics(_record())["barn_time_s"] is None  # not a benchmark world
+
+
+def test_the_2022_score_derived_from_the_current_one_is_the_computed_one_to_the_bit():
+    """What the store's migration writes into rows stored before the 2022 rule had a column."""
+    from testbed.evaluation.metrics import barn_score, barn_score_2022_from_current
+
+    rng = np.random.default_rng(19)
+    for optimal, t, ok in zip(rng.uniform(1, 10, 2000), rng.uniform(0.1, 100, 2000), rng.random(2000) < 0.8):
+        assert barn_score_2022_from_current(barn_score(ok, t, optimal, 2.0)) == barn_score(ok, t, optimal, 4.0)
+    assert barn_score_2022_from_current(None) is None
 
 
 def test_the_metrics_table_drives_json_store_and_export(tmp_path):
@@ -228,8 +269,9 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        # Since then: two version columns and five metrics (SPL, BARN's score, surface error, coverage).
-        assert set(db.added_columns) == {"numpy_version", "opencv_version", "spl", "barn_score",
+        # Since then: two version columns and seven metrics (SPL, BARN's clock and two scores, surface error, coverage).
+        assert set(db.added_columns) == {"numpy_version", "opencv_version", "spl", "barn_time_s", "barn_score",
+                                         "barn_score_2022",
                                          "surface_error_mean_m", "surface_error_p95_m", "estimate_coverage"}
         assert db.keys() == {"k-old"}
         assert next(db.rows())["time_s"] == 13.6
@@ -237,6 +279,30 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
                             "planner_stats": {}}, {"numpy_version": "2"})
     with ResultsDB(path) as db:
         assert db.added_columns == [] and db.keys() == {"k-old", "k-new"}
+
+
+BARN_ROWS = [("k-fast", 1, 0.5), ("k-mid", 1, 0.4), ("k-slow", 1, 0.2), ("k-fail", 0, 0.0), ("k-none", 1, None)]
+
+
+def test_a_database_from_before_the_2022_rule_gets_it_from_its_stored_scores(tmp_path):
+    """Rows stored with only the current BARN score get the 2022 one (exactly: the current capped at 0.25), both
+    when the database is opened to write (the column added and filled) and when it is only read (an export)."""
+    path = tmp_path / "results.sqlite"
+    with ResultsDB(path) as db:
+        for key, success, score in BARN_ROWS:
+            db.insert(key, {"world": "barn:0", "outcome": "goal" if success else "collision", "success": bool(success),
+                            "time_s": 5.0, "barn_score": score, "params": {}, "planner_stats": {}}, {})
+    with sqlite3.connect(path) as conn:
+        conn.execute("ALTER TABLE episodes DROP COLUMN barn_score_2022")  # as a release before it wrote it
+    expected = {"k-fast": 0.25, "k-mid": 0.25, "k-slow": 0.2, "k-fail": 0.0, "k-none": None}
+    with ResultsDB(path, read_only=True) as db:
+        assert {r["key"]: r["barn_score_2022"] for r in db.rows()} == expected
+    with sqlite3.connect(path) as conn:  # reading wrote nothing
+        assert "barn_score_2022" not in {row[1] for row in conn.execute("PRAGMA table_info(episodes)")}
+    with ResultsDB(path) as db:
+        assert db.added_columns == ["barn_score_2022"]
+    with sqlite3.connect(path) as conn:
+        assert dict(conn.execute("SELECT key, barn_score_2022 FROM episodes").fetchall()) == expected
 
 
 # --- discovery and plugins ------------------------------------------------------------------

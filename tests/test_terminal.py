@@ -38,7 +38,7 @@ def test_a_log_gets_one_line_per_episode_with_the_rate():
 
 def _row(planner, outcome, spl, ratio, score=None):
     return {"planner": planner, "outcome": outcome, "success": outcome == "goal", "spl": spl,
-            "length_ratio": ratio, "barn_score": score}
+            "length_ratio": ratio, "barn_score": score, "barn_score_2022": None if score is None else min(score, 0.25)}
 
 
 def test_the_summary_table_counts_and_averages_per_planner():
@@ -46,9 +46,11 @@ def test_the_summary_table_counts_and_averages_per_planner():
             _row("b", "stuck", 0.0, None, 0.0)]
     lines = summary_table(rows, ["b", "a", "missing"]).splitlines()
     assert lines[0].split() == ["planner", "success", "95%", "interval", "collision", "stuck", "mean", "SPL",
-                                "median", "length", "ratio", "mean", "BARN", "score"]
+                                "median", "length", "ratio", "BARN", "score", "2022", "rule", "(4x)", "BARN", "score",
+                                "(2x)"]
     assert set(lines[1]) <= {"-", " "}
-    # a: 2/3, Wilson 95% interval of 2 in 3 is 20.8%-93.9%; mean SPL (0.9+0.7+0)/3; median ratio of 1.1, 1.3.
-    assert lines[3].split() == ["a", "2/3", "(67%)", "21-94%", "1", "0", "0.533", "1.200", "0.2000"]
-    assert lines[2].split() == ["b", "0/1", "(0%)", "0-79%", "0", "1", "0.000", "-", "0.0000"]
+    # a: 2/3, Wilson 95% interval of 2 in 3 is 20.8%-93.9%; mean SPL (0.9+0.7+0)/3; median ratio of 1.1, 1.3;
+    # BARN scores (0.4+0.2+0)/3 under the current rule, (0.25+0.2+0)/3 under the 2022 rule (0.4 capped at 0.25).
+    assert lines[3].split() == ["a", "2/3", "(67%)", "21-94%", "1", "0", "0.533", "1.200", "0.1500", "0.2000"]
+    assert lines[2].split() == ["b", "0/1", "(0%)", "0-79%", "0", "1", "0.000", "-", "0.0000", "0.0000"]
     assert len(lines) == 4

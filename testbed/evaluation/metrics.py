@@ -109,6 +109,8 @@ class Metric:
     report: str = ""  # column heading in the report's summary; empty: not in the summary
     timing: bool = False  # wall-clock: varies from run to run, never compared for reproducibility
     kind: type = float  # float or int: the store's column type
+    # For rows stored before this metric existed: its value from the row's other columns, exactly (None: unknown).
+    derive: Callable[[Mapping[str, Any]], float | int | None] | None = None
 
     def __post_init__(self) -> None:
         if self.aggregate not in AGGREGATES:
@@ -136,12 +138,47 @@ def _spl(r: EpisodeRecord) -> float | None:
     return optimal / max(path_length_m(r.xy), optimal) if optimal > 0 else 1.0
 
 
-def _barn_score(r: EpisodeRecord) -> float | None:
-    """BARN's score: success x optimal_time / clip(time, 2 x optimal_time, 8 x optimal_time); at most 0.5."""
-    reference = r.benchmark_optimal_time_s
-    if reference is None:
+# BARN's score rule changed in February 2024 (the benchmark's run.py, commit d17f00d): the lower clip on the
+# time went from 4x to 2x the optimal time. A score is comparable only with one made under the same rule.
+BARN_LOWER_CLIP = {"barn_score": 2.0, "barn_score_2022": 4.0}
+
+
+def barn_score(success: bool, time_s: float, optimal_time_s: float, lower_clip: float) -> float:
+    """success x optimal time / clip(time, lower_clip x optimal time, 8 x optimal time); at most 1 / lower_clip.
+
+    `time_s` is by BARN's clock (`barn_clock_s`)."""
+    clipped = float(np.clip(time_s, lower_clip * optimal_time_s, 8 * optimal_time_s))
+    return float(success) * optimal_time_s / clipped
+
+
+BARN_CLOCK_START_M = 0.1  # the benchmark's run.py starts its clock once the robot is this far from its start
+
+
+def barn_clock_s(r: EpisodeRecord) -> float | None:
+    """The episode's time as BARN's run.py measures it: from the first control step at which the base is 0.1 m
+    from where it started (its run.py polls the same way) to the episode's end; 0 if it never got that far."""
+    if r.benchmark_optimal_time_s is None:
         return None
-    return float(r.success) * reference / float(np.clip(r.time_s, 2 * reference, 8 * reference))
+    if len(r.trajectory) == 0:
+        return 0.0
+    moved = np.hypot(*(r.xy - r.xy[0]).T) >= BARN_CLOCK_START_M
+    if not moved.any():
+        return 0.0
+    return r.time_s - float(r.trajectory[int(np.argmax(moved)), 0])
+
+
+def _barn_score(lower_clip: float) -> Callable[[EpisodeRecord], float | None]:
+    def compute(r: EpisodeRecord) -> float | None:
+        reference, clock = r.benchmark_optimal_time_s, barn_clock_s(r)
+        return None if reference is None or clock is None else barn_score(r.success, clock, reference, lower_clip)
+
+    return compute
+
+
+def barn_score_2022_from_current(score: float | None) -> float | None:
+    """The 2022 score from the current one, exactly: both are success x max(min(OT / t, 1 / clip), 1/8), so the
+    4x rule's score is the 2x rule's capped at 0.25 (how rows stored before both were kept get theirs)."""
+    return None if score is None else min(score, 0.25)
 
 
 def _centre_errors(r: EpisodeRecord) -> Sequence[float]:
@@ -163,8 +200,15 @@ METRICS: tuple[Metric, ...] = (
     Metric("length_ratio", "", "path_length_m / optimal_length_m, for successful episodes", _length_ratio,
            "median_success", "median length ratio"),
     Metric("spl", "", "success x optimal / max(path length, optimal)", _spl, "mean", "mean SPL"),
-    Metric("barn_score", "", "BARN's score: success x optimal time / clip(time, 2x, 8x optimal time)", _barn_score,
-           "mean", "mean BARN score"),
+    Metric("barn_time_s", "s", "on a BARN world, the time by the benchmark's clock: from when the base has first "
+           "moved 0.1 m from its start to the end", barn_clock_s, "median_success"),
+    Metric("barn_score", "", "BARN's score, the challenge's rule since 2024: success x optimal time / "
+           "clip(time, 2x, 8x optimal time); at most 0.5", _barn_score(BARN_LOWER_CLIP["barn_score"]),
+           "mean", "mean BARN score (2x rule)"),
+    Metric("barn_score_2022", "", "BARN's score under its 2022-2023 rule, that of its published DWA baseline: "
+           "success x optimal time / clip(time, 4x, 8x optimal time); at most 0.25",
+           _barn_score(BARN_LOWER_CLIP["barn_score_2022"]), "mean", "mean BARN score (4x rule)",
+           derive=lambda row: barn_score_2022_from_current(row.get("barn_score"))),
     Metric("min_clearance_m", "m", "smallest true distance from the robot to an obstacle",
            lambda r: _finite_or_none(r.min_clearance_m), "median", "median min clearance m"),
     Metric("collisions", "", "contact events with obstacles", lambda r: r.collisions, "sum", kind=int),

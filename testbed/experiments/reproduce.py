@@ -361,6 +361,22 @@ class Reproduction:
             "error is large; the minimum clearance column below is the measurement. "
             + self._choice_sentence("safety_distance_m=0.3"),
             "",
+            "## What is compared with what", "",
+            "The paper states its claims in words and figures, without numbers: each verdict below is a comparison "
+            "inside this reproduction (the paper's method against classic APF on the same scene, the same robot and "
+            "seeds), never a figure of ours set against one of the paper's. Where this reproduction measures "
+            "differently from the paper:",
+            "- The paper's evidence is its particle simulation. The `pointmass` rows are that model (step 0.2 m, at "
+            "most 200 iterations, the true obstacles known and grown by the footprint radius); the `pybullet` rows go "
+            "beyond what the paper tested (a wheeled robot, its lidar and online estimation).",
+            "- The scenes are reconstructed from the paper's figures, scaled so that the Husky fits (the paper gives "
+            "no scale); in Fig. 6/7 the paper gives the start, goal, number of obstacles and gains but not the "
+            "obstacles, so their positions and radii are ours (`worlds/fig67.yaml`).",
+            "- \"Shorter\" and \"smoother\" are judged as path length and total turning per metre against classic APF "
+            "on the same scene, as the paper's Fig. 6 and 7 compare them; the paper calls its path \"optimal\" without "
+            "a reference, and our length ratio (against the exact shortest path for the footprint disc) is our own "
+            "measure, not a claim of the paper's.",
+            "",
             "## Claims", "",
         ]
         lines += self.claims()

@@ -180,9 +180,18 @@ class ResultsDB:
         """
         have = {row[1] for row in self.conn.execute("PRAGMA table_info(episodes)")}
         missing = [c for c in dict.fromkeys(wanted) if c not in have]
-        with self.conn:
+        derived = [m for m in METRICS if m.name in missing and m.derive is not None]
+        with self.conn:  # one transaction: the new columns and the values derived for the old rows, or nothing
             for column in missing:
                 self.conn.execute(f"ALTER TABLE episodes ADD COLUMN {column} {types.get(column, '')}".rstrip())
+            for metric in derived:
+                derive = metric.derive
+                assert derive is not None
+                cursor = self.conn.execute("SELECT * FROM episodes")
+                names = [d[0] for d in cursor.description]
+                updates = [(derive(dict(zip(names, values))), values[names.index("key")]) for values in cursor]
+                self.conn.executemany(f"UPDATE episodes SET {metric.name} = ? WHERE key = ?",
+                                      [(v, k) for v, k in updates if v is not None])
         return missing
 
     def close(self) -> None:
@@ -222,8 +231,12 @@ class ResultsDB:
     def rows(self, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
         cursor = self.conn.execute(f"SELECT * FROM episodes {where} ORDER BY world, planner, seed, model", args)
         names = [d[0] for d in cursor.description]
+        # An old file opened read only: its rows get the derivable metrics they lack, as the migration would write.
+        underived = {m.name: m.derive for m in METRICS if m.derive is not None and m.name not in names}
         for values in cursor:
             row = dict(zip(names, values))
+            for name, derive in underived.items():
+                row[name] = derive(row)
             for column in _JSON_COLUMNS:
                 row[column] = json.loads(row[column]) if row[column] else {}
             for column in _ARRAY_COLUMNS:

@@ -20,8 +20,11 @@ from testbed.evaluation.metrics import wilson_interval
 from testbed.scenario.library import PAPER_SCENES
 from testbed.scenario.world import World
 
-# The benchmark's published baseline on its test split (its README): ROS move_base with DWA, in Gazebo.
-BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "score": 0.1693}
+# The benchmark's published baseline on its test split (its README, a line of 2022-04-05): ROS move_base with the
+# DWA local planner on a laser-only costmap, in Gazebo, 10 runs per world. Its score was made under the 2022 rule
+# (lower clip 4x the optimal time), so it is set beside `barn_score_2022` only, never beside `barn_score`.
+BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "time_s": 33.47,
+                      "barn_score_2022": 0.1693}
 REACTIVE_METHOD = "apf-tangential"  # the paper's method: the sentence on failures is about it when it ran
 SUITE_ORDER = ("paper scenes", "BARN", "other worlds")
 
@@ -53,8 +56,7 @@ def grouped(rows: Sequence[dict[str, Any]], worlds: Sequence[World]) -> dict[str
 def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners: Sequence[str]) -> None:
     from testbed.reporting import plots
 
-    barn = {p: [r["barn_score"] for r in groups.get("BARN", {}).get(p, []) if r.get("barn_score") is not None]
-            for p in planners}
+    barn = {p: [r for r in groups.get("BARN", {}).get(p, []) if r.get("barn_score") is not None] for p in planners}
     with_score = any(barn.values())
     fig, axes = plots.subplots(1, 2 if with_score else 1, 11 if with_score else 8, 0.9 + 0.42 * len(planners)
                                * len(groups) + 0.3 * len(groups))
@@ -81,14 +83,20 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
     if with_score:
         ax2 = axes[0, 1]
         names = [p for p in planners if barn[p]]
-        means = [float(np.mean(barn[p])) for p in names]
-        ax2.barh(range(len(names)), means, color=[plots.colour(p) for p in names], height=0.7)
-        ax2.axvline(BARN_PUBLISHED_DWA["score"], color="k", ls="--", lw=1)
-        ax2.text(BARN_PUBLISHED_DWA["score"], -0.6, " published DWA (Gazebo)", fontsize=8, va="bottom")
-        ax2.set_yticks(range(len(names)), names, fontsize=9)
+        colours = [plots.colour(p) for p in names]
+        rows = np.arange(len(names))
+        for column, offset, alpha, label in (("barn_score_2022", -0.19, 1.0, "2022 rule (4x; at most 0.25)"),
+                                             ("barn_score", 0.19, 0.4, "current rule (2x; at most 0.5)")):
+            means = [float(np.mean([r[column] for r in barn[p] if r.get(column) is not None] or [0.0])) for p in names]
+            ax2.barh(rows + offset, means, color=colours, alpha=alpha, height=0.36, label=label)
+        reference = BARN_PUBLISHED_DWA["barn_score_2022"]
+        ax2.axvline(reference, color="k", ls="--", lw=1)
+        ax2.text(reference, -0.65, " published DWA, 2022 rule (Gazebo)", fontsize=8, va="bottom")
+        ax2.set_yticks(rows, names, fontsize=9)
         ax2.invert_yaxis()
         ax2.set_xlim(0, 0.5)
-        ax2.set_xlabel("mean BARN score (best possible 0.5)")
+        ax2.set_xlabel("mean BARN score (solid: 2022 rule, as the published DWA; light: current rule)")
+        ax2.legend(fontsize=8, loc="lower right")
         ax2.grid(axis="x", alpha=0.3)
     plots.save(fig, path)
 
@@ -113,10 +121,8 @@ def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequenc
         k, n, rate, low, high = rates[best]
         text = (f"On {_suite_phrase(suite)}, {best} reaches the goal most often: {k} of {n} episodes "
                 f"({_percent(rate)}, 95% interval {_percent(low)}–{_percent(high)})")
-        scores = {p: [r["barn_score"] for r in by_planner[p] if r.get("barn_score") is not None] for p in rates}
-        if suite == "BARN" and any(scores.values()):
-            top = max((p for p in scores if scores[p]), key=lambda p: float(np.mean(scores[p])))
-            text += f"; the best mean BARN score is {top}'s, {float(np.mean(scores[top])):.3f}"
+        if suite == "BARN":
+            text += _barn_score_clause({p: by_planner[p] for p in rates})
         if worst != best:
             wk, wn, wrate, wlow, whigh = rates[worst]
             apart = ("the intervals do not overlap" if whigh < low else
@@ -140,6 +146,25 @@ def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequenc
             sentences.append(f"The paper's method ({REACTIVE_METHOD}) reaches the goal in all {len(reactive)} "
                              "episodes.")
     return sentences
+
+
+def _mean_of(rows: Sequence[dict[str, Any]], column: str) -> float | None:
+    values = [r[column] for r in rows if r.get(column) is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _barn_score_clause(by_planner: dict[str, list[dict]]) -> str:
+    """The best mean BARN score, under the rule of the published baseline (2022) it is set beside, and the current."""
+    scores = {p: _mean_of(rows, "barn_score_2022") for p, rows in by_planner.items()}
+    scored = [p for p, v in scores.items() if v is not None]
+    if not scored:
+        return ""
+    top = max(scored, key=lambda p: (scores[p], _mean_of(by_planner[p], "barn_score") or 0.0))
+    current = _mean_of(by_planner[top], "barn_score")
+    reference = BARN_PUBLISHED_DWA["barn_score_2022"]
+    return (f"; the best mean BARN score is {top}'s, {scores[top]:.3f} under the benchmark's 2022 rule (time clipped "
+            f"to at least 4x the optimal time), the rule of the published DWA baseline's {reference:.3f} (ROS in "
+            f"Gazebo)" + (f", and {current:.3f} under the current rule (2x)" if current is not None else ""))
 
 
 def failure_words(row: dict[str, Any], world: World) -> str:

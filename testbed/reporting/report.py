@@ -61,13 +61,39 @@ def barn_summary(rows: Sequence[dict[str, Any]]) -> dict[str, float] | None:
             "timeout": sum(r["outcome"] == "timeout" for r in barn) / n,
             "other": sum(r["outcome"] not in ("goal", "collision", "timeout") for r in barn) / n,
             "score": float(np.mean([r["barn_score"] for r in barn])),
+            "score_2022": _mean([r.get("barn_score_2022") for r in barn]),
+            "time_s": _mean([r.get("barn_time_s") for r in barn if r["success"]]),
             "spl": float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0])),
             "median_length_ratio": _median([r.get("length_ratio") for r in barn if r["success"]])}
 
 
+def _finite(values: Sequence[Any]) -> list[float]:
+    return [float(v) for v in values if v is not None and np.isfinite(v)]
+
+
 def _median(values: Sequence[Any]) -> float | None:
-    finite = [float(v) for v in values if v is not None and np.isfinite(v)]
+    finite = _finite(values)
     return float(np.median(finite)) if finite else None
+
+
+def _mean(values: Sequence[Any]) -> float | None:
+    finite = _finite(values)
+    return float(np.mean(finite)) if finite else None
+
+
+# How our BARN figures were measured, against how the published ones were: said wherever they stand side by side.
+BARN_LIKE_WITH_LIKE = (
+    "Both scores are success x optimal time / clip(time, k x optimal time, 8 x optimal time), the optimal time from "
+    "the benchmark's own reference path at 2 m/s: k = 4 is the rule from 2022 until February 2024 (best possible "
+    "0.25), under which the published DWA baseline was scored, so only that column compares with it; k = 2 is the "
+    "challenge's current rule (best possible 0.5). Where an episode takes less than 4x the optimal time the two differ "
+    "by up to 2x. The time is taken as the benchmark's run.py takes it: from when the robot has first moved 0.1 m from "
+    "its start to the end (our 100 s limit counts from the start). What differs from the published runs: they are "
+    "ROS move_base with its DWA local planner and a laser-only costmap, on the Jackal model in Gazebo at real time; "
+    "ours run in PyBullet (physics at 240 Hz, control at 20 Hz, the simulation never waiting for a planner) on the "
+    "compact robot, a Jackal-sized skid-steer URDF of our own. rrtstar, shortest and apf-guided are handed the "
+    "world's true obstacles before the episode; the published DWA, like our dwa and the potential fields, had only its "
+    "laser. The published time is its README's average; ours is the mean over successful episodes.")
 
 
 def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) -> list[str]:
@@ -78,23 +104,23 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
     if not shown:
         return []
     out = ["<h2>BARN</h2><p class='sub'>BARN's rules: start (-2.25, 3), goal (-2.25, 13), 1 m tolerance, 100 s, any "
-           "collision ends the episode. Score per episode: success x optimal time / clip(time, 2x, 8x optimal time), "
-           "optimal time from the benchmark's own reference path at 2 m/s (the best possible is 0.5). "
+           f"collision ends the episode. {html.escape(BARN_LIKE_WITH_LIKE)} "
            "Every planner default was tuned only on the tuning worlds (suite <code>barn-tune</code>: BARN indices that "
            "leave 1 or 2 divided by 6) and on generated worlds, never on the test split or the other BARN worlds.</p>",
            "<table><tr><th class='l'>planner</th><th>episodes</th><th>success</th><th>collision</th><th>timeout</th>"
-           "<th>other failures</th><th>mean score</th><th>mean SPL</th><th>median length ratio</th></tr>"]
+           "<th>other failures</th><th>mean time s (successes)</th><th>mean score, 2022 rule (4x)</th>"
+           "<th>mean score, current rule (2x)</th><th>mean SPL</th><th>median length ratio</th></tr>"]
     for p, s in shown.items():
-        ratio = "–" if s["median_length_ratio"] is None else format(s["median_length_ratio"], ".3f")
         out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
                    f"{html.escape(p)}</td><td>{int(s['episodes'])}</td><td>{s['success']:.3f}</td>"
                    f"<td>{s['collision']:.3f}</td><td>{s['timeout']:.3f}</td><td>{s['other']:.3f}</td>"
-                   f"<td>{s['score']:.4f}</td><td>{s['spl']:.3f}</td>"
-                   f"<td>{ratio}</td></tr>")
+                   f"<td>{_fmt(s['time_s'], 2)}</td><td>{_fmt(s['score_2022'], 4)}</td><td>{s['score']:.4f}</td>"
+                   f"<td>{s['spl']:.3f}</td><td>{_fmt(s['median_length_ratio'], 3)}</td></tr>")
     d = BARN_PUBLISHED_DWA
     out.append(f"<tr class='reference'><td class='l'><i>DWA, published (ROS move_base, Gazebo, 10 runs per world, "
-               f"test split)</i></td><td>–</td><td>{d['success']:.3f}</td><td>{d['collision']:.3f}</td>"
-               f"<td>{d['timeout']:.3f}</td><td>–</td><td>{d['score']:.4f}</td><td>–</td><td>–</td></tr></table>")
+               f"test split; scored under the 2022 rule)</i></td><td>–</td><td>{d['success']:.3f}</td>"
+               f"<td>{d['collision']:.3f}</td><td>{d['timeout']:.3f}</td><td>–</td><td>{d['time_s']:.2f}</td>"
+               f"<td>{d['barn_score_2022']:.4f}</td><td>–</td><td>–</td><td>–</td></tr></table>")
     return out
 
 
@@ -111,7 +137,7 @@ def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> st
     barn = {p: barn_summary(by_planner[p]) for p in names}
     header = ["planner", "success", "95% interval", *failures, "mean SPL", "median length ratio"]
     if any(b is not None for b in barn.values()):
-        header.append("mean BARN score")
+        header += ["BARN score 2022 rule (4x)", "BARN score (2x)"]
     table = [header]
     for p in names:
         s = planner_summary(by_planner[p])
@@ -123,7 +149,8 @@ def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> st
                 f"{np.mean(spl):.3f}" if spl else "-", f"{ratio:.3f}" if ratio is not None else "-"]
         if len(header) > len(line):
             b = barn[p]
-            line.append(f"{b['score']:.4f}" if b is not None else "-")
+            line += ["-" if b is None or b["score_2022"] is None else f"{b['score_2022']:.4f}",
+                     "-" if b is None else f"{b['score']:.4f}"]
         table.append(line)
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths)))
