@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, wait_for_rows
+from conftest import HANG_GUARD_S, REPO, wait_for_rows
 from testbed.cli import main
 from testbed.episode.runner import run_episode
 from testbed.experiments.compare import run_suite
@@ -128,6 +128,7 @@ def test_report_in_a_real_headless_browser(comparison, tmp_path):
             "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
             "--disable-component-update", "--disable-sync"])
         page = browser.new_page()
+        page.set_default_timeout(HANG_GUARD_S * 1000)  # Playwright's 30 s default is a wall-clock bound
         errors: list[str] = []
         page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: errors.append(str(e)))
@@ -135,7 +136,7 @@ def test_report_in_a_real_headless_browser(comparison, tmp_path):
         page.wait_for_load_state("load")
         images = page.evaluate("Array.from(document.images).map(i => [i.getAttribute('src'), i.complete && i.naturalWidth > 0])")
         page.evaluate("document.querySelector('video').play()")
-        page.wait_for_function("document.querySelector('video').readyState >= 2", timeout=15000)
+        page.wait_for_function("document.querySelector('video').readyState >= 2", timeout=HANG_GUARD_S * 1000)
         state = page.evaluate("(() => { const v = document.querySelector('video'); return [v.readyState, v.duration, v.error] })()")
         headings = page.evaluate("Array.from(document.querySelectorAll('h2')).map(h => h.textContent)")
         lead = page.evaluate("document.querySelector('p.answer').textContent")
@@ -172,10 +173,23 @@ def test_an_episode_past_its_wall_time_limit_is_an_error_row(tmp_path, monkeypat
     worlds = [load_world(bundled_worlds()["fig1a"])]
     jobs = make_jobs(worlds, ["test-hang", "apf"], {}, "husky", [0], "pointmass", tmp_path, "none")
     with ResultsDB(tmp_path / "results.sqlite") as db:
+        # The limit counts from the worker's word that it began the episode (not from its start-up): apf's
+        # point-mass episode takes 0.1 s, 80 times under it, so only the hanging planner passes it.
         run_suite(jobs, db, workers=1, wall_limit_s=8.0)
         rows = {r["planner"]: r for r in db.rows()}
     assert rows["test-hang"]["outcome"] == "error" and "wall-time limit" in rows["test-hang"]["message"]
     assert rows["apf"]["outcome"] == "stuck"  # the replacement worker ran the next episode
+
+
+def test_the_wall_time_limit_counts_from_the_episode_not_from_the_workers_start_up(monkeypatch):
+    """The worker imports the job's module (4 s here) before it begins; a 3 s limit must not count that."""
+    from testbed.experiments.pool import run_jobs
+
+    monkeypatch.syspath_prepend(str(TESTS))
+    from slow_import_job import double  # noqa: E402 - this process pays the import too, once
+
+    outcomes = list(run_jobs(double, [1, 2], workers=1, wall_limit_s=3.0))
+    assert [(o.ok, o.value) for o in outcomes] == [(True, 2), (True, 4)]
 
 
 def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
@@ -191,7 +205,7 @@ def test_killed_with_sigkill_and_resumed_every_episode_exactly_once(tmp_path):
     with sqlite3.connect(out / "results.sqlite") as conn:
         partial = conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
     assert 20 <= partial < expected, partial
-    subprocess.run(argv, cwd=REPO, check=True, capture_output=True, timeout=600)
+    subprocess.run(argv, cwd=REPO, check=True, capture_output=True, timeout=HANG_GUARD_S)
     with sqlite3.connect(out / "results.sqlite") as conn:
         keys = [k for (k,) in conn.execute("SELECT key FROM episodes")]
         incomplete = conn.execute("SELECT COUNT(*) FROM episodes WHERE outcome IS NULL OR trajectory IS NULL").fetchone()[0]

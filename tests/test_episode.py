@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import HANG_GUARD_S, REPO
 from planners.base import Planner
 from planners.geometry import GrownShape, Rectangle
 from testbed.cli import main
@@ -78,7 +78,7 @@ def test_path_metrics_hand_computed():
 def test_run_json_is_exactly_one_object_with_the_contract_keys(write_world):
     path = write_world(ONE_CYLINDER)
     proc = subprocess.run([sys.executable, "-m", "testbed", "run", str(path), "--planner", "apf", "--json"],
-                          capture_output=True, text=True, cwd=REPO, timeout=300)
+                          capture_output=True, text=True, cwd=REPO, timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)  # the whole of stdout is one JSON object: engine chatter is kept out
     assert JSON_KEYS <= set(data)

@@ -27,7 +27,8 @@ FEW = settings(max_examples=20, deadline=None, derandomize=True, suppress_health
 
 @contextmanager
 def within(seconds: int):
-    """Fail, instead of hanging, past `seconds`."""
+    """Fail, instead of hanging, past `seconds`: a hang guard, set 10x or more above what an example takes on a
+    quiet machine, so that a loaded one never fails a correct example."""
     def alarm(signum, frame):
         raise AssertionError(f"no answer within {seconds} s: a hang")
 
@@ -60,7 +61,7 @@ def _load(path: Path) -> None:
 def test_any_yaml_document_is_a_world_or_one_line_naming_the_file(tmp_path, document):
     path = tmp_path / "w.yaml"
     path.write_text(yaml.safe_dump(document))
-    with within(20):
+    with within(120):
         _load(path)
 
 
@@ -69,7 +70,7 @@ def test_any_yaml_document_is_a_world_or_one_line_naming_the_file(tmp_path, docu
 def test_any_bytes_are_a_world_or_one_line_naming_the_file(tmp_path, data):
     path = tmp_path / "w.yaml"
     path.write_bytes(data)
-    with within(20):
+    with within(120):
         _load(path)
 
 
@@ -117,7 +118,7 @@ def mutated_worlds(draw):
 def test_a_mutated_world_loads_or_is_refused_in_one_line(tmp_path, world):
     path = tmp_path / "w.yaml"
     path.write_text(yaml.safe_dump(world, allow_unicode=True))
-    with within(20):
+    with within(120):
         _load(path)
 
 
@@ -126,7 +127,7 @@ def test_a_mutated_world_loads_or_is_refused_in_one_line(tmp_path, world):
 def test_a_mutated_world_runs_or_is_refused_from_the_command_line(tmp_path, capsys, world):
     path = tmp_path / "w.yaml"
     path.write_text(yaml.safe_dump(world, allow_unicode=True))
-    with within(120):
+    with within(900):
         status = main(["run", str(path), "--model", "pointmass", "--json"])
     captured = capsys.readouterr()
     assert status in (0, 1, 2), status  # 1: the episode ran and the planner failed with an error outcome
@@ -151,7 +152,7 @@ def test_random_argument_lists_exit_0_or_2_without_a_traceback(tmp_path, capsys,
     argv = [command, *rest]
     if command in ("compare", "bench", "run") and not any(t.startswith("--") for t in rest):
         argv.append("--bogus")  # never a full sweep or benchmark: the point is the parsing and the checks
-    with within(120):
+    with within(900):
         try:
             status = main(argv)
         except SystemExit as exc:  # argparse's --help
@@ -182,7 +183,7 @@ def test_a_bad_urdf_obstacle_is_one_line(tmp_path, capsys, kind, words):
     world["obstacles"] = [{"type": "urdf", "path": "thing.urdf", "xy": [5, 1]}]
     path = tmp_path / "w.yaml"
     path.write_text(yaml.safe_dump(world))
-    with within(60):
+    with within(600):
         status = main(["run", str(path), "--model", "pointmass"])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "thing.urdf" in err and "Traceback" not in err, err

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import REPO
+from conftest import HANG_GUARD_S, REPO
 from planners.base import Observation, RobotLimits, Task
 from planners.geometry import signed_distance
 from planners.pursuit import PathFollower, footprint_clearance
@@ -71,7 +71,7 @@ print(json.dumps(out))
 def test_same_seed_same_path_in_two_processes_and_after_other_seeds():
     def paths(*seeds):
         proc = subprocess.run([sys.executable, "-c", _PLAN_SNIPPET, *map(str, seeds)], capture_output=True,
-                              text=True, cwd=REPO, timeout=300)
+                              text=True, cwd=REPO, timeout=HANG_GUARD_S)
         assert proc.returncode == 0, proc.stderr
         assert proc.stderr == ""  # OMPL is quiet unless asked, and leaks nothing at exit
         return json.loads(proc.stdout)

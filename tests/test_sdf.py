@@ -15,17 +15,15 @@ from testbed.scenario.obstacles import BoxObstacle, CylinderObstacle
 from testbed.scenario.sdf import barn_index, import_sdf, read_sdf_obstacles, sdf_world_data
 from testbed.scenario.world import load_world
 
-SHARED = Path("/work/shared/benchmarks/barn")
+DATA = REPO / "tests" / "data" / "barn"  # three of BARN's original SDF files and their CSV rows (MIT, LICENSE there)
 BARN_WORLDS = (0, 150, 299)
 
 
 @pytest.fixture(scope="module")
 def barn_csv() -> dict[int, list[tuple[float, float, float, float]]]:
-    """The CSV's cylinders per world (developers' and CI's copy of BARN; the module never reads it)."""
-    if not (SHARED / "obstacles.csv").is_file():
-        pytest.skip(f"{SHARED} is not on this machine")
+    """The benchmark's own cylinder list for the three worlds (the test's reference, not the module's data)."""
     out: dict[int, list[tuple[float, float, float, float]]] = {}
-    with open(SHARED / "obstacles.csv", newline="") as f:
+    with open(DATA / "obstacles_0_150_299.csv", newline="") as f:
         for row in csv.DictReader(f):
             out.setdefault(int(row["world"]), []).append(
                 (float(row["x"]), float(row["y"]), float(row["radius"]), float(row["height"])))
@@ -33,7 +31,7 @@ def barn_csv() -> dict[int, list[tuple[float, float, float, float]]]:
 
 
 def sdf_file(index: int) -> Path:
-    return SHARED / "sdf" / f"world_{index}.world"
+    return DATA / f"world_{index}.world"
 
 
 def assert_same_cylinders(got: list[tuple[float, ...]], expected: list[tuple[float, ...]]) -> None:
@@ -72,14 +70,12 @@ def test_imported_barn_world_loads_with_the_benchmarks_rules(barn_csv, tmp_path,
     text = out.read_text()
     assert f"benchmark: {{name: barn, index: {index}," in text
     assert text.startswith(f"# Imported by testbed from the Gazebo SDF file world_{index}.world\n")
-    assert "/work/shared" not in text  # the file name only
+    assert str(DATA) not in text  # the file name only
     # the same world as the bundled BARN data, obstacle for obstacle
     assert [o.to_data() for o in world.obstacles] == world_data(index)["obstacles"]
 
 
 def test_import_is_deterministic_and_leaves_no_temporary_files(tmp_path):
-    if not sdf_file(0).is_file():
-        pytest.skip(f"{SHARED} is not on this machine")
     first = import_sdf(sdf_file(0), tmp_path / "a.yaml", barn=True).read_bytes()
     second = import_sdf(sdf_file(0), tmp_path / "a.yaml", barn=True).read_bytes()
     assert first == second
@@ -87,8 +83,6 @@ def test_import_is_deterministic_and_leaves_no_temporary_files(tmp_path):
 
 
 def test_own_start_and_goal_give_bounds_around_everything(tmp_path):
-    if not sdf_file(150).is_file():
-        pytest.skip(f"{SHARED} is not on this machine")
     data = sdf_world_data(sdf_file(150), start=(-2.25, 3.0), goal=(10.0, 20.0))
     xs = [o["xy"][0] for o in data["obstacles"]]
     ys = [o["xy"][1] for o in data["obstacles"]]
@@ -105,7 +99,17 @@ def test_barn_index_from_the_file_name():
 
 
 def test_the_module_never_reads_the_shared_folder():
-    assert "/work/shared" not in (REPO / "testbed" / "scenario" / "sdf.py").read_text()
+    assert "/" + "work/shared" not in (REPO / "testbed" / "scenario" / "sdf.py").read_text()
+
+
+def test_no_test_reads_a_path_outside_the_repository():
+    """A test that needs a file another machine lacks checks nothing there: inputs live in tests/data."""
+    outside = ("/" + "work/", "../" + "shared", "shared/" + "benchmarks", "/" + "home/")
+    offenders = [f"{p.name}: {word}" for p in sorted((REPO / "tests").glob("*.py")) for word in outside
+                 if word in p.read_text()]
+    assert not offenders, offenders
+    assert sorted(p.name for p in DATA.iterdir()) == ["LICENSE", "README.md", "obstacles_0_150_299.csv",
+                                                      "world_0.world", "world_150.world", "world_299.world"]
 
 
 # --- hand-written SDF ------------------------------------------------------------------------

@@ -34,6 +34,9 @@ class Outcome:
     value: Any  # the function's return value, or an error message
 
 
+_STARTED = "started"  # a worker's word that it has the job and begins it
+
+
 def _watch_parent(parent_pid: int) -> None:
     """End this worker when its parent is gone (killed with SIGKILL, say): no orphaned episodes."""
     while True:
@@ -56,6 +59,7 @@ def _worker_main(conn: Connection, function: Callable[[Any], Any], parent_pid: i
             return
         if job is None:
             return
+        conn.send(_STARTED)  # the episode's wall-time limit counts from here, not from the worker's own start-up
         try:
             conn.send((True, function(job)))
         except Exception as exc:  # noqa: BLE001 - everything the episode raised goes back as a message
@@ -75,12 +79,15 @@ class _Worker:
                 del os.environ[key]
         child.close()
         self.job: Any = None
-        self.started = 0.0
+        self.started: float | None = None  # when the worker began its job (its word, after its imports)
 
     def give(self, job: Any) -> None:
         self.job = job
-        self.started = time.monotonic()
+        self.started = None
         self.conn.send(job)
+
+    def over(self, wall_limit_s: float | None) -> bool:
+        return wall_limit_s is not None and self.started is not None and time.monotonic() - self.started > wall_limit_s
 
     def stop(self, force: bool = False) -> None:
         try:
@@ -131,15 +138,19 @@ def run_jobs(function: Callable[[Any], Any], jobs: Iterable[Any], *, workers: in
                 replace = False
                 if w.conn in ready:
                     try:
-                        ok, value = w.conn.recv()
-                        outcome = Outcome(w.job, ok, value)
+                        while outcome is None and w.conn.poll():  # its word that it started, then perhaps its result
+                            message = w.conn.recv()
+                            if message == _STARTED:
+                                w.started = time.monotonic()
+                            else:
+                                outcome = Outcome(w.job, *message)
                     except (EOFError, OSError):
                         pass  # died mid-send: handled as a dead worker below
                 if outcome is None and not w.process.is_alive():
                     w.process.join(timeout=1)
                     outcome = Outcome(w.job, False, f"the worker process died (exit code {w.process.exitcode})")
                     replace = True
-                elif outcome is None and wall_limit_s is not None and time.monotonic() - w.started > wall_limit_s:
+                elif outcome is None and w.over(wall_limit_s):
                     outcome = Outcome(w.job, False, f"wall-time limit of {wall_limit_s:g} s passed; worker stopped")
                     replace = True
                 if outcome is None:
