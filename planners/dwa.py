@@ -126,7 +126,7 @@ def standing_floor(here_m: float, params: DwaParams) -> float:
 
     `here - noise_allowance_m`, so that the estimate's noise does not freeze the robot, but not below
     `inside_floor_m`, and no lower than `here` once inside that: an allowance taken afresh at every step
-    let the real base (it slips, and lags) creep into a contact at walking pace (barn-248, t = 10.7 s)."""
+    would let the real base (it slips, and lags) creep into a contact at walking pace."""
     return max(here_m - params.noise_allowance_m, min(here_m, params.inside_floor_m))
 
 
@@ -505,7 +505,7 @@ class Dwa(Planner):
         # at half the braking time: admissible if that lies within the part known clear.
         t_brake = np.maximum(np.abs(v) / limits.max_accel_m_s2, np.abs(w) / limits.max_yaw_accel_rad_s2)
         admissible = (first_bad == len(times)) | (t_clear >= t_brake / 2)
-        if here < p.margin_m:  # already inside the margin: creep out, never drive on at speed (barn-111)
+        if here < p.margin_m:  # already inside the margin: creep out, never drive on at speed
             admissible &= np.abs(v) <= p.inside_speed_m_s + 1e-9
         last_safe = np.maximum(first_bad - 1, 0)
         end = np.where((first_bad == 0)[:, None], start[None, :], poses[np.arange(len(v)), last_safe])  # (K, 3)

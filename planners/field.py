@@ -1,11 +1,28 @@
-"""Artificial potential fields, vectorised over obstacles (see shared/docs/method.md).
+"""Artificial potential fields, vectorised over obstacles: classic APF and the paper's improved field.
 
-Symbols follow the paper: X robot, X_g goal, rho_g = |X - X_g|, P_i obstacle i's nearest
-surface point, rho_i = |X - P_i| - r_robot (distance to the grown obstacle, clamped),
-n_i = (X - P_i)/|X - P_i|. Classic (Khatib, eq. 4-7) is n = 0 of the improved field
-(eq. 8-11), whose repulsion is multiplied by rho_g^n.
+The paper (*Research of Robot Path Planning Based on Improved Artificial Potential Field*) lost
+several equations to a damaged text; they are restated here, consistently, and this module
+follows them.
+
+Symbols: X robot, X_g goal, rho_g = |X - X_g|; P_i obstacle i's surface point nearest to the
+robot; the robot is a point and each obstacle is grown by its footprint radius, so
+rho_i = |X - P_i| - r_robot (clamped at a small positive value); n_i = (X - P_i)/|X - P_i|
+points from the obstacle to the robot; rho_0 the influence distance, k and eta the gains, n > 0.
+
+- Attraction (eq. 4-5): U_att = 1/2 k rho_g^2, F_att = k (X_g - X).
+- Classic repulsion (Khatib, eq. 6-7), only where rho_i <= rho_0:
+  U_rep,i = 1/2 eta (1/rho_i - 1/rho_0)^2, F_rep,i = eta (1/rho_i - 1/rho_0) (1/rho_i^2) n_i.
+  Near an obstacle the goal is then not U's minimum ("GNRON", Fig. 1a and 2).
+- Improved repulsion (eq. 8-11): U_rep,i = 1/2 eta (1/rho_i - 1/rho_0)^2 rho_g^n, whose negative
+  gradient is F_rep1,i = eta (1/rho_i - 1/rho_0) (rho_g^n / rho_i^2) n_i (away from the obstacle)
+  plus F_rep2,i = (n/2) eta (1/rho_i - 1/rho_0)^2 rho_g^(n-1) (X_g - X)/rho_g (towards the goal).
+  n = 0 is the classic field; for every n > 0 the goal is U's global minimum.
+- Tangential repulsion (the paper's answer to the local minima of Fig. 1b and 1c): keep
+  |F_rep1,i| but turn it 90 deg, tangent to obstacle i's circle of influence, on the tangent
+  t_i = +-rot90(n_i) with t_i . F_att >= 0; F_rep2,i unchanged. The paper leaves open when to
+  turn (always inside rho_0, or only when F_rep1,i opposes F_att) and which tangent to take at a
+  tie (robot, obstacle and goal collinear): `TangentialParams.turn_when` and `tie_rule`.
 """
-
 from __future__ import annotations
 
 import math

@@ -20,8 +20,8 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    clearance over its horizon is taken, in the order of 4, and on the way it may come no closer
    than `inside_floor_m` (a rectangle beside a wall cannot turn away without swinging a corner
    towards it), nor closer at all once it is inside that; else it stops. A move that merely
-   kept the clearance let the real base creep closer, a tenth of a millimetre a step, into a
-   contact (measured: barn-126, seed 1, 9 cm in 13 s).
+   kept the clearance would let the real base creep closer, a little at every step, into a
+   contact (`tests/test_safety.py` holds the case).
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.

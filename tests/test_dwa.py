@@ -138,6 +138,8 @@ def test_it_does_not_drive_into_a_dead_end():
 
 
 def test_inside_the_margin_an_arc_may_lose_a_little_clearance_but_never_below_the_floor():
+    """An allowance taken afresh at every step let the base creep into a contact at walking pace (BARN world
+    248, t = 10.7 s); the floor holds it."""
     p = DwaParams()
     assert standing_floor(0.04, p) == pytest.approx(0.035)  # here - the noise allowance (0.005)
     assert standing_floor(0.022, p) == pytest.approx(0.02)  # not below inside_floor_m (0.02)
