@@ -25,6 +25,7 @@ browser:
 test: setup browser
 	$(BIN)/ruff check testbed planners tests
 	$(BIN)/mypy
+	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 compare: setup

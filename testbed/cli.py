@@ -163,8 +163,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from testbed.experiments.store import export_csv
     from testbed.results import write_ompl_logs
+    from testbed.results.store import export_csv
 
     db_path = Path(args.dir) / "results.sqlite"
     if not db_path.is_file():

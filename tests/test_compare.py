@@ -18,8 +18,8 @@ from testbed.cli import main
 from testbed.episode.runner import run_episode
 from testbed.experiments.compare import run_suite
 from testbed.experiments.jobs import make_jobs
-from testbed.experiments.store import ResultsDB
 from testbed.reporting.video import EpisodeVideo, VideoSpec, count_frames
+from testbed.results.store import ResultsDB
 from testbed.scenario.library import PAPER_SCENES, bundled_worlds
 from testbed.scenario.world import load_world
 

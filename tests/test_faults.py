@@ -16,7 +16,7 @@ import pytest
 
 from conftest import HANG_GUARD_S, REPO, wait_for_rows
 from testbed.cli import main
-from testbed.experiments.store import LOCK_NAME, ResultsDB, folder_lock
+from testbed.results.store import LOCK_NAME, ResultsDB, folder_lock
 
 COMPARE = ["compare", "fig5a", "--planners", "apf", "--seeds", "1", "--model", "pointmass", "--video", "none",
            "--workers", "1"]
@@ -92,7 +92,7 @@ def test_a_second_run_into_a_busy_folder_stops_at_once_naming_the_other(tmp_path
 
 def test_a_lock_left_by_a_killed_run_does_not_block_the_next(tmp_path, capsys):
     holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path; "
-                               "from testbed.experiments.store import folder_lock\n"
+                               "from testbed.results.store import folder_lock\n"
                                "with folder_lock(Path(sys.argv[1])):\n print('held', flush=True); time.sleep(3600)",  # until killed
                                str(tmp_path)], cwd=REPO, stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"

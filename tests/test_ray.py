@@ -10,7 +10,7 @@ ray = pytest.importorskip("ray")
 from testbed.experiments.compare import Backend, run_suite  # noqa: E402
 from testbed.experiments.jobs import execute, make_jobs  # noqa: E402
 from testbed.experiments.ray_backend import run_jobs_ray  # noqa: E402
-from testbed.experiments.store import ResultsDB  # noqa: E402
+from testbed.results.store import ResultsDB  # noqa: E402
 from testbed.scenario.library import bundled_worlds  # noqa: E402
 from testbed.scenario.world import load_world  # noqa: E402
 

@@ -17,7 +17,7 @@ from conftest import REPO
 from planners.geometry import Circle, GrownShape, Rectangle
 from testbed.cli import main
 from testbed.evaluation.metrics import METRICS, EpisodeRecord, compute_metrics, metric_names
-from testbed.experiments.store import ResultsDB
+from testbed.results.store import ResultsDB
 from testbed.scenario.obstacles import obstacle_types
 from testbed.scenario.shapes import world_shapes
 from testbed.scenario.world import load_world

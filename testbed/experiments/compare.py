@@ -27,7 +27,7 @@ from testbed.experiments.jobs import (
     video_name,
 )
 from testbed.experiments.pool import run_jobs
-from testbed.experiments.store import ResultsDB, folder_lock
+from testbed.results.store import ResultsDB, folder_lock
 from testbed.scenario.library import PAPER_SCENES, bundled_worlds, resolve_world
 from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import check_placement
@@ -225,9 +225,10 @@ def run_compare(request: CompareRequest) -> int:
         filmed = film_failures(jobs, db, request.workers, backend) if request.video == "failures" else 0
         print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
               file=sys.stderr)
-        index = write_report(out, db, jobs, worlds, names, spec, request.model, video=request.video != "none",
+        keys = {j.key for j in jobs}
+        index = write_report(out, db, keys, worlds, names, spec, request.model, video=request.video != "none",
                              workers=request.workers)
-        table = summary_table([r for r in db.rows() if r["key"] in {j.key for j in jobs}], names)
+        table = summary_table([r for r in db.rows() if r["key"] in keys], names)
     wall = time.monotonic() - started
     print(table)
     print(f"ran {len(ran)} episodes (+{filmed} filmed again) in {wall:.0f} s; report: {index}")

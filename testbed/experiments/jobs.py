@@ -17,11 +17,10 @@ from planners.params import params_dict
 from testbed import __version__
 from testbed.episode.runner import build_params, resolve_planner, run_episode
 from testbed.evaluation.result import EpisodeResult
+from testbed.results.store import VERSIONED
 from testbed.scenario.world import World, load_world
 
 EPISODE_WALL_LIMIT_S = 900.0
-# Libraries whose versions every stored result records: (column prefix, distribution name).
-VERSIONED = (("pybullet", "pybullet"), ("ompl", "ompl"), ("numpy", "numpy"), ("opencv", "opencv-python-headless"))
 
 
 @dataclass(frozen=True)

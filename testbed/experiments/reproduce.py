@@ -101,7 +101,7 @@ class Reproduction:
         `out/results.sqlite`, so a run stopped part way resumes there. Returns the episodes run now."""
         from testbed.experiments.compare import Progress, run_suite
         from testbed.experiments.jobs import make_jobs
-        from testbed.experiments.store import ResultsDB, folder_lock
+        from testbed.results.store import ResultsDB, folder_lock
 
         jobs = self.jobs()
         episodes: dict[tuple[str, str, str, str], list[Any]] = {}

@@ -11,7 +11,7 @@ import json
 import math
 import sys
 from collections import Counter, defaultdict
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,9 +19,8 @@ import numpy as np
 
 from testbed.evaluation.metrics import METRICS, aggregate, wilson_interval
 from testbed.evaluation.result import OUTCOMES
-from testbed.experiments.jobs import VERSIONED, EpisodeJob
-from testbed.experiments.store import ResultsDB
 from testbed.reporting.answer import BARN_PUBLISHED_DWA, answer_figure, answer_sentences, failure_words, grouped
+from testbed.results.store import VERSIONED, ResultsDB
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
 
@@ -304,11 +303,11 @@ def _world_media_all(out: Path, worlds: Sequence[World], by_world: dict[str, lis
         return list(pool.map(_world_media, *zip(*calls)))
 
 
-def write_report(out: Path, db: ResultsDB, jobs: Sequence[EpisodeJob], worlds: Sequence[World],
+def write_report(out: Path, db: ResultsDB, keys: Collection[str], worlds: Sequence[World],
                  planners: Sequence[str], robot: RobotSpec, model: str, *, video: bool, workers: int = 1) -> Path:
+    """The report on the episodes of `db` whose keys are given (a run's own, in a database that may hold more)."""
     from testbed.reporting import plots
 
-    keys = {j.key for j in jobs}
     rows = [r for r in db.rows() if r["key"] in keys]
     by_planner: dict[str, list[dict]] = defaultdict(list)
     by_world: dict[str, list[dict]] = defaultdict(list)

@@ -43,7 +43,7 @@ def _database(folder: Path) -> Path:
 
 
 def _rows(folder: Path) -> list[dict[str, Any]]:
-    from testbed.experiments.store import ResultsDB
+    from testbed.results.store import ResultsDB
 
     with ResultsDB(_database(folder), read_only=True) as db:
         return list(db.rows())
@@ -56,7 +56,7 @@ def load_results(folder: str | Path) -> Any:
     rows = _rows(Path(folder))
     frame = pd.DataFrame(rows)
     if not rows:
-        from testbed.experiments.store import stored_columns
+        from testbed.results.store import stored_columns
 
         frame = pd.DataFrame(columns=stored_columns())
     return frame

@@ -24,8 +24,9 @@ import numpy as np
 from testbed.errors import TestbedError
 from testbed.evaluation.metrics import METRICS
 from testbed.evaluation.result import IDENTITY_FIELDS
-from testbed.experiments.jobs import VERSIONED
 
+# Libraries whose versions every stored result records: (column prefix, distribution name).
+VERSIONED = (("pybullet", "pybullet"), ("ompl", "ompl"), ("numpy", "numpy"), ("opencv", "opencv-python-headless"))
 SCHEMA_VERSION = 1  # raised only for a change that adding columns cannot express
 _JSON_COLUMNS = ("params", "planner_stats")
 _ARRAY_COLUMNS = ("trajectory", "global_path")

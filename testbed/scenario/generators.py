@@ -27,8 +27,8 @@ import numpy as np
 from planners.geometry import GrownShape, Rectangle
 from planners.params import ParamError, params_dict, parse_params
 from planners.registry import Registry
+from planners.shortest import ShortestPath, shortest_path
 from testbed.errors import UsageError
-from testbed.evaluation.shortest_path import ShortestPath, shortest_path
 from testbed.scenario.obstacles import DEFAULT_OBSTACLE_HEIGHT_M
 from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import check_placement, grown_shapes
