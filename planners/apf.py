@@ -74,7 +74,7 @@ class FieldPlanner(Planner):
         super().reset(task)
         self._sides = None
         self._previous_points = None
-        self._safety = SafetyLayer(task.robot) if self.params.safety == "on" else None
+        self._safety = SafetyLayer(task.robot, period_s=task.control_period_s) if self.params.safety == "on" else None
         self._last_field = None
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:

@@ -7,6 +7,8 @@ closed form (constant v and w), so there is no integration error to tune.
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 from planners.base import RobotLimits
@@ -59,9 +61,24 @@ def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.n
     return points[np.einsum("ij,ij->i", offset, offset) <= radius_m * radius_m]
 
 
-def rim_limited(linear_m_s: float, angular_rad_s: float, limits: RobotLimits) -> float:
-    """The linear speed the base will actually give with this turn rate (a wheel's rim speed is capped)."""
+@overload
+def rim_limited(linear_m_s: float, angular_rad_s: float, limits: RobotLimits) -> float: ...
+@overload
+def rim_limited(linear_m_s: np.ndarray, angular_rad_s: np.ndarray, limits: RobotLimits) -> np.ndarray: ...
+
+
+def rim_limited(linear_m_s, angular_rad_s, limits):
+    """The linear speed the base will actually give with this turn rate (a wheel's rim speed is capped to the
+    top speed): for one command, or elementwise for arrays of them."""
     if limits.track_width_m <= 0:
         return linear_m_s
-    room = max(0.0, limits.max_speed_m_s - abs(angular_rad_s) * limits.track_width_m / 2)
-    return float(np.clip(linear_m_s, -room, room))
+    room = np.maximum(0.0, limits.max_speed_m_s - np.abs(angular_rad_s) * limits.track_width_m / 2)
+    limited = np.clip(linear_m_s, -room, room)
+    return float(limited) if np.ndim(limited) == 0 else limited
+
+
+def turn_in_place_poses(pose: tuple[float, float, float], sense: float, sweep_rad: float, count: int) -> np.ndarray:
+    """(count - 1, 3): the base turning in place from `pose` through `sweep_rad` the way `sense` (+1 left, -1
+    right) says, at `count` evenly spaced headings, the start left out (it is where the robot stands)."""
+    angles = pose[2] + sense * np.linspace(0.0, sweep_rad, count)[1:]
+    return np.column_stack([np.full(len(angles), pose[0]), np.full(len(angles), pose[1]), angles])

@@ -44,6 +44,7 @@ class Task:
     robot: RobotLimits
     seed: int
     known_obstacles: tuple[Shape, ...] | None = None  # given only to planners that use a map
+    control_period_s: float = 0.05  # the time between two act() calls: how long a command holds (20 Hz here)
 
 
 LOCAL_RADIUS_M = 6.0

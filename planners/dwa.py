@@ -24,8 +24,9 @@ Objective (lower is better; every term in metres of navigation-function cost; th
       + turn_weight  (0.05) * |w| / w_max                                  a small bias against weaving
 
 - N is the navigation function (move_base's global planner): a Dijkstra cost-to-goal (8-connected, metres
-  times a cell cost) on an occupancy grid (nav_cell_m) of every estimated surface point seen so far (the
-  planner keeps its own copy: the observation holds only the points within 6 m). Occupied cells and cells
+  times a cell cost) on a costmap (`planners.costmap.Costmap`, nav_cell_m) of every estimated surface point
+  seen so far (the planner keeps its own copy: the observation holds only the points within 6 m). Occupied
+  cells and cells
   whose centre lies closer to an occupied cell than the inscribed radius + margin_m (less half a cell's
   diagonal: a point may lie anywhere in its cell, and a gap the robot fits must stay open) are lethal;
   unknown cells are free; a cell's cost rises from 1 to 1 + near_weight as its clearance falls from
@@ -54,16 +55,11 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from planners import arcs
 from planners.base import Command, Observation, Planner, PlannerEntry, RobotLimits, Task, wrap_angle
-
-CONTROL_DT_S = 0.05  # the testbed's control period (20 Hz): one step of the dynamic window
-MAX_GRID_CELLS = 120_000  # the navigation grid's cell size grows past nav_cell_m to stay within this
+from planners.costmap import Costmap
 
 
 @dataclass(frozen=True)
@@ -76,7 +72,6 @@ class DwaParams:
     pose_spacing_rad: float = 0.25  # ... and this much turn apart
     max_speed_m_s: float = 1.0  # > 0: a top speed below the robot's (0: the robot's own)
     reverse_m_s: float = 0.2  # the window may go this fast backwards (0: forward only)
-    control_dt_s: float = CONTROL_DT_S  # the period the window is reached in
     # --- admissibility
     margin_m: float = 0.03  # footprint clearance below this is a collision ...
     speed_margin_s: float = 0.05  # ... plus this times |v| (tracking error grows with speed)
@@ -109,7 +104,7 @@ class DwaParams:
             raise ValueError("v_samples must be at least 2 and w_samples at least 3")
         if self.replan_steps < 1:
             raise ValueError("replan_steps must be at least 1")
-        for name in ("horizon_s", "pose_spacing_m", "pose_spacing_rad", "control_dt_s", "clear_ref_m",
+        for name in ("horizon_s", "pose_spacing_m", "pose_spacing_rad", "clear_ref_m",
                      "nav_cell_m", "inflation_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
@@ -159,14 +154,6 @@ def sample_window(window: tuple[float, float, float, float], v_samples: int,
         ws = np.unique(np.append(ws, 0.0))
     v, w = np.meshgrid(vs, ws, indexing="ij")
     return v.ravel(), w.ravel()
-
-
-def rim_limit(v: np.ndarray, w: np.ndarray, limits: RobotLimits) -> np.ndarray:
-    """`arcs.rim_limited`, vectorised: the linear speed the base gives with each turn rate."""
-    if limits.track_width_m <= 0:
-        return v
-    room = np.maximum(0.0, limits.max_speed_m_s - np.abs(w) * limits.track_width_m / 2)
-    return np.clip(v, -room, room)
 
 
 # --- footprint clearance, fast ----------------------------------------------------------------------
@@ -245,156 +232,6 @@ def bounds_clearance(poses: np.ndarray, bounds: tuple[float, float, float, float
     return np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y)) - radius_m
 
 
-# --- the navigation function ------------------------------------------------------------------------
-
-
-class NavGrid:
-    """A coarse occupancy grid of the estimated surface points and a Dijkstra cost-to-goal on it.
-
-    Cell (i, j) covers [x0 + i res, x0 + (i+1) res) x [y0 + j res, ...). Costs are read with bilinear
-    interpolation between cell centres; outside the grid, the nearest edge value plus `outside_cost`
-    per metre outside.
-    """
-
-    def __init__(self, bounds: tuple[float, float, float, float], cell_m: float, inscribed_m: float,
-                 inflation_m: float, near_weight: float, outside_cost: float, margin_m: float = 0.0) -> None:
-        xmin, ymin, xmax, ymax = bounds
-        area = max(xmax - xmin, 1e-6) * max(ymax - ymin, 1e-6)
-        self.res = max(cell_m, math.sqrt(area / MAX_GRID_CELLS))
-        self.origin = np.array([xmin, ymin], dtype=float)
-        self.shape = (max(1, math.ceil((xmax - xmin) / self.res)), max(1, math.ceil((ymax - ymin) / self.res)))
-        self.occupied = np.zeros(self.shape, dtype=bool)
-        self.inscribed_m = inscribed_m
-        self.margin_m = margin_m
-        self.inflation_m = max(inflation_m, inscribed_m + 1e-6)
-        self.near_weight = near_weight
-        self.outside_cost = outside_cost
-        self.cost = np.zeros(self.shape)  # the navigation function, filled everywhere (see compute)
-        self.reachable = np.zeros(self.shape, dtype=bool)
-        self.blocked = np.zeros(self.shape, dtype=bool)  # cells closed by the planner (a gap it failed to pass)
-        self.clearance = np.full(self.shape, np.inf)  # each cell centre's distance to the nearest occupied cell
-        self.predecessors = np.full(self.shape[0] * self.shape[1], -9999)
-        self.changed = True
-
-    def cell_of(self, xy: np.ndarray) -> np.ndarray:
-        return np.floor((np.asarray(xy, dtype=float) - self.origin) / self.res).astype(int)
-
-    def centre_of(self, cells: np.ndarray) -> np.ndarray:
-        return self.origin + (np.asarray(cells, dtype=float) + 0.5) * self.res
-
-    def add_points(self, points: np.ndarray) -> int:
-        """Mark the cells holding these points occupied; how many cells were newly marked."""
-        points = np.asarray(points, dtype=float).reshape(-1, 2)
-        if len(points) == 0:
-            return 0
-        cells = self.cell_of(points)
-        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] < self.shape[1])
-        cells = cells[inside]
-        fresh = ~self.occupied[cells[:, 0], cells[:, 1]]
-        count = int(np.count_nonzero(fresh))
-        if count:
-            self.occupied[cells[fresh, 0], cells[fresh, 1]] = True
-            self.changed = True
-        return count
-
-    def cell_costs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lethal, cost): cells the robot's centre cannot be in, and the cost of crossing each cell."""
-        clearance = ndimage.distance_transform_edt(~self.occupied) * self.res if self.occupied.any() else \
-            np.full(self.shape, np.inf)
-        # A point may lie anywhere in its cell: half a diagonal of slack keeps a gap the robot fits open.
-        self.clearance = clearance
-        lethal = clearance < self.inscribed_m + self.margin_m - self.res * math.sqrt(0.5)
-        lethal |= self.blocked | self.occupied
-        depth = np.clip((self.inflation_m - clearance) / (self.inflation_m - self.inscribed_m), 0.0, 1.0)
-        return lethal, 1.0 + self.near_weight * depth**2
-
-    def compute(self, goal_m: np.ndarray) -> None:
-        """Dijkstra from the goal's cell over the non-lethal cells; lethal and unreachable cells take the
-        nearest reachable cell's value plus outside_cost per metre."""
-        lethal, cost = self.cell_costs()
-        nx, ny = self.shape
-        goal = np.clip(self.cell_of(goal_m), 0, [nx - 1, ny - 1])
-        lethal[goal[0], goal[1]] = False
-        index = np.arange(nx * ny).reshape(nx, ny)
-        rows, cols, weights = [], [], []
-        for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
-            a = (slice(0, nx - di), slice(max(0, -dj), ny - max(0, dj)))
-            b = (slice(di, nx), slice(max(0, dj), ny + min(0, dj)))
-            ok = ~lethal[a] & ~lethal[b]
-            step = self.res * math.hypot(di, dj)
-            rows.append(index[a][ok])
-            cols.append(index[b][ok])
-            weights.append(step * 0.5 * (cost[a][ok] + cost[b][ok]))
-        graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(nx * ny, nx * ny)).tocsr()
-        distance, predecessors = dijkstra(graph, directed=False, indices=int(index[goal[0], goal[1]]),
-                                          return_predecessors=True)
-        distance = distance.reshape(nx, ny)
-        reachable = np.isfinite(distance) & ~lethal
-        if reachable.any():
-            gap, (ii, jj) = ndimage.distance_transform_edt(~reachable, return_indices=True)
-            filled = distance[ii, jj] + self.outside_cost * gap * self.res
-        else:
-            filled = np.zeros(self.shape)
-        self.cost = filled
-        self.reachable = reachable
-        self.predecessors = predecessors
-        self.changed = False
-
-    def value(self, xy: np.ndarray) -> np.ndarray:
-        """The navigation function at points (..., 2), bilinear between cell centres."""
-        xy = np.asarray(xy, dtype=float)
-        nx, ny = self.shape
-        g = (xy - self.origin) / self.res - 0.5
-        gx = np.clip(g[..., 0], 0.0, nx - 1.0)
-        gy = np.clip(g[..., 1], 0.0, ny - 1.0)
-        outside = np.hypot(g[..., 0] - gx, g[..., 1] - gy) * self.res
-        i0 = np.minimum(np.floor(gx).astype(int), max(nx - 2, 0))
-        j0 = np.minimum(np.floor(gy).astype(int), max(ny - 2, 0))
-        i1, j1 = np.minimum(i0 + 1, nx - 1), np.minimum(j0 + 1, ny - 1)
-        fx, fy = gx - i0, gy - j0
-        c = self.cost
-        top = c[i0, j0] * (1 - fx) + c[i1, j0] * fx
-        bottom = c[i0, j1] * (1 - fx) + c[i1, j1] * fx
-        return top * (1 - fy) + bottom * fy + self.outside_cost * outside
-
-    def block_narrowest(self, path: np.ndarray, radius_m: float) -> np.ndarray | None:
-        """Close the narrowest place of `path` (cell centres): the cells within radius_m of it. Where, or None."""
-        if len(path) == 0:
-            return None
-        cells = np.clip(self.cell_of(path), 0, [self.shape[0] - 1, self.shape[1] - 1])
-        narrowest = path[int(np.argmin(self.clearance[cells[:, 0], cells[:, 1]]))]
-        span = int(math.ceil(radius_m / self.res))
-        centre = self.cell_of(narrowest)
-        ii, jj = np.meshgrid(np.arange(centre[0] - span, centre[0] + span + 1),
-                             np.arange(centre[1] - span, centre[1] + span + 1), indexing="ij")
-        keep = ((ii >= 0) & (jj >= 0) & (ii < self.shape[0]) & (jj < self.shape[1])
-                & (np.hypot(ii - centre[0], jj - centre[1]) * self.res <= radius_m))
-        self.blocked[ii[keep], jj[keep]] = True
-        self.changed = True
-        return narrowest
-
-    def path_from(self, xy: np.ndarray, max_cells: int = 5000) -> np.ndarray:
-        """The Dijkstra path from the cell holding xy to the goal, as cell centres (K, 2); empty if none."""
-        nx, ny = self.shape
-        cell = np.clip(self.cell_of(xy), 0, [nx - 1, ny - 1])
-        if not self.reachable[cell[0], cell[1]]:  # the robot's centre in a lethal cell: the best one nearby
-            lo, hi = np.maximum(cell - 3, 0), np.minimum(cell + 4, [nx, ny])
-            near = np.where(self.reachable[lo[0]:hi[0], lo[1]:hi[1]], self.cost[lo[0]:hi[0], lo[1]:hi[1]], np.inf)
-            if not np.isfinite(near).any():
-                return np.zeros((0, 2))
-            cell = lo + np.array(np.unravel_index(int(np.argmin(near)), near.shape))
-        node = int(cell[0] * ny + cell[1])
-        nodes = [node]
-        while len(nodes) < max_cells:
-            node = int(self.predecessors[node])
-            if node < 0:
-                break
-            nodes.append(node)
-        cells = np.column_stack([np.array(nodes) // ny, np.array(nodes) % ny])
-        return self.centre_of(cells)
-
-
 # --- the planner ------------------------------------------------------------------------------------
 
 
@@ -405,7 +242,7 @@ class Dwa(Planner):
 
     def __init__(self, params: DwaParams) -> None:
         super().__init__(params)
-        self.grid: NavGrid | None = None
+        self.grid: Costmap | None = None
         self.limits: RobotLimits | None = None
         self._clear_state()
 
@@ -428,7 +265,7 @@ class Dwa(Planner):
         if p.max_speed_m_s > 0:
             limits = replace(limits, max_speed_m_s=min(p.max_speed_m_s, limits.max_speed_m_s))
         self.limits = limits
-        self.grid = NavGrid(task.bounds, p.nav_cell_m, limits.inscribed_radius_m, p.inflation_m,
+        self.grid = Costmap(task.bounds, p.nav_cell_m, limits.inscribed_radius_m, p.inflation_m,
                             p.near_weight, p.outside_cost, p.margin_m)
         self._clear_state()
 
@@ -478,9 +315,9 @@ class Dwa(Planner):
         """Every sampled (v, w) of the window with its admissibility and cost (lower is better)."""
         assert self.grid is not None and self.task is not None and self.limits is not None, "reset() first"
         p, limits = self.params, self.limits
-        window = dynamic_window(self._last, limits, p.control_dt_s, p.reverse_m_s)
+        window = dynamic_window(self._last, limits, self.task.control_period_s, p.reverse_m_s)
         v, w = sample_window(window, p.v_samples, p.w_samples)
-        v = rim_limit(v, w, limits)
+        v = arcs.rim_limited(v, w, limits)
         pose = np.array([obs.position_m[0], obs.position_m[1], obs.yaw_rad], dtype=float)
         start = pose
         if p.latency_s > 0:  # where the robot gets before a new command takes hold
@@ -523,18 +360,17 @@ class Dwa(Planner):
 
     def _recovery(self, obs: Observation, scored: dict[str, Any]) -> tuple[float, float, str]:
         """No admissible arc: turn in place toward the navigation function's descent if that keeps clear."""
-        assert self.limits is not None
-        p, limits = self.params, self.limits
+        assert self.limits is not None and self.task is not None
+        p, limits, dt = self.params, self.limits, self.task.control_period_s
         v0, w0 = self._last
-        dv, dw = limits.max_accel_m_s2 * p.control_dt_s, limits.max_yaw_accel_rad_s2 * p.control_dt_s
+        dv, dw = limits.max_accel_m_s2 * dt, limits.max_yaw_accel_rad_s2 * dt
         v_cmd = max(0.0, v0 - dv) if v0 >= 0 else min(0.0, v0 + dv)
         target = self.descent_heading(obs.position_m)
         if target is not None:
             error = wrap_angle(target - obs.yaw_rad)
             sense = 1.0 if error >= 0 else -1.0
-            angles = obs.yaw_rad + sense * np.linspace(0.0, min(abs(error), math.pi / 2) + 0.05, 12)[1:]
-            spin = np.column_stack([np.full_like(angles, obs.position_m[0]),
-                                    np.full_like(angles, obs.position_m[1]), angles])
+            pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
+            spin = arcs.turn_in_place_poses(pose, sense, min(abs(error), math.pi / 2) + 0.05, 12)
             here = float(scored["here_clearance"])
             clear = scored["index"].clearance(spin)
             if abs(error) > 0.05 and bool(np.all(clear >= min(p.margin_m, standing_floor(here, p)))):

@@ -35,11 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.arcs import footprint_clearance, near_points, rim_limited, rollout
+from planners.arcs import footprint_clearance, near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Observation, RobotLimits, wrap_angle
 
 SAFETY_MODES = ("on", "off")
-CONTROL_PERIOD_S = 0.05  # the reaction delay allowed for (the testbed's control rate is 20 Hz)
 
 
 @dataclass(frozen=True)
@@ -53,6 +52,9 @@ class SafetyParams:
     reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
     recover_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance over its horizon
     inside_floor_m: float = 0.02  # ... and come no closer than this on the way
+    braking_speed_m_s: float = 0.15  # measured faster than this, a blocked robot brakes before it turns or backs
+    creep_m_s: float = 0.02  # a forward speed at most this counts as not advancing
+    escape_turn_rate_rad_s: float = 1.5  # the turn rate of a turn in place the layer chooses (within the robot's)
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.slow_clearance_m <= self.margin_m:
@@ -66,9 +68,10 @@ class SafetyParams:
 class SafetyLayer:
     """Filters a planner's commands; one per episode (it keeps the last pose to measure speed)."""
 
-    def __init__(self, limits: RobotLimits, params: SafetyParams = SafetyParams()) -> None:
+    def __init__(self, limits: RobotLimits, params: SafetyParams = SafetyParams(), period_s: float = 0.05) -> None:
         self.limits = limits
         self.params = params
+        self.period_s = period_s  # the control period: the reaction delay a stop must allow for (Task's)
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
 
     def measured_speed_m_s(self, obs: Observation) -> float:
@@ -107,20 +110,20 @@ class SafetyLayer:
         if len(points) == 0:
             return _with(command, v, w, state, clearance, speed)
         if clearance < p.margin_m:
-            if speed > 0.15:
+            if speed > p.braking_speed_m_s:
                 return _with(command, 0.0, 0.0, "braking", clearance, speed)
             return self._recover(obs, command, pose, points, v, w, clearance, speed)
         if v > 1e-6:
             # Checked at the larger of the commanded and the measured speed: the base takes a moment to slow.
             free_m = self._free_distance(pose, moving, w * moving / v, points, p.margin_m)
-            stop_v = math.sqrt(2.0 * limits.max_accel_m_s2 * max(free_m - moving * CONTROL_PERIOD_S, 0.0))
+            stop_v = math.sqrt(2.0 * limits.max_accel_m_s2 * max(free_m - moving * self.period_s, 0.0))
             if stop_v < v:
                 w *= stop_v / v
                 v = stop_v
                 state = "slowed"
-            if v > 0.02 and stop_v >= 0.02:
+            if v > p.creep_m_s and stop_v >= p.creep_m_s:
                 return _with(command, v, w, state, clearance, speed)
-        if speed > 0.15:
+        if speed > p.braking_speed_m_s:
             return _with(command, 0.0, 0.0, "braking", clearance, speed)
         return self._blocked(obs, command, pose, points, clearance, speed)
 
@@ -135,8 +138,7 @@ class SafetyLayer:
         return abs(v) * (times[blocked[0] - 1] if blocked[0] > 0 else 0.0)
 
     def _turn_poses(self, pose: tuple[float, float, float], sense: float) -> np.ndarray:
-        angles = pose[2] + sense * np.linspace(0.0, self.params.turn_check_rad, 8)[1:]
-        return np.column_stack([np.full(len(angles), pose[0]), np.full(len(angles), pose[1]), angles])
+        return turn_in_place_poses(pose, sense, self.params.turn_check_rad, 8)
 
     def _turn_free(self, pose: tuple[float, float, float], sense: float, points: np.ndarray, floor: float) -> bool:
         return bool(np.all(footprint_clearance(self._turn_poses(pose, sense), points, self.limits) >= floor))
@@ -152,7 +154,7 @@ class SafetyLayer:
             return bool(np.all(along >= lowest) and along[-1] >= need)
 
         times = np.linspace(0.0, p.horizon_s, p.samples + 1)[1:]
-        if v > 0.02 and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
+        if v > p.creep_m_s and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
             return _with(command, v, w, "recovering", clearance, speed)
         return self._escape(obs, command, clearance, speed,
                             turn_ok=lambda sense: gains(self._turn_poses(pose, sense)),
@@ -161,7 +163,7 @@ class SafetyLayer:
     def _blocked(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
                  clearance: float, speed: float) -> Command:
         p, raw_w = self.params, command.angular_rad_s
-        if command.linear_m_s <= 0.02 and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
+        if command.linear_m_s <= p.creep_m_s and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
                                                                                 points, p.margin_m):
             return _with(command, 0.0, raw_w, "clear", clearance, speed)  # the method itself turns in place
         return self._escape(
@@ -175,7 +177,7 @@ class SafetyLayer:
         """Turn in place the way the method wants; else back up for room (turning the other way would only be
         undone by the method at the next step); else turn the other way; else stop. Each if `*_ok` allows it."""
         sense = _wanted_sense(obs, command)
-        turn_rate = min(self.limits.max_yaw_rate_rad_s, 1.5)
+        turn_rate = min(self.limits.max_yaw_rate_rad_s, self.params.escape_turn_rate_rad_s)
         if turn_ok(sense):
             return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
         if back_ok():

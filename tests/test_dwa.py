@@ -9,16 +9,17 @@ import pytest
 
 from planners import arcs
 from planners.base import Observation, RobotLimits, Task
-from planners.dwa import Dwa, DwaParams, NavGrid, PointIndex, dynamic_window, sample_window, standing_floor
+from planners.dwa import Dwa, DwaParams, PointIndex, dynamic_window, sample_window, standing_floor
 
 # The compact robot's limits (testbed.scenario.robots), written out so the test needs no testbed.
 COMPACT = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, max_yaw_accel_rad_s2=8.0,
                       track_width_m=0.39)
 
 
-def _planner(goal=(10.0, 0.0), bounds=(-2.0, -4.0, 12.0, 4.0), **params) -> Dwa:
+def _planner(goal=(10.0, 0.0), bounds=(-2.0, -4.0, 12.0, 4.0), period_s=0.05, **params) -> Dwa:
     planner = Dwa(DwaParams(**params))
-    planner.reset(Task(start_m=(0.0, 0.0), goal_m=goal, bounds=bounds, goal_tolerance_m=0.3, robot=COMPACT, seed=0))
+    planner.reset(Task(start_m=(0.0, 0.0), goal_m=goal, bounds=bounds, goal_tolerance_m=0.3, robot=COMPACT, seed=0,
+                       control_period_s=period_s))
     return planner
 
 
@@ -54,6 +55,15 @@ def test_the_window_is_what_one_period_of_acceleration_reaches():
     # At the limits the window is cut: from top speed it only keeps or slows; from rest it may reverse a little.
     assert dynamic_window((2.0, 3.0), COMPACT, 0.05) == pytest.approx((1.85, 2.0, 2.6, 3.0))
     assert dynamic_window((0.0, 0.0), COMPACT, 0.05, reverse_m_s=0.2)[:2] == pytest.approx((-0.15, 0.15))
+
+
+def test_the_window_spans_the_tasks_control_period():
+    """The period comes from the task: at 10 Hz one step reaches twice as far as at 20 Hz (from rest, in the
+    open: v up to 3 m/s^2 x 0.1 s = 0.3 m/s, against 0.15)."""
+    for period_s, reach in ((0.05, 0.15), (0.1, 0.3)):
+        planner = _planner(period_s=period_s)
+        scored = planner.evaluate(_obs((0.0, 0.0, 0.0), np.zeros((0, 2))))
+        assert scored["window"][1] == pytest.approx(reach)
 
 
 def test_every_command_the_planner_gives_is_within_the_window_of_the_last():
@@ -110,22 +120,6 @@ def test_in_open_space_it_accelerates_to_top_speed_toward_the_goal():
     assert abs(poses[-1][1]) < 0.01 and abs(poses[-1][2]) < 0.01 and poses[-1][0] == pytest.approx(0.4575, abs=1e-3)
 
 
-def test_the_navigation_function_goes_round_an_l_shaped_wall():
-    # 1 m cells on [0, 5]^2, the goal in cell (0, 0), walls in cells (2, 0)-(2, 3) and (3, 3), unit cell cost.
-    # From cell (4, 0) the cheapest 8-connected way climbs (4,1) (4,2) (4,3), steps diagonally to (3,4),
-    # across to (2,4), then diagonally to (1,3) and (0,2) and down (0,1) (0,0): 4 + 1 + sqrt2 ... = 6 + 3 sqrt2.
-    grid = NavGrid((0.0, 0.0, 5.0, 5.0), 1.0, inscribed_m=0.1, inflation_m=0.2, near_weight=0.0, outside_cost=3.0)
-    grid.add_points(np.array([[2.5, 0.5], [2.5, 1.5], [2.5, 2.5], [2.5, 3.5], [3.5, 3.5]]))
-    grid.compute(np.array([0.5, 0.5]))
-    assert grid.value(np.array([4.5, 0.5])) == pytest.approx(6 + 3 * math.sqrt(2))
-    assert grid.value(np.array([0.5, 0.5])) == pytest.approx(0.0)
-    assert grid.value(np.array([1.5, 0.5])) == pytest.approx(1.0)
-    assert grid.value(np.array([2.5, 4.5])) == pytest.approx(2 + 2 * math.sqrt(2))
-    path = grid.path_from(np.array([4.5, 0.5]))
-    assert path[0] == pytest.approx([4.5, 0.5]) and path[-1] == pytest.approx([0.5, 0.5])
-    assert [2.5, 4.5] in path.tolist()
-
-
 def test_it_does_not_drive_into_a_dead_end():
     # A U open toward the robot, closed toward the goal: the navigation function leads round it.
     u = np.vstack([_line((1.0, -0.8), (2.5, -0.8)), _line((2.5, -0.8), (2.5, 0.8)), _line((2.5, 0.8), (1.0, 0.8))])
@@ -154,3 +148,20 @@ def test_the_fast_clearance_is_exact_beside_a_wall():
     fast = PointIndex(wall, COMPACT, cap_m=0.5).clearance(poses)
     exact = np.minimum(arcs.footprint_clearance(poses, wall, COMPACT), 0.5)
     assert fast == pytest.approx(exact, abs=1e-9)
+
+
+def test_the_rim_speed_limit_is_one_function_for_one_command_and_for_many():
+    """|v| + |w| track/2 <= top speed, by hand: at w = 3 rad/s the compact base has 2 - 3 x 0.195 = 1.415 m/s."""
+    assert arcs.rim_limited(2.0, 3.0, COMPACT) == pytest.approx(1.415)
+    assert arcs.rim_limited(-2.0, -3.0, COMPACT) == pytest.approx(-1.415)
+    assert arcs.rim_limited(1.0, 3.0, COMPACT) == 1.0
+    rng = np.random.default_rng(20)
+    v, w = rng.uniform(-2.5, 2.5, 500), rng.uniform(-12, 12, 500)
+    many = arcs.rim_limited(v, w, COMPACT)
+    assert isinstance(many, np.ndarray)
+    assert [float(x) for x in many] == [arcs.rim_limited(float(a), float(b), COMPACT) for a, b in zip(v, w)]
+
+
+def test_turn_in_place_poses_by_hand():
+    poses = arcs.turn_in_place_poses((1.0, 2.0, 0.5), -1.0, 0.6, 4)
+    assert np.allclose(poses, [[1.0, 2.0, 0.3], [1.0, 2.0, 0.1], [1.0, 2.0, -0.1]], atol=1e-12)

@@ -69,6 +69,7 @@ class Env(Protocol):
     stuck_window_s: float  # the no-progress rule's window and distance, in this model's terms
     stuck_progress_m: float
     goal_radius_m: float  # the goal is reached within this distance of it
+    control_period_s: float  # the time one step takes: how long a planner's command holds
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]: ...
     def step(self, command: Command) -> Transition: ...
@@ -103,6 +104,7 @@ class PhysicsEnv(_Recording):
         self.stop_on_collision = stop_on_collision
         self.goal_radius_m = world.goal_tolerance
         self.substeps = int(round(CONTROL_DT_S / PHYSICS_DT_S))
+        self.control_period_s = CONTROL_DT_S
         self.sim: Simulation | None = None
         self._shapes = world_shapes(world)
         circles = _isolated_circles(self._shapes)
@@ -245,6 +247,7 @@ class PointMassEnv(_Recording):
         self.goal_radius_m = max(step_m, world.goal_tolerance)  # the paper's particle stops within one step
         self.nominal_speed_m_s = robot.max_speed_m_s
         self.dt_s = step_m / self.nominal_speed_m_s
+        self.control_period_s = self.dt_s
         self.stuck_window_s = stuck_window_steps * self.dt_s
         self.stuck_progress_m = step_m
         self.shapes = world_shapes(world)

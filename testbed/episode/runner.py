@@ -98,16 +98,16 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     check_model(model)
     check_seed(seed)
     check_placement(world, spec.footprint_radius_m, spec.name)
+    inner = make_env(world, spec, model)
     task = Task(
         start_m=world.start, goal_m=world.goal, bounds=world.bounds, goal_tolerance_m=world.goal_tolerance,
         robot=spec.limits(), seed=seed,
-        known_obstacles=world_shapes(world) if entry.uses_map else None,
+        known_obstacles=world_shapes(world) if entry.uses_map else None, control_period_s=inner.control_period_s,
     )
     controller = entry.build(planner_params)
     step_ms: list[float] = []
     outcome, message = "error", ""
     planning_time_s = 0.0
-    inner = make_env(world, spec, model)
     env = WallTimeLimit(StuckLimit(inner), max_wall_time_s, started)
 
     try:
