@@ -148,195 +148,101 @@ TURN_RULES = ("always", "opposing")
 
 def tangential_rep1(terms: FieldTerms, *, turn_when: str, tie_rule: str, previous_sides: np.ndarray | None,
                     hysteresis: float, safety_distance_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """F_rep1 turned tangent to each obstacle's circle of influence, same magnitude.
+    """F_rep1 turned tangent to each obstacle's circle of influence, same magnitude (see `_turn`).
 
-    Of the two tangents +-rot90(n_i) the one with t . F_att >= 0 is taken (at most 90 deg
-    from attraction). Ties (t . F_att = 0: robot, obstacle and goal collinear) follow
-    `tie_rule`: a fixed sense ('ccw'/'cw', the paper's Fig. 4), or 'hysteresis', which keeps
-    each obstacle's previous side until it opposes attraction by more than `hysteresis`
-    (as a fraction of |t||F_att|). `turn_when='opposing'` turns only obstacles whose radial
-    F_rep1 makes more than 90 deg with F_att. Inside `safety_distance_m` of the grown
-    obstacle a radial part is mixed back in, growing to equal weight at contact.
+    `previous_sides` (N,): each obstacle's side at the last step, for tie_rule 'hysteresis' (or None).
     Returns the new F_rep1 (N, 2) and the side taken per obstacle (+1 ccw, -1 cw, 0 radial).
     """
-    if turn_when not in TURN_RULES:
-        raise ValueError(f"turn_when must be one of {TURN_RULES}, got {turn_when!r}")
-    if tie_rule not in TIE_RULES:
-        raise ValueError(f"tie_rule must be one of {TIE_RULES}, got {tie_rule!r}")
-    rep1, normals, f_att = terms.rep1, terms.normals, terms.attraction
-    count = len(normals)
-    r1x, r1y = rep1[:, 0], rep1[:, 1]
-    magnitude = np.sqrt(r1x * r1x + r1y * r1y)  # as np.linalg.norm(rep1, axis=1)
-    ccw = np.empty((count, 2))  # rot90(normals)
-    np.negative(normals[:, 1], out=ccw[:, 0])
-    ccw[:, 1] = normals[:, 0]
-    scale = float(np.sqrt(f_att.dot(f_att)))  # as np.linalg.norm
-    dot = ccw @ f_att / scale if scale > 0 else np.zeros(count)  # cos of the angle with ccw
-    # The tangent within 90 deg of attraction; a tie (|dot| < 1e-9) takes ccw, or cw under tie_rule 'cw'.
-    side = np.where(dot >= 1e-9, 1.0, -1.0) if tie_rule == "cw" else np.where(dot > -1e-9, 1.0, -1.0)
-    if tie_rule == "hysteresis" and previous_sides is not None and len(previous_sides) == count:
-        prev = np.asarray(previous_sides)
-        side = np.where((prev != 0) & (prev * dot >= -hysteresis), prev, side)
-    turn = terms.active
-    if turn_when == "opposing":
-        turn = turn & (normals @ f_att < 0)
-    if safety_distance_m > 0:
-        direction = side[:, None] * ccw
-        w = np.clip((safety_distance_m - terms.rho) / safety_distance_m, 0.0, 1.0)[:, None]
-        mixed = direction + w * normals
-        direction = mixed / np.linalg.norm(mixed, axis=1, keepdims=True)
-        turned = magnitude[:, None] * direction
-    else:  # |F_rep1| side rot90(n): side is +-1, so the products round as |F_rep1| (side rot90(n))
-        along = magnitude * side
-        turned = np.empty((count, 2))
-        np.multiply(along, ccw[:, 0], out=turned[:, 0])
-        np.multiply(along, ccw[:, 1], out=turned[:, 1])
-    if np.count_nonzero(turn) < count:
-        turned = np.where(turn[:, None], turned, rep1)
-    return turned, np.where(turn, side, 0.0)
+    _check_rules(turn_when, tie_rule)
+    previous = None if previous_sides is None else (lambda rows: previous_sides)
+    count = len(terms.rho)
+    return _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, np.arange(count), count,
+                 turn_when, tie_rule, previous, hysteresis, safety_distance_m)
 
-
-# Above this many obstacles near rho_0, tangential_force takes the array path (tangential_rep1).
-_ROW_BY_ROW_LIMIT = 48
 
 PreviousSides = Callable[[np.ndarray], "np.ndarray | None"]
 
 
 def tangential_force(terms: FieldTerms, *, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None,
                      hysteresis: float, safety_distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """tangential_rep1 and FieldTerms.total in one pass: (resultant force, turned F_rep1, sides).
+    """The paper's full field at X: (resultant force, turned F_rep1 (N, 2), sides (N,)).
 
-    `previous_sides(rows)` (tie_rule 'hysteresis') gives an (N,) array holding the previous side of
-    the obstacles at the indices `rows` (its other entries are not read), or None. Previous sides
-    are +-1 or 0, so it is asked only about turned obstacles within `hysteresis` of a tie: for the
-    others no previous side changes the side taken.
+    `previous_sides(rows)` (tie_rule 'hysteresis') gives an (N,) array holding the previous side of the
+    obstacles at the indices `rows` (its other entries are not read), or None; it is asked only about
+    turned obstacles within `hysteresis` of a tie, for no previous side changes the others.
 
-    For terms from field_terms, only the obstacles inside rho_0 are worked on, one by one, in the
-    arithmetic of field_terms, tangential_rep1 and FieldTerms.total (the sums in row order, as numpy
-    sums the rows of an (N, 2) array), so the results are ``terms.total(tangential_rep1(terms, ...)[0])``
-    to the last bit, but for the cosine with F_att, which the BLAS product there may round
-    differently: a side can differ only where that cosine is within a rounding of a tie's or the
-    hysteresis' threshold. With many obstacles that near, or other terms, it is tangential_rep1 and
-    FieldTerms.total.
+    Only obstacles inside rho_0 contribute, so for terms from `field_terms` not yet read the terms are
+    worked out for the obstacles near enough alone (by the same `_field_arrays`): the result equals
+    ``terms.total(tangential_rep1(terms, ...)[0])``.
     """
+    _check_rules(turn_when, tie_rule)
+    count, rows, near = _near_terms(terms)
+    turned_near, sides_near = _turn(near.rep1, near.normals, near.rho, near.active, near.attraction, rows, count,
+                                    turn_when, tie_rule, previous_sides, hysteresis, safety_distance_m)
+    turned, sides = np.zeros((count, 2)), np.zeros(count)
+    turned[rows], sides[rows] = turned_near, sides_near
+    return near.total(turned_near), turned, sides
+
+
+def _check_rules(turn_when: str, tie_rule: str) -> None:
     if turn_when not in TURN_RULES:
         raise ValueError(f"turn_when must be one of {TURN_RULES}, got {turn_when!r}")
     if tie_rule not in TIE_RULES:
         raise ValueError(f"tie_rule must be one of {TIE_RULES}, got {tie_rule!r}")
+
+
+def _near_terms(terms: FieldTerms) -> tuple[int, np.ndarray, FieldTerms]:
+    """(the number of obstacles, the rows that may lie inside rho_0, their terms): for terms not yet worked
+    out, only those rows are."""
     inputs = terms.__dict__.get("_inputs") if isinstance(terms, _PendingTerms) else None
-    if inputs is not None:
-        x, points, rho_0_m, robot_radius_m = inputs[0], inputs[2], inputs[5], inputs[7]
-        # Obstacles that may be inside rho_0: |X - P_i|^2 within a margin of (rho_0 + r)^2, from
-        # field_terms' X - P_i and its squared length before the square root.
-        diff = x - points
-        square = diff * diff
-        d2 = square[:, 0] + square[:, 1]
-        reach = (rho_0_m + robot_radius_m) * (1 + 1e-9) + 1e-9
-        near = (d2 <= reach * reach).nonzero()[0]
-        if len(near) <= _ROW_BY_ROW_LIMIT:
-            return _tangential_rows(inputs, near.tolist(), diff.take(near, axis=0).tolist(), d2.take(near).tolist(),
-                                    turn_when, tie_rule, previous_sides, hysteresis, safety_distance_m)
-    wanted = terms.active if turn_when == "always" else terms.active & (terms.normals @ terms.attraction < 0)
-    previous = previous_sides(wanted.nonzero()[0]) if previous_sides is not None and tie_rule == "hysteresis" else None
-    turned, sides = tangential_rep1(terms, turn_when=turn_when, tie_rule=tie_rule, previous_sides=previous,
-                                    hysteresis=hysteresis, safety_distance_m=safety_distance_m)
-    return terms.total(turned), turned, sides
-
-
-def _tangential_rows(inputs: tuple[Any, ...], near: list[int], offsets: list[list[float]], d2: list[float],
-                     turn_when: str, tie_rule: str, previous_sides: PreviousSides | None, hysteresis: float,
-                     safety_distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """tangential_force on the obstacles `near` (a superset of those inside rho_0), given X - P_i and |X - P_i|^2."""
+    if inputs is None or "rep1" in terms.__dict__:
+        return len(terms.rho), np.arange(len(terms.rho)), terms
     x, goal, points, k, eta, rho_0_m, n, robot_radius_m, min_rho_m = inputs
-    count = len(points)
-    to_goal = goal - x
-    attraction = k * to_goal
-    (tx, ty), (ax, ay) = to_goal.tolist(), attraction.tolist()
-    rho_g = math.sqrt(to_goal.dot(to_goal))  # as _field_arrays and tangential_rep1 (a BLAS dot)
-    f_scale = math.sqrt(attraction.dot(attraction))
-    scale = rho_g**n if n != 0 else 1.0
-    with_rep2 = not (n == 0 or rho_g < 1e-12)
-    ux = uy = coef = grow = 0.0
-    if with_rep2:
-        ux, uy, coef, grow = tx / rho_g, ty / rho_g, 0.5 * n * eta, rho_g ** (n - 1)
-    inv_rho_0 = 1.0 / rho_0_m
-    sqrt = math.sqrt
-    opposing, cw, hold, guard = turn_when == "opposing", tie_rule == "cw", tie_rule == "hysteresis", safety_distance_m
-    turned_array, sides_array = np.zeros((count, 2)), np.zeros(count)
-    if count == 0:
-        return np.array([(ax + 0.0) + 0.0, (ay + 0.0) + 0.0]), turned_array, sides_array
-    turned = turned_array.data.cast("B").cast("d")  # written element by element, row-major
-    sides = sides_array.data.cast("B").cast("d")
-    rows: list[int] = []
-    maybe: list[tuple[int, float, float, float, float, float]] = []  # a previous side may change these
-    s1x = s1y = s2x = s2y = 0.0
-    for row, (dx, dy), dd in zip(near, offsets, d2):
-        dist = sqrt(dd)
-        rho = dist - robot_radius_m
-        if rho < min_rho_m:
-            rho = min_rho_m
-        if not rho <= rho_0_m:
-            continue
-        if dist > 1e-12:
-            nx = dx / dist
-            ny = dy / dist
-        else:
-            nx, ny = 1.0, 0.0
-        base = 1.0 / rho - inv_rho_0
-        c1 = eta * base / (rho * rho) * scale
-        fx = c1 * nx  # F_rep1, radial
-        fy = c1 * ny
-        if with_rep2:
-            c2 = coef * (base * base) * grow
-            s2x += c2 * ux
-            s2y += c2 * uy
-        if not opposing or nx * ax + ny * ay < 0:  # turned
-            magnitude = sqrt(fx * fx + fy * fy)
-            dot = (-ny * ax + nx * ay) / f_scale if f_scale > 0 else 0.0  # cos of the angle with ccw
-            if cw:
-                side = 1.0 if dot >= 1e-9 else -1.0
-            else:
-                side = 1.0 if dot > -1e-9 else -1.0
-            if hold and side * dot <= hysteresis:
-                maybe.append((row, rho, nx, ny, magnitude, dot))
-            if guard > 0:
-                fx, fy = _guarded(side, rho, nx, ny, magnitude, guard)
-            else:
-                fx = magnitude * (side * -ny)
-                fy = magnitude * (side * nx)
-            sides[row] = side
-        at = row + row
-        turned[at] = fx
-        turned[at + 1] = fy
-        rows.append(row)
-        s1x += fx
-        s1y += fy
-    if maybe and previous_sides is not None:
-        previous = previous_sides(np.array([m[0] for m in maybe]))
-        if previous is not None and len(previous) == count:
-            changed = False
-            for row, rho, nx, ny, magnitude, dot in maybe:
-                p = float(previous[row])
-                if p != 0 and p * dot >= -hysteresis and p != sides[row]:
-                    if guard > 0:
-                        fx, fy = _guarded(p, rho, nx, ny, magnitude, guard)
-                    else:
-                        fx, fy = magnitude * (p * -ny), magnitude * (p * nx)
-                    turned[row + row], turned[row + row + 1] = fx, fy
-                    sides[row] = p
-                    changed = True
-            if changed:  # the sum again, in row order
-                s1x = s1y = 0.0
-                for row in rows:
-                    s1x += turned[row + row]
-                    s1y += turned[row + row + 1]
-    return np.array([(ax + s1x) + s2x, (ay + s1y) + s2y]), turned_array, sides_array
+    offset = x - points
+    square = offset * offset
+    reach = (rho_0_m + robot_radius_m) * (1 + 1e-9) + 1e-9  # a margin over |X - P_i| <= rho_0 + r
+    rows = np.flatnonzero(square[:, 0] + square[:, 1] <= reach * reach)
+    near = FieldTerms(*_field_arrays(x, goal, points[rows], k, eta, rho_0_m, n, robot_radius_m, min_rho_m))
+    return len(points), rows, near
 
 
-def _guarded(side: float, rho: float, nx: float, ny: float, magnitude: float, safety_distance_m: float
-             ) -> tuple[float, float]:
-    """tangential_rep1's turned F_rep1 with the radial part mixed back in, for one obstacle."""
-    w = min(max((safety_distance_m - rho) / safety_distance_m, 0.0), 1.0)  # np.clip
-    mx, my = side * -ny + w * nx, side * nx + w * ny
-    length = math.sqrt(mx * mx + my * my)
-    return magnitude * (mx / length), magnitude * (my / length)
+def _turn(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, active: np.ndarray, attraction: np.ndarray,
+          rows: np.ndarray, count: int, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None,
+          hysteresis: float, safety_distance_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tangential turn of F_rep1 (the paper's Fig. 4), obstacle by obstacle: the rows of the
+    arrays, which are obstacles `rows` of `count`.
+
+    Of the two tangents +-rot90(n_i) the one with t . F_att >= 0 is taken (at most 90 deg from
+    attraction). At a tie (t . F_att = 0: robot, obstacle and goal collinear) `tie_rule` decides: a fixed
+    sense ('ccw'/'cw', the paper's Fig. 4), or 'hysteresis', which takes ccw but keeps an obstacle's
+    previous side until that side opposes attraction by more than `hysteresis` (a cosine).
+    `turn_when='opposing'` turns only obstacles whose radial F_rep1 makes more than 90 deg with F_att.
+    Inside `safety_distance_m` of the grown obstacle a radial part is mixed back in, growing to equal
+    weight at contact. Obstacles outside rho_0 keep their (zero) F_rep1 and side 0.
+    """
+    nx, ny = normals[:, 0], normals[:, 1]
+    ax, ay = float(attraction[0]), float(attraction[1])
+    magnitude = np.sqrt(rep1[:, 0] * rep1[:, 0] + rep1[:, 1] * rep1[:, 1])  # |F_rep1,i|
+    f_att = math.sqrt(ax * ax + ay * ay)
+    cosine = (-ny * ax + nx * ay) / f_att if f_att > 0 else np.zeros(len(rho))  # of rot90(n_i) with F_att
+    if tie_rule == "cw":
+        side = np.where(cosine >= 1e-9, 1.0, -1.0)
+    else:  # ccw, and hysteresis before any previous side is known
+        side = np.where(cosine > -1e-9, 1.0, -1.0)
+    turn = active & (nx * ax + ny * ay < 0) if turn_when == "opposing" else active
+    if tie_rule == "hysteresis" and previous_sides is not None:
+        unsure = turn & (side * cosine <= hysteresis)  # only these can be held to another side
+        if unsure.any():
+            previous = previous_sides(rows[unsure])
+            if previous is not None and len(previous) == count:
+                held = np.asarray(previous, dtype=float)[rows]
+                side = np.where(unsure & (held != 0) & (held * cosine >= -hysteresis), held, side)
+    if safety_distance_m > 0:
+        weight = np.clip((safety_distance_m - rho) / safety_distance_m, 0.0, 1.0)
+        mx, my = side * -ny + weight * nx, side * nx + weight * ny
+        length = np.sqrt(mx * mx + my * my)
+        tx, ty = magnitude * (mx / length), magnitude * (my / length)
+    else:
+        tx, ty = magnitude * (side * -ny), magnitude * (side * nx)
+    turned = np.where(turn[:, None], np.column_stack([tx, ty]), rep1)
+    return turned, np.where(turn, side, 0.0)
