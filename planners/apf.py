@@ -8,22 +8,20 @@ import numpy as np
 
 from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, unicycle_command
 from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_force
-from planners.safety import SAFETY_MODES, SafetyLayer
+from planners.safety import SafetyLayer, SafetyParams
 
 
 @dataclass(frozen=True)
-class ApfParams:
+class ApfParams(SafetyParams):
     k: float = 1.0  # attractive gain
     eta: float = 1.0  # repulsive gain
     rho_0_m: float = 1.5  # influence distance, measured from the grown obstacle
     min_rho_m: float = 0.02  # rho_i is clamped here (touching or inside the grown obstacle)
     heading_gain: float = 2.5
     slow_radius_m: float = 1.0  # within this distance of the goal the speed ramps down
-    safety: str = "on"  # "on": the safety layer sets the speed (planners/safety.py); "off": the raw method
 
     def __post_init__(self) -> None:
-        if self.safety not in SAFETY_MODES:
-            raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
+        super().__post_init__()
         for name in ("k", "eta", "rho_0_m", "min_rho_m", "heading_gain", "slow_radius_m"):
             if getattr(self, name) < 0 or (name in ("rho_0_m", "min_rho_m") and getattr(self, name) == 0):
                 raise ValueError(f"{name} must be {'positive' if name in ('rho_0_m', 'min_rho_m') else 'non-negative'}")
@@ -74,7 +72,8 @@ class FieldPlanner(Planner):
         super().reset(task)
         self._sides = None
         self._previous_points = None
-        self._safety = SafetyLayer(task.robot, period_s=task.control_period_s) if self.params.safety == "on" else None
+        self._safety = (SafetyLayer(task.robot, self.params, task.control_period_s) if self.params.safety == "on"
+                        else None)
         self._last_field = None
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:

@@ -43,26 +43,37 @@ SAFETY_MODES = ("on", "off")
 
 @dataclass(frozen=True)
 class SafetyParams:
-    margin_m: float = 0.05  # the footprint keeps at least this far from every sensed surface
-    slow_clearance_m: float = 0.6  # proximity regulation: full speed beyond this clearance
-    min_speed_m_s: float = 0.15  # the proximity cap never goes below this (the arc check still may)
-    horizon_s: float = 1.0  # how far ahead the commanded arc is checked
-    samples: int = 20  # poses along the arc
-    turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
-    reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
-    recover_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance over its horizon
-    inside_floor_m: float = 0.02  # ... and come no closer than this on the way
-    braking_speed_m_s: float = 0.15  # measured faster than this, a blocked robot brakes before it turns or backs
-    creep_m_s: float = 0.02  # a forward speed at most this counts as not advancing
-    escape_turn_rate_rad_s: float = 1.5  # the turn rate of a turn in place the layer chooses (within the robot's)
+    """The safety layer's settings; every potential-field planner's parameters include them (`--param
+    safety_margin_m=0.08`), so each number that changes its behaviour can be set and is recorded."""
+
+    safety: str = "on"  # "on": the safety layer sets the speed; "off": the raw method
+    safety_margin_m: float = 0.05  # the footprint keeps at least this far from every sensed surface
+    safety_slow_clearance_m: float = 0.6  # proximity regulation: full speed beyond this clearance
+    safety_min_speed_m_s: float = 0.15  # the proximity cap never goes below this (the arc check still may)
+    safety_horizon_s: float = 1.0  # how far ahead the commanded arc is checked
+    safety_samples: int = 20  # poses along the arc
+    safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
+    safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
+    safety_recover_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance in its horizon
+    safety_inside_floor_m: float = 0.02  # ... and come no closer than this on the way
+    safety_braking_speed_m_s: float = 0.15  # measured faster, a blocked robot brakes before it turns or backs
+    safety_creep_m_s: float = 0.02  # a forward speed at most this counts as not advancing
+    safety_escape_turn_rate_rad_s: float = 1.5  # the rate of a turn in place the layer chooses (within the robot's)
 
     def __post_init__(self) -> None:
-        if self.margin_m < 0 or self.slow_clearance_m <= self.margin_m:
-            raise ValueError("safety margin_m must be non-negative and below slow_clearance_m")
-        if self.horizon_s <= 0 or self.samples < 2 or self.turn_check_rad <= 0 or self.min_speed_m_s < 0:
-            raise ValueError("safety horizon_s, turn_check_rad must be positive, samples at least 2")
-        if self.recover_gain_m < 0 or not 0 <= self.inside_floor_m <= self.margin_m:
-            raise ValueError("safety recover_gain_m must be non-negative, inside_floor_m within [0, margin_m]")
+        if self.safety not in SAFETY_MODES:
+            raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
+        if self.safety_margin_m < 0 or self.safety_slow_clearance_m <= self.safety_margin_m:
+            raise ValueError("safety_margin_m must be non-negative and below safety_slow_clearance_m")
+        if self.safety_horizon_s <= 0 or self.safety_samples < 2 or self.safety_turn_check_rad <= 0:
+            raise ValueError("safety_horizon_s and safety_turn_check_rad must be positive, safety_samples at least 2")
+        if self.safety_recover_gain_m < 0 or not 0 <= self.safety_inside_floor_m <= self.safety_margin_m:
+            raise ValueError("safety_recover_gain_m must be non-negative, safety_inside_floor_m within "
+                             "[0, safety_margin_m]")
+        for name in ("safety_min_speed_m_s", "safety_reverse_m_s", "safety_braking_speed_m_s", "safety_creep_m_s",
+                     "safety_escape_turn_rate_rad_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative")
 
 
 class SafetyLayer:
@@ -86,15 +97,15 @@ class SafetyLayer:
         p, limits = self.params, self.limits
         speed = self.measured_speed_m_s(obs)
         surface = obs.surface_points_m if len(obs.surface_points_m) else obs.obstacle_points_m
-        reach = limits.max_speed_m_s * p.horizon_s + limits.footprint_radius_m + p.slow_clearance_m
+        reach = limits.max_speed_m_s * p.safety_horizon_s + limits.footprint_radius_m + p.safety_slow_clearance_m
         points = near_points(surface, obs.position_m, reach)
         pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
         v = rim_limited(max(command.linear_m_s, 0.0), command.angular_rad_s, limits)
         w = command.angular_rad_s
         clearance = float(footprint_clearance(np.array(pose), points, limits))
         state = "clear"
-        fraction = np.clip((clearance - p.margin_m) / (p.slow_clearance_m - p.margin_m), 0.0, 1.0)
-        cap = max(limits.max_speed_m_s * float(fraction), p.min_speed_m_s)
+        fraction = np.clip((clearance - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m), 0.0, 1.0)
+        cap = max(limits.max_speed_m_s * float(fraction), p.safety_min_speed_m_s)
         if v > cap:
             w *= cap / v  # same curvature: the same path, slower
             v = cap
@@ -109,28 +120,28 @@ class SafetyLayer:
             state = "slowed"
         if len(points) == 0:
             return _with(command, v, w, state, clearance, speed)
-        if clearance < p.margin_m:
-            if speed > p.braking_speed_m_s:
+        if clearance < p.safety_margin_m:
+            if speed > p.safety_braking_speed_m_s:
                 return _with(command, 0.0, 0.0, "braking", clearance, speed)
             return self._recover(obs, command, pose, points, v, w, clearance, speed)
         if v > 1e-6:
             # Checked at the larger of the commanded and the measured speed: the base takes a moment to slow.
-            free_m = self._free_distance(pose, moving, w * moving / v, points, p.margin_m)
+            free_m = self._free_distance(pose, moving, w * moving / v, points, p.safety_margin_m)
             stop_v = math.sqrt(2.0 * limits.max_accel_m_s2 * max(free_m - moving * self.period_s, 0.0))
             if stop_v < v:
                 w *= stop_v / v
                 v = stop_v
                 state = "slowed"
-            if v > p.creep_m_s and stop_v >= p.creep_m_s:
+            if v > p.safety_creep_m_s and stop_v >= p.safety_creep_m_s:
                 return _with(command, v, w, state, clearance, speed)
-        if speed > p.braking_speed_m_s:
+        if speed > p.safety_braking_speed_m_s:
             return _with(command, 0.0, 0.0, "braking", clearance, speed)
         return self._blocked(obs, command, pose, points, clearance, speed)
 
     def _free_distance(self, pose: tuple[float, float, float], v: float, w: float, points: np.ndarray,
                        floor: float) -> float:
         """Arc length along the commanded arc before the footprint comes within `floor` of a surface."""
-        times = np.linspace(0.0, self.params.horizon_s, self.params.samples + 1)[1:]
+        times = np.linspace(0.0, self.params.safety_horizon_s, self.params.safety_samples + 1)[1:]
         clearances = footprint_clearance(rollout(pose, np.array([v]), np.array([w]), times)[0], points, self.limits)
         blocked = np.flatnonzero(clearances < floor)
         if len(blocked) == 0:
@@ -138,7 +149,7 @@ class SafetyLayer:
         return abs(v) * (times[blocked[0] - 1] if blocked[0] > 0 else 0.0)
 
     def _turn_poses(self, pose: tuple[float, float, float], sense: float) -> np.ndarray:
-        return turn_in_place_poses(pose, sense, self.params.turn_check_rad, 8)
+        return turn_in_place_poses(pose, sense, self.params.safety_turn_check_rad, 8)
 
     def _turn_free(self, pose: tuple[float, float, float], sense: float, points: np.ndarray, floor: float) -> bool:
         return bool(np.all(footprint_clearance(self._turn_poses(pose, sense), points, self.limits) >= floor))
@@ -147,41 +158,42 @@ class SafetyLayer:
                  v: float, w: float, clearance: float, speed: float) -> Command:
         """Inside the margin: the first move of 4's order that gains clearance (within the floor); else stop."""
         p = self.params
-        need, lowest = clearance + p.recover_gain_m, min(clearance, p.inside_floor_m)
+        need, lowest = clearance + p.safety_recover_gain_m, min(clearance, p.safety_inside_floor_m)
 
         def gains(poses: np.ndarray) -> bool:
             along = footprint_clearance(poses, points, self.limits)
             return bool(np.all(along >= lowest) and along[-1] >= need)
 
-        times = np.linspace(0.0, p.horizon_s, p.samples + 1)[1:]
-        if v > p.creep_m_s and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
+        times = np.linspace(0.0, p.safety_horizon_s, p.safety_samples + 1)[1:]
+        if v > p.safety_creep_m_s and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
             return _with(command, v, w, "recovering", clearance, speed)
         return self._escape(obs, command, clearance, speed,
                             turn_ok=lambda sense: gains(self._turn_poses(pose, sense)),
-                            back_ok=lambda: gains(rollout(pose, np.array([-p.reverse_m_s]), np.array([0.0]), times)[0]))
+                            back_ok=lambda: gains(rollout(pose, np.array([-p.safety_reverse_m_s]), np.array([0.0]),
+                                                          times)[0]))
 
     def _blocked(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
                  clearance: float, speed: float) -> Command:
         p, raw_w = self.params, command.angular_rad_s
-        if command.linear_m_s <= p.creep_m_s and abs(raw_w) > 1e-6 and self._turn_free(pose, math.copysign(1.0, raw_w),
-                                                                                points, p.margin_m):
+        wants_to_turn = command.linear_m_s <= p.safety_creep_m_s and abs(raw_w) > 1e-6
+        if wants_to_turn and self._turn_free(pose, math.copysign(1.0, raw_w), points, p.safety_margin_m):
             return _with(command, 0.0, raw_w, "clear", clearance, speed)  # the method itself turns in place
         return self._escape(
             obs, command, clearance, speed,
-            turn_ok=lambda sense: self._turn_free(pose, sense, points, p.margin_m),
-            back_ok=lambda: self._free_distance(pose, -p.reverse_m_s, 0.0, points, p.margin_m)
-            > p.reverse_m_s * p.horizon_s * 0.5)
+            turn_ok=lambda sense: self._turn_free(pose, sense, points, p.safety_margin_m),
+            back_ok=lambda: self._free_distance(pose, -p.safety_reverse_m_s, 0.0, points, p.safety_margin_m)
+            > p.safety_reverse_m_s * p.safety_horizon_s * 0.5)
 
     def _escape(self, obs: Observation, command: Command, clearance: float, speed: float,
                 turn_ok: Callable[[float], bool], back_ok: Callable[[], bool]) -> Command:
         """Turn in place the way the method wants; else back up for room (turning the other way would only be
         undone by the method at the next step); else turn the other way; else stop. Each if `*_ok` allows it."""
         sense = _wanted_sense(obs, command)
-        turn_rate = min(self.limits.max_yaw_rate_rad_s, self.params.escape_turn_rate_rad_s)
+        turn_rate = min(self.limits.max_yaw_rate_rad_s, self.params.safety_escape_turn_rate_rad_s)
         if turn_ok(sense):
             return _with(command, 0.0, sense * turn_rate, "turning", clearance, speed)
         if back_ok():
-            return _with(command, -self.params.reverse_m_s, 0.0, "reversing", clearance, speed)
+            return _with(command, -self.params.safety_reverse_m_s, 0.0, "reversing", clearance, speed)
         if turn_ok(-sense):
             return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)

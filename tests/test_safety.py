@@ -66,7 +66,7 @@ def test_proximity_regulation_by_hand():
     p = SafetyParams()
     side = np.column_stack([np.arange(-3, 3, 0.01), np.full(600, 0.215 + 0.3)])  # 0.3 m off the side
     out = SafetyLayer(COMPACT, p).filter(obs(side), ahead(2.0))
-    expected = 2.0 * (0.3 - p.margin_m) / (p.slow_clearance_m - p.margin_m)
+    expected = 2.0 * (0.3 - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m)
     assert out.linear_m_s == pytest.approx(expected)
     assert out.info["safety"] == "slowed"
 
@@ -82,8 +82,8 @@ def test_stops_before_a_wall_in_closed_loop():
         x += out.linear_m_s * 0.05
         t += 0.05
         closest = min(closest, 2.0 - (x + 0.254))
-    assert closest >= p.margin_m - 1e-9
-    assert closest < p.margin_m + 0.15  # and it did get there, not stop a metre short
+    assert closest >= p.safety_margin_m - 1e-9
+    assert closest < p.safety_margin_m + 0.15  # and it did get there, not stop a metre short
 
 
 def test_blocked_ahead_turns_in_place_then_backs_up_then_stops():
@@ -120,7 +120,7 @@ def test_inside_the_margin_only_a_move_that_gains_clearance():
         assert (out.linear_m_s, out.angular_rad_s, out.info["safety"]) == (0.0, 0.0, "stopped")
     # Headed 30 deg away from it, going on gains clearance at once: taken, at the proximity cap.
     out = SafetyLayer(COMPACT, p).filter(obs(left, yaw=-math.pi / 6), Command(np.array([1.0, -0.6]), 1.0, 0.0))
-    assert out.info["safety"] == "recovering" and out.linear_m_s == pytest.approx(p.min_speed_m_s)
+    assert out.info["safety"] == "recovering" and out.linear_m_s == pytest.approx(p.safety_min_speed_m_s)
 
 
 def test_a_base_that_drifts_sideways_is_stopped_before_it_touches():
