@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -48,79 +49,58 @@ class FieldTerms:
         return self.attraction + r1.sum(axis=0) + self.rep2.sum(axis=0)
 
 
-_TERM_FIELDS = ("attraction", "rep1", "rep2", "normals", "rho", "active")
-
-
-class _PendingTerms(FieldTerms):
-    """FieldTerms of field_terms' inputs, worked out when a field is first read.
-
-    A planner that needs only the resultant force and the sides (tangential_force) takes the inputs
-    instead and works on the obstacles inside rho_0 alone; the arrays stay unbuilt unless read.
-    """
-
-    def __init__(self, inputs: tuple[Any, ...] | None = None, **fields: Any) -> None:
-        if inputs is not None:
-            object.__setattr__(self, "_inputs", inputs)
-        for name, value in fields.items():  # given (dataclasses.replace): no computing
-            object.__setattr__(self, name, value)
-
-    def __getattr__(self, name: str) -> Any:  # only for attributes not set yet
-        if name not in _TERM_FIELDS or "_inputs" not in self.__dict__:
-            raise AttributeError(name)
-        for field_name, value in zip(_TERM_FIELDS, _field_arrays(*self.__dict__["_inputs"])):
-            object.__setattr__(self, field_name, value)
-        return self.__dict__[name]
-
-
-def _geometry(x: np.ndarray, points: np.ndarray, robot_radius_m: float, min_rho_m: float):
-    diff = x[None, :] - points
-    dist = np.linalg.norm(diff, axis=1)
-    safe = np.where(dist > 1e-12, dist, 1.0)
-    normals = np.where(dist[:, None] > 1e-12, diff / safe[:, None], np.array([1.0, 0.0]))
-    rho = np.maximum(dist - robot_radius_m, min_rho_m)
-    return normals, rho
-
-
 def field_terms(x: np.ndarray, goal: np.ndarray, points: np.ndarray, *, k: float, eta: float,
                 rho_0_m: float, n: float, robot_radius_m: float, min_rho_m: float) -> FieldTerms:
-    """Forces at X. `points` (N, 2) are the obstacles' nearest surface points.
-
-    The arrays are computed when first read (the inputs are copied now).
-    """
-    inputs = (np.array(x, dtype=float), np.array(goal, dtype=float), np.array(points, dtype=float).reshape(-1, 2),
-              float(k), float(eta), float(rho_0_m), float(n), float(robot_radius_m), float(min_rho_m))
-    return _PendingTerms(inputs)
+    """Forces at X. `points` (N, 2) are the obstacles' nearest surface points."""
+    return FieldTerms(*_field_arrays(np.array(x, dtype=float), np.array(goal, dtype=float),
+                                     np.array(points, dtype=float).reshape(-1, 2), float(k), float(eta),
+                                     float(rho_0_m), float(n), float(robot_radius_m), float(min_rho_m)))
 
 
 def _field_arrays(x: np.ndarray, goal: np.ndarray, points: np.ndarray, k: float, eta: float, rho_0_m: float,
                   n: float, robot_radius_m: float, min_rho_m: float) -> tuple[np.ndarray, ...]:
-    """FieldTerms' arrays, in field order."""
+    """FieldTerms' arrays, in field order (the per-obstacle terms by `_obstacle_terms`, compiled)."""
     to_goal = goal - x
     attraction = k * to_goal
-    # _geometry's arithmetic on the two coordinates apart (the same values, in fewer and cheaper passes).
-    dx = x[0] - points[:, 0]
-    dy = x[1] - points[:, 1]
-    dist = np.sqrt(dx * dx + dy * dy)
-    normals = np.empty((len(points), 2))
-    apart = dist > 1e-12
-    if np.count_nonzero(apart) == len(points):
-        np.divide(dx, dist, out=normals[:, 0])
-        np.divide(dy, dist, out=normals[:, 1])
-    else:  # on an obstacle's point: n = (1, 0)
-        safe = np.where(apart, dist, 1.0)
-        normals[:, 0] = np.where(apart, dx / safe, 1.0)
-        normals[:, 1] = np.where(apart, dy / safe, 0.0)
-    rho = np.maximum(dist - robot_radius_m, min_rho_m)
-    active = rho <= rho_0_m
-    base = np.where(active, 1.0 / rho - 1.0 / rho_0_m, 0.0)
     rho_g = float(np.sqrt(to_goal.dot(to_goal)))  # as np.linalg.norm
     scale = rho_g**n if n != 0 else 1.0
-    rep1 = (eta * base / rho**2 * scale)[:, None] * normals
-    if n == 0 or rho_g < 1e-12:
-        rep2 = np.zeros_like(rep1)
-    else:
-        rep2 = (0.5 * n * eta * base**2 * rho_g ** (n - 1))[:, None] * (to_goal / rho_g)
+    with_rep2 = not (n == 0 or rho_g < 1e-12)
+    unit = to_goal / rho_g if with_rep2 else np.zeros(2)
+    grow = rho_g ** (n - 1) if with_rep2 else 0.0
+    rep1, rep2, normals, rho, active = _kernels().obstacle_terms(
+        float(x[0]), float(x[1]), points, eta, rho_0_m, n, robot_radius_m, min_rho_m, scale, with_rep2,
+        float(unit[0]), float(unit[1]), grow)
     return attraction, rep1, rep2, normals, rho, active
+
+
+def _obstacle_terms(x: float, y: float, points: np.ndarray, eta: float, rho_0_m: float, n: float,
+                    robot_radius_m: float, min_rho_m: float, scale: float, with_rep2: bool, ux: float, uy: float,
+                    grow: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 8-11 for each obstacle i: n_i, rho_i, and F_rep1,i and F_rep2,i where rho_i <= rho_0 (else zero).
+
+    `scale` is rho_g^n, (ux, uy) the unit vector to the goal, `grow` rho_g^(n-1) (with_rep2: n > 0 and
+    the robot off the goal). Written as plain loops and compiled (`_kernels`)."""
+    count = len(points)
+    rep1, rep2, normals = np.zeros((count, 2)), np.zeros((count, 2)), np.zeros((count, 2))
+    rho, active = np.zeros(count), np.zeros(count, dtype=np.bool_)
+    for i in range(count):
+        dx, dy = x - points[i, 0], y - points[i, 1]
+        dist = math.sqrt(dx * dx + dy * dy)
+        if dist > 1e-12:
+            normals[i, 0], normals[i, 1] = dx / dist, dy / dist
+        else:  # on the obstacle's point: n = (1, 0)
+            normals[i, 0], normals[i, 1] = 1.0, 0.0
+        rho[i] = max(dist - robot_radius_m, min_rho_m)  # the distance to the grown obstacle, clamped
+        active[i] = rho[i] <= rho_0_m
+        if not active[i]:
+            continue
+        base = 1.0 / rho[i] - 1.0 / rho_0_m  # (1/rho_i - 1/rho_0)
+        push = eta * base / (rho[i] * rho[i]) * scale  # |F_rep1,i| = eta (1/rho_i - 1/rho_0) rho_g^n / rho_i^2
+        rep1[i, 0], rep1[i, 1] = push * normals[i, 0], push * normals[i, 1]
+        if with_rep2:
+            pull = 0.5 * n * eta * (base * base) * grow  # |F_rep2,i| = n/2 eta (1/rho_i - 1/rho_0)^2 rho_g^(n-1)
+            rep2[i, 0], rep2[i, 1] = pull * ux, pull * uy
+    return rep1, rep2, normals, rho, active
 
 
 def potential(x: np.ndarray, goal: np.ndarray, points: np.ndarray, *, k: float, eta: float,
@@ -130,7 +110,7 @@ def potential(x: np.ndarray, goal: np.ndarray, points: np.ndarray, *, k: float, 
     goal = np.asarray(goal, dtype=float)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     rho_g = float(np.linalg.norm(x - goal))
-    _, rho = _geometry(x, points, robot_radius_m, min_rho_m)
+    rho = _field_arrays(x, goal, points, k, eta, rho_0_m, n, robot_radius_m, min_rho_m)[4]
     base = np.where(rho <= rho_0_m, 1.0 / rho - 1.0 / rho_0_m, 0.0)
     scale = rho_g**n if n != 0 else 1.0
     return float(0.5 * k * rho_g**2 + np.sum(0.5 * eta * base**2) * scale)
@@ -156,8 +136,8 @@ def tangential_rep1(terms: FieldTerms, *, turn_when: str, tie_rule: str, previou
     _check_rules(turn_when, tie_rule)
     previous = None if previous_sides is None else (lambda rows: previous_sides)
     count = len(terms.rho)
-    return _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, np.arange(count), count,
-                 turn_when, tie_rule, previous, hysteresis, safety_distance_m)
+    return _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, count, turn_when, tie_rule,
+                 previous, hysteresis, safety_distance_m)
 
 
 PreviousSides = Callable[[np.ndarray], "np.ndarray | None"]
@@ -170,18 +150,12 @@ def tangential_force(terms: FieldTerms, *, turn_when: str, tie_rule: str, previo
     `previous_sides(rows)` (tie_rule 'hysteresis') gives an (N,) array holding the previous side of the
     obstacles at the indices `rows` (its other entries are not read), or None; it is asked only about
     turned obstacles within `hysteresis` of a tie, for no previous side changes the others.
-
-    Only obstacles inside rho_0 contribute, so for terms from `field_terms` not yet read the terms are
-    worked out for the obstacles near enough alone (by the same `_field_arrays`): the result equals
-    ``terms.total(tangential_rep1(terms, ...)[0])``.
     """
     _check_rules(turn_when, tie_rule)
-    count, rows, near = _near_terms(terms)
-    turned_near, sides_near = _turn(near.rep1, near.normals, near.rho, near.active, near.attraction, rows, count,
-                                    turn_when, tie_rule, previous_sides, hysteresis, safety_distance_m)
-    turned, sides = np.zeros((count, 2)), np.zeros(count)
-    turned[rows], sides[rows] = turned_near, sides_near
-    return near.total(turned_near), turned, sides
+    count = len(terms.rho)
+    turned, sides = _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, count, turn_when,
+                          tie_rule, previous_sides, hysteresis, safety_distance_m)
+    return terms.total(turned), turned, sides
 
 
 def _check_rules(turn_when: str, tie_rule: str) -> None:
@@ -191,26 +165,10 @@ def _check_rules(turn_when: str, tie_rule: str) -> None:
         raise ValueError(f"tie_rule must be one of {TIE_RULES}, got {tie_rule!r}")
 
 
-def _near_terms(terms: FieldTerms) -> tuple[int, np.ndarray, FieldTerms]:
-    """(the number of obstacles, the rows that may lie inside rho_0, their terms): for terms not yet worked
-    out, only those rows are."""
-    inputs = terms.__dict__.get("_inputs") if isinstance(terms, _PendingTerms) else None
-    if inputs is None or "rep1" in terms.__dict__:
-        return len(terms.rho), np.arange(len(terms.rho)), terms
-    x, goal, points, k, eta, rho_0_m, n, robot_radius_m, min_rho_m = inputs
-    offset = x - points
-    square = offset * offset
-    reach = (rho_0_m + robot_radius_m) * (1 + 1e-9) + 1e-9  # a margin over |X - P_i| <= rho_0 + r
-    rows = np.flatnonzero(square[:, 0] + square[:, 1] <= reach * reach)
-    near = FieldTerms(*_field_arrays(x, goal, points[rows], k, eta, rho_0_m, n, robot_radius_m, min_rho_m))
-    return len(points), rows, near
-
-
 def _turn(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, active: np.ndarray, attraction: np.ndarray,
-          rows: np.ndarray, count: int, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None,
-          hysteresis: float, safety_distance_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """The tangential turn of F_rep1 (the paper's Fig. 4), obstacle by obstacle: the rows of the
-    arrays, which are obstacles `rows` of `count`.
+          count: int, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None, hysteresis: float,
+          safety_distance_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tangential turn of F_rep1 (the paper's Fig. 4), for each of the `count` obstacles.
 
     Of the two tangents +-rot90(n_i) the one with t . F_att >= 0 is taken (at most 90 deg from
     attraction). At a tie (t . F_att = 0: robot, obstacle and goal collinear) `tie_rule` decides: a fixed
@@ -220,29 +178,72 @@ def _turn(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, active: np.nda
     Inside `safety_distance_m` of the grown obstacle a radial part is mixed back in, growing to equal
     weight at contact. Obstacles outside rho_0 keep their (zero) F_rep1 and side 0.
     """
-    nx, ny = normals[:, 0], normals[:, 1]
+    kernels = _kernels()
     ax, ay = float(attraction[0]), float(attraction[1])
-    magnitude = np.sqrt(rep1[:, 0] * rep1[:, 0] + rep1[:, 1] * rep1[:, 1])  # |F_rep1,i|
-    f_att = math.sqrt(ax * ax + ay * ay)
-    cosine = (-ny * ax + nx * ay) / f_att if f_att > 0 else np.zeros(len(rho))  # of rot90(n_i) with F_att
-    if tie_rule == "cw":
-        side = np.where(cosine >= 1e-9, 1.0, -1.0)
-    else:  # ccw, and hysteresis before any previous side is known
-        side = np.where(cosine > -1e-9, 1.0, -1.0)
-    turn = active & (nx * ax + ny * ay < 0) if turn_when == "opposing" else active
+    side, cosine, turn = kernels.sides(normals, active, ax, ay, turn_when == "opposing", tie_rule == "cw")
     if tie_rule == "hysteresis" and previous_sides is not None:
         unsure = turn & (side * cosine <= hysteresis)  # only these can be held to another side
         if unsure.any():
-            previous = previous_sides(rows[unsure])
+            previous = previous_sides(np.flatnonzero(unsure))
             if previous is not None and len(previous) == count:
-                held = np.asarray(previous, dtype=float)[rows]
+                held = np.asarray(previous, dtype=float)
                 side = np.where(unsure & (held != 0) & (held * cosine >= -hysteresis), held, side)
-    if safety_distance_m > 0:
-        weight = np.clip((safety_distance_m - rho) / safety_distance_m, 0.0, 1.0)
-        mx, my = side * -ny + weight * nx, side * nx + weight * ny
-        length = np.sqrt(mx * mx + my * my)
-        tx, ty = magnitude * (mx / length), magnitude * (my / length)
-    else:
-        tx, ty = magnitude * (side * -ny), magnitude * (side * nx)
-    turned = np.where(turn[:, None], np.column_stack([tx, ty]), rep1)
+    turned = kernels.turned(rep1, normals, rho, side, turn, safety_distance_m)
     return turned, np.where(turn, side, 0.0)
+
+
+def _sides(normals: np.ndarray, active: np.ndarray, ax: float, ay: float, opposing: bool,
+           cw: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per obstacle: the side of the tangent within 90 deg of F_att (+1 ccw, -1 cw; a tie by `cw`), the cosine
+    of rot90(n_i) with F_att, and whether it is turned. Compiled (`_kernels`)."""
+    count = len(normals)
+    side, cosine, turn = np.ones(count), np.zeros(count), np.zeros(count, dtype=np.bool_)
+    f_att = math.sqrt(ax * ax + ay * ay)
+    for i in range(count):
+        nx, ny = normals[i, 0], normals[i, 1]
+        if f_att > 0:
+            cosine[i] = (-ny * ax + nx * ay) / f_att
+        if cw:
+            side[i] = 1.0 if cosine[i] >= 1e-9 else -1.0
+        else:  # ccw, and hysteresis before any previous side is known
+            side[i] = 1.0 if cosine[i] > -1e-9 else -1.0
+        turn[i] = active[i] and (not opposing or nx * ax + ny * ay < 0)
+    return side, cosine, turn
+
+
+def _turned(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, side: np.ndarray, turn: np.ndarray,
+            safety_distance_m: float) -> np.ndarray:
+    """F_rep1 turned to side_i rot90(n_i) with its magnitude kept (a radial part mixed back in within
+    `safety_distance_m`), where `turn`; as it was elsewhere. Compiled (`_kernels`)."""
+    turned = rep1.copy()
+    for i in range(len(rep1)):
+        if not turn[i]:
+            continue
+        nx, ny = normals[i, 0], normals[i, 1]
+        magnitude = math.sqrt(rep1[i, 0] * rep1[i, 0] + rep1[i, 1] * rep1[i, 1])
+        if safety_distance_m > 0:
+            weight = min(max((safety_distance_m - rho[i]) / safety_distance_m, 0.0), 1.0)
+            mx, my = side[i] * -ny + weight * nx, side[i] * nx + weight * ny
+            length = math.sqrt(mx * mx + my * my)
+            turned[i, 0], turned[i, 1] = magnitude * (mx / length), magnitude * (my / length)
+        else:
+            turned[i, 0], turned[i, 1] = magnitude * (side[i] * -ny), magnitude * (side[i] * nx)
+    return turned
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    obstacle_terms: Callable[..., Any]
+    sides: Callable[..., Any]
+    turned: Callable[..., Any]
+
+
+@lru_cache(maxsize=1)
+def _kernels() -> _Kernels:
+    """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
+        return numba.njit(cache=True)(function)
+
+    return _Kernels(compile(_obstacle_terms), compile(_sides), compile(_turned))
