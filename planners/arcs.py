@@ -1,8 +1,9 @@
-"""Unicycle arcs and the robot's footprint against sensed surface points.
+"""Unicycle arcs and the sensed surface points an arc can meet.
 
 Shared by the safety layer and the dynamic window: both ask "if the robot kept this (v, w)
-for a while, how close would its footprint come to what the lidar has seen?". Arcs are in
-closed form (constant v and w), so there is no integration error to tune.
+for a while, how close would its footprint come to what the lidar has seen?" (the footprint's
+clearance at the arc's poses: planners.geometry.footprint_clearance). Arcs are in closed form
+(constant v and w), so there is no integration error to tune.
 """
 
 from __future__ import annotations
@@ -26,30 +27,6 @@ def rollout(pose: tuple[float, float, float], linear_m_s: np.ndarray, angular_ra
     dx = np.where(straight, v * t * np.cos(yaw), v / safe_w * (np.sin(heading) - np.sin(yaw)))
     dy = np.where(straight, v * t * np.sin(yaw), -v / safe_w * (np.cos(heading) - np.cos(yaw)))
     return np.stack([x + dx, y + dy, np.broadcast_to(heading, dx.shape)], axis=-1)
-
-
-def footprint_clearance(poses: np.ndarray, points: np.ndarray, limits: RobotLimits) -> np.ndarray:
-    """Distance from the footprint at each pose (..., 3) to the nearest point (M, 2); inf with no points.
-
-    The rectangle (`limits.half_extents_m`) where it is known, the circumscribed disc otherwise;
-    negative inside the footprint (how deep the deepest point lies).
-    """
-    poses = np.asarray(poses, dtype=float)
-    shape = poses.shape[:-1]
-    flat = poses.reshape(-1, 3)
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(points) == 0 or len(flat) == 0:
-        return np.full(shape, np.inf)
-    offset = points[None, :, :] - flat[:, None, :2]  # (P, M, 2)
-    if limits.half_extents_m is None:
-        distance = np.sqrt(np.einsum("pmi,pmi->pm", offset, offset)) - limits.footprint_radius_m
-        return distance.min(axis=1).reshape(shape)
-    c, s = np.cos(flat[:, 2])[:, None], np.sin(flat[:, 2])[:, None]
-    along = np.abs(c * offset[..., 0] + s * offset[..., 1]) - limits.half_extents_m[0]
-    across = np.abs(-s * offset[..., 0] + c * offset[..., 1]) - limits.half_extents_m[1]
-    outside = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
-    distance = outside + np.minimum(np.maximum(along, across), 0.0)
-    return distance.min(axis=1).reshape(shape)
 
 
 def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:

@@ -57,10 +57,10 @@ import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
 
 from planners import arcs
 from planners.base import Command, Observation, Planner, PlannerEntry, RobotLimits, Task, wrap_angle
+from planners.freespace import PointIndex, bounds_clearance
 
 CONTROL_DT_S = 0.05  # the testbed's control period (20 Hz): one step of the dynamic window
 MAX_GRID_CELLS = 120_000  # the navigation grid's cell size grows past nav_cell_m to stay within this
@@ -167,82 +167,6 @@ def rim_limit(v: np.ndarray, w: np.ndarray, limits: RobotLimits) -> np.ndarray:
         return v
     room = np.maximum(0.0, limits.max_speed_m_s - np.abs(w) * limits.track_width_m / 2)
     return np.clip(v, -room, room)
-
-
-# --- footprint clearance, fast ----------------------------------------------------------------------
-
-
-class PointIndex:
-    """The footprint's clearance to a fixed set of points, exact up to `cap_m` (larger values: cap_m).
-
-    A k-d tree gives each pose its nearest points by centre distance; the rectangle's distance is computed
-    exactly to those k (`arcs.footprint_clearance`'s formula). A point not among the k nearest lies at least
-    (k-th centre distance - circumscribed radius) from the footprint, so the minimum of the two is a lower
-    bound, exact wherever the nearest point is among the k; where the bound decides (a wall along the
-    rectangle's side), the pose is done again with 16 k points.
-    """
-
-    def __init__(self, points: np.ndarray, limits: RobotLimits, cap_m: float, k: int = 8) -> None:
-        self.points = np.asarray(points, dtype=float).reshape(-1, 2)
-        self.limits = limits
-        self.cap_m = cap_m
-        self.k = max(1, min(k, len(self.points)))
-        self.tree = cKDTree(self.points) if len(self.points) else None
-
-    def clearance(self, poses: np.ndarray) -> np.ndarray:
-        poses = np.asarray(poses, dtype=float)
-        shape = poses.shape[:-1]
-        flat = poses.reshape(-1, 3)
-        out = np.full(len(flat), self.cap_m)
-        if self.tree is None or len(flat) == 0:
-            return out.reshape(shape)
-        reach = self.limits.footprint_radius_m + self.cap_m
-        d1, _ = self.tree.query(flat[:, :2], k=1, distance_upper_bound=reach)
-        close = np.flatnonzero(np.isfinite(d1))
-        if len(close) == 0:
-            return out.reshape(shape)
-        best, loose = self._nearest_k(flat[close], self.k, reach)
-        if loose.any():
-            # Alongside a wall the k nearest by centre distance need not hold the nearest to the rectangle's
-            # side (k = 8 points 5 cm apart cover +-0.2 m of a 0.51 m side): the bound went negative there
-            # and hid every arc's real clearance. Those poses are done again with many more points.
-            again = close[loose]
-            best[loose], _ = self._nearest_k(flat[again], min(len(self.points), 16 * self.k), reach)
-        out[close] = np.minimum(best, self.cap_m)
-        return out.reshape(shape)
-
-    def _nearest_k(self, flat: np.ndarray, k: int, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """The clearance to the k points nearest each pose's centre, bounded by the k-th (a lower bound for the
-        rest), and whether that bound is what decided it (the exact answer may lie beyond the k)."""
-        assert self.tree is not None
-        limits, radius = self.limits, self.limits.footprint_radius_m
-        d, idx = self.tree.query(flat[:, :2], k=k, distance_upper_bound=reach)
-        d, idx = d.reshape(len(flat), k), idx.reshape(len(flat), k)
-        valid = np.isfinite(d)
-        if limits.half_extents_m is None:
-            exact = np.where(valid, d - radius, np.inf)
-        else:
-            offset = self.points[np.where(valid, idx, 0)] - flat[:, None, :2]  # (C, k, 2)
-            c, s = np.cos(flat[:, 2])[:, None], np.sin(flat[:, 2])[:, None]
-            along = np.abs(c * offset[..., 0] + s * offset[..., 1]) - limits.half_extents_m[0]
-            across = np.abs(-s * offset[..., 0] + c * offset[..., 1]) - limits.half_extents_m[1]
-            outside = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
-            exact = np.where(valid, outside + np.minimum(np.maximum(along, across), 0.0), np.inf)
-        best = exact.min(axis=1)
-        bound = np.where(valid[:, -1], d[:, -1] - radius, np.inf)  # beyond the k-th: at least this
-        return np.minimum(best, bound), bound < best
-
-
-def clearances(poses: np.ndarray, points: np.ndarray, limits: RobotLimits, cap_m: float, k: int = 8) -> np.ndarray:
-    """Footprint clearance at each pose (..., 3) to the points (see PointIndex)."""
-    return PointIndex(points, limits, cap_m, k).clearance(poses)
-
-
-def bounds_clearance(poses: np.ndarray, bounds: tuple[float, float, float, float], radius_m: float) -> np.ndarray:
-    """How far the circumscribed disc at each pose keeps inside the world's bounds (leaving them ends the run)."""
-    xmin, ymin, xmax, ymax = bounds
-    x, y = poses[..., 0], poses[..., 1]
-    return np.minimum(np.minimum(x - xmin, xmax - x), np.minimum(y - ymin, ymax - y)) - radius_m
 
 
 # --- the navigation function ------------------------------------------------------------------------

@@ -1,7 +1,12 @@
-"""Planar obstacle shapes and exact distances, shared by planners and the testbed.
+"""Planar obstacle shapes and exact distances: the geometry kernel of planners and testbed.
 
 Every obstacle reduces to a disc or an oriented rectangle in the ground plane. Growing a
 shape by the robot's footprint radius turns the robot into a point (configuration space).
+Each distance is written once here: the box distance (`box_distance`, which obstacles, the
+robot's footprint and the world generators all use), the point-segment distance, the robot's
+rectangle at poses against points (`footprint_clearance`) and the walls that fence the
+bounds (`bound_walls`). `GrownSet` answers the exact batched queries; planners.freespace
+holds the accelerated ones behind the same interface.
 """
 
 from __future__ import annotations
@@ -9,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Union
+from typing import Protocol, Union
 
 import numpy as np
 
@@ -50,8 +55,17 @@ def _rot(angle: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+def in_box_frame(points: np.ndarray, centre: np.ndarray | Sequence[float], yaw: float) -> np.ndarray:
+    """Points (..., 2) in the frame of a box at `centre` turned by `yaw` (centre broadcasts: many boxes at once).
+
+    A matrix product (BLAS, which may fuse the multiply-adds), where `in_pose_frames` writes the products out:
+    the two can differ in the last bit, and each keeps what its callers have always had.
+    """
+    return (points - np.asarray(centre)) @ _rot(yaw)
+
+
 def _rect_local(rect: Rectangle, points: np.ndarray) -> np.ndarray:
-    return (points - np.asarray(rect.centre)) @ _rot(rect.yaw)
+    return in_box_frame(points, rect.centre, rect.yaw)
 
 
 def signed_distance(shape: Shape, points: np.ndarray) -> np.ndarray:
@@ -59,10 +73,22 @@ def signed_distance(shape: Shape, points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if isinstance(shape, Circle):
         return np.linalg.norm(points - np.asarray(shape.centre), axis=-1) - shape.radius
-    local = np.abs(_rect_local(shape, points)) - np.asarray(shape.half_extents)
-    outside = np.linalg.norm(np.maximum(local, 0.0), axis=-1)
-    inside = np.minimum(np.max(local, axis=-1), 0.0)
-    return outside + inside
+    return box_distance(_rect_local(shape, points), shape.half_extents)
+
+
+def box_distance(local: np.ndarray, half_extents: Sequence[float] | np.ndarray, *, hypot: bool = False) -> np.ndarray:
+    """Distance from points in a box's own frame (..., 2) to the box [-h, h] x [-h', h'], negative inside.
+
+    The one rectangle distance: the Euclidean length of the offset beyond the sides, plus the depth (the
+    nearest side's distance) inside. `hypot`: that length by np.hypot rather than np.linalg.norm. The two
+    differ in the last bit in a sixth of the corner region, and followers and the safety layer carry such a
+    bit into whole trajectories; the footprint against sensed points has always used np.hypot, the shapes
+    np.linalg.norm, and each keeps its own so that every result stays as it was.
+    """
+    q = np.abs(local) - np.asarray(half_extents, dtype=float)
+    beyond = np.maximum(q, 0.0)
+    length = np.hypot(beyond[..., 0], beyond[..., 1]) if hypot else np.linalg.norm(beyond, axis=-1)
+    return length + np.minimum(np.max(q, axis=-1), 0.0)
 
 
 def nearest_point(shape: Shape, point: np.ndarray) -> np.ndarray:
@@ -86,7 +112,8 @@ def nearest_point(shape: Shape, point: np.ndarray) -> np.ndarray:
     return boundary @ _rot(shape.yaw).T + np.asarray(shape.centre)
 
 
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points p to segments a-b (..., 2, broadcast together); a point where a segment has no length."""
     ab = b - a
     denom = np.einsum("...i,...i->...", ab, ab)
     t = np.where(denom > 0, np.einsum("...i,...i->...", p - a, ab) / np.where(denom > 0, denom, 1), 0.0)
@@ -96,19 +123,14 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
 
 def _segment_distance(shape: Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if isinstance(shape, Circle):
-        return _point_segment_distance(np.asarray(shape.centre), a, b) - shape.radius
+        return point_segment_distance(np.asarray(shape.centre), a, b) - shape.radius
     la, lb = _rect_local(shape, a), _rect_local(shape, b)
     h = np.asarray(shape.half_extents)
     # Endpoints to the rectangle, and the rectangle's corners to the segment.
-    d = np.minimum(_box_distance(la, h), _box_distance(lb, h))
+    d = np.minimum(box_distance(la, h), box_distance(lb, h))
     for corner in np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]]]):
-        d = np.minimum(d, _point_segment_distance(corner, la, lb))
+        d = np.minimum(d, point_segment_distance(corner, la, lb))
     return np.where(_segment_crosses_box(la, lb, h), 0.0, d)
-
-
-def _box_distance(p: np.ndarray, h: np.ndarray) -> np.ndarray:
-    q = np.abs(p) - h
-    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
 
 
 def _segment_crosses_box(a: np.ndarray, b: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -128,6 +150,71 @@ def _segment_crosses_box(a: np.ndarray, b: np.ndarray, h: np.ndarray) -> np.ndar
         t0 = np.maximum(t0, lo)
         t1 = np.minimum(t1, hi)
     return t0 <= t1
+
+
+# --- the robot's footprint at poses -----------------------------------------------------------------
+
+
+class RobotFootprint(Protocol):
+    """The robot's outline: the rectangle `half_extents_m` about its centre where known, else the disc of
+    `footprint_radius_m` (planners.base.RobotLimits is one)."""
+
+    @property
+    def footprint_radius_m(self) -> float: ...
+
+    @property
+    def half_extents_m(self) -> tuple[float, float] | None: ...
+
+
+def in_pose_frames(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points in the frame of each pose (x forward, y left): poses (P, 3); points (M, 2) shared or (P, M, 2)
+    per pose; (P, M, 2)."""
+    offset = points - poses[:, None, :2]
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    return np.stack([c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]], axis=-1)
+
+
+def from_pose_frames(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Points (K, 2) given in each pose's frame, in the world: (P, K, 2); the inverse of `in_pose_frames`."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    return poses[:, None, :2] + np.stack([c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]],
+                                         axis=-1)
+
+
+def footprint_distances(poses: np.ndarray, points: np.ndarray, half_extents_m: Sequence[float], *,
+                        hypot: bool = False) -> np.ndarray:
+    """Distance from the rectangle at each pose (P, 3) to each point ((M, 2), or (P, M, 2) per pose): (P, M),
+    negative inside. `hypot`: as box_distance's."""
+    return box_distance(in_pose_frames(poses, points), half_extents_m, hypot=hypot)
+
+
+def footprint_clearance(poses: np.ndarray, points: np.ndarray, footprint: RobotFootprint) -> np.ndarray:
+    """Distance from the footprint at each pose (..., 3) to the nearest point (M, 2); inf with no points.
+
+    The rectangle where it is known, the circumscribed disc otherwise; negative inside the footprint
+    (how deep the deepest point lies). Exact; planners.freespace.PointIndex answers the same, faster.
+    """
+    poses = np.asarray(poses, dtype=float)
+    shape = poses.shape[:-1]
+    flat = poses.reshape(-1, 3)
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(points) == 0 or len(flat) == 0:
+        return np.full(shape, np.inf)
+    if footprint.half_extents_m is None:
+        offset = points[None, :, :] - flat[:, None, :2]  # (P, M, 2)
+        distance = np.sqrt(np.einsum("pmi,pmi->pm", offset, offset)) - footprint.footprint_radius_m
+    else:
+        distance = footprint_distances(flat, points, footprint.half_extents_m, hypot=True)
+    return distance.min(axis=1).reshape(shape)
+
+
+def outline_samples(half_extents_m: Sequence[float], spacing_m: float = 0.01) -> np.ndarray:
+    """Points (K, 2) along the rectangle [-h, h] x [-h', h'] at most about `spacing_m` apart, corners included."""
+    h = np.asarray(half_extents_m, dtype=float)
+    n = max(2, int(math.ceil(4 * float(h.sum()) / spacing_m)))
+    t = np.linspace(0.0, 1.0, n, endpoint=False)
+    corners = np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]], [h[0], h[1]]])
+    return np.vstack([a + (b - a) * t[:, None] for a, b in zip(corners[:-1], corners[1:])])
 
 
 @dataclass(frozen=True)
@@ -163,11 +250,30 @@ class GrownShape:
         return np.vstack(points)
 
 
+def bound_walls(bounds: Sequence[float], radius_m: float, thickness_m: float = 1.0) -> list[Rectangle]:
+    """Four walls just outside the bounds whose faces, grown by `radius_m`, lie on the bounds.
+
+    An exact shortest path ignores bounds; with these walls (grown by the same radius) it keeps the
+    robot's centre inside them and cannot go round a wall's end. Left, right, bottom, top.
+    """
+    xmin, ymin, xmax, ymax = bounds
+    r, t = radius_m, thickness_m
+    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
+    hx, hy = (xmax - xmin) / 2 + r + t, (ymax - ymin) / 2 + r + t
+    return [Rectangle((xmin - r - t / 2, cy), (t / 2, hy)), Rectangle((xmax + r + t / 2, cy), (t / 2, hy)),
+            Rectangle((cx, ymin - r - t / 2), (hx, t / 2)), Rectangle((cx, ymax + r + t / 2), (hx, t / 2))]
+
+
 CHUNK = 4096  # queries per batch, to bound memory on large worlds
 
 
 class GrownSet:
-    """Grown obstacles as arrays, for batched clearance: discs vectorised, rectangles one by one."""
+    """Grown obstacles as arrays, for exact batched queries: discs vectorised, rectangles one by one.
+
+    The exact implementation of the free-space queries (planners.freespace.FreeSpace): a point or a
+    segment is free where its clearance is at least -tolerance_m. planners.freespace holds the
+    accelerated implementations, which give the same answers.
+    """
 
     def __init__(self, grown: Sequence[GrownShape]) -> None:
         centres, radii = [], []
@@ -195,105 +301,45 @@ class GrownSet:
         for lo in range(0, len(a), CHUNK):
             sa, sb = a[lo:lo + CHUNK], b[lo:lo + CHUNK]
             if len(self.radii):
-                ab = sb - sa
-                denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-                ap = self.centres[None] - sa[:, None]  # (S, N, 2)
-                t = np.clip(np.einsum("snk,sk->sn", ap, ab) / denom[:, None], 0.0, 1.0)
-                closest = sa[:, None] + t[..., None] * ab[:, None]
-                d = np.linalg.norm(closest - self.centres[None], axis=2) - self.radii[None]
-                best[lo:lo + CHUNK] = d.min(axis=1)
+                best[lo:lo + CHUNK] = self.disc_gaps(sa, sb, slice(None)).min(axis=1)
             for g in self.others:
                 best[lo:lo + CHUNK] = np.minimum(best[lo:lo + CHUNK], g.segment_distance(sa, sb))
         return best
 
+    def disc_gaps(self, a: np.ndarray, b: np.ndarray, discs: slice) -> np.ndarray:
+        """Clearance of each segment a-b (S, 2) to each of the selected discs: (S, K)."""
+        centres, radii = self.centres[discs], self.radii[discs]
+        return point_segment_distance(centres[None], a[:, None], b[:, None]) - radii[None]
 
-class ClearanceGrid:
-    """Exact free-space tests for many single points and segments (a sampling planner's motion checks).
+    def points_free(self, points: np.ndarray, tolerance_m: float = 0.0) -> np.ndarray:
+        """Whether each point (N, 2) keeps clear of every grown obstacle: clearance >= -tolerance_m."""
+        return self.point_clearance(points) >= -tolerance_m
 
-    The clearance at every cell centre of a grid over the bounds is computed once. Clearance is
-    1-Lipschitz, so at a point it lies within half a cell diagonal of its cell's value: a segment whose
-    samples all keep more than that plus half the sample spacing is free, one with a sample certainly
-    inside is blocked, and only the rest (near a boundary) are measured exactly. The answers are the
-    exact test's, to the last decision.
-    """
+    def segments_free(self, a: np.ndarray, b: np.ndarray, tolerance_m: float = 0.0) -> np.ndarray:
+        """Whether each segment a-b (N, 2) keeps clear of every grown obstacle: clearance >= -tolerance_m."""
+        return self.segment_clearance(a, b) >= -tolerance_m
 
-    BUDGET = 30_000_000  # cells x obstacles: about a second to build; beyond it every check is exact
+    def footprint_clearance(self, poses: np.ndarray, footprint: RobotFootprint) -> np.ndarray:
+        """Distance from the robot's footprint at each pose (P, 3) to the nearest grown obstacle; negative: overlap.
 
-    @classmethod
-    def within_budget(cls, grown: GrownSet, bounds: Sequence[float], cell_m: float = 0.05) -> ClearanceGrid:
-        """The grid, or one of a single cell (every answer then exact) where the grid would cost too much."""
-        xmin, ymin, xmax, ymax = bounds
-        cells = (xmax - xmin + 1.0) * (ymax - ymin + 1.0) / cell_m**2
-        if cells * max(1, len(grown.radii) + 4 * len(grown.others)) <= cls.BUDGET:
-            return cls(grown, bounds, cell_m)
-        return cls(grown, (xmin, ymin, xmin, ymin), cell_m=max(xmax - xmin, ymax - ymin) + 1.0, margin_m=0.0)
-
-    def __init__(self, grown: GrownSet, bounds: Sequence[float], cell_m: float = 0.05, margin_m: float = 0.5) -> None:
-        xmin, ymin, xmax, ymax = bounds
-        self.grown = grown
-        self.cell_m = cell_m
-        self.origin = np.array([xmin - margin_m, ymin - margin_m])
-        self.shape = (int(math.ceil((xmax - xmin + 2 * margin_m) / cell_m)) + 1,
-                      int(math.ceil((ymax - ymin + 2 * margin_m) / cell_m)) + 1)
-        xs = self.origin[0] + cell_m * np.arange(self.shape[0])
-        ys = self.origin[1] + cell_m * np.arange(self.shape[1])
-        centres = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-        self.clearance = grown.point_clearance(centres).reshape(self.shape)
-        self.slack_m = cell_m * math.sqrt(2) / 2  # the farthest a point lies from its cell's centre
-        self._rows = self.clearance.tolist()  # plain floats: scalar look-ups without numpy's per-call cost
-        self._x0, self._y0 = float(self.origin[0]), float(self.origin[1])
-        self._per_cell = 1.0 / cell_m
-        self._nx, self._ny = self.shape
-
-    def point_free(self, point: np.ndarray) -> bool:
-        """Clearance > 0 (strictly outside every grown obstacle)."""
-        value = self._value(float(point[0]), float(point[1]))
-        if value is not None and value > self.slack_m:
-            return True
-        if value is not None and value < -self.slack_m:
-            return False
-        return bool(self.grown.point_clearance(np.asarray(point, dtype=float).reshape(1, 2))[0] > 0.0)
-
-    def _value(self, x: float, y: float) -> float | None:
-        """The clearance at the centre of the cell nearest to (x, y); None off the grid."""
-        ix = math.floor((x - self._x0) * self._per_cell + 0.5)
-        iy = math.floor((y - self._y0) * self._per_cell + 0.5)
-        if 0 <= ix < self._nx and 0 <= iy < self._ny:
-            return self._rows[ix][iy]
-        return None
-
-    def segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Segment clearance > 0, as `GrownSet.segment_clearance(a, b) > 0`.
-
-        Bisection: a piece is free when the free discs about its ends (radius: a lower bound of the
-        clearance there) cover it; a midpoint certainly inside blocks it; a piece shorter than a
-        quarter cell still uncovered lies at a boundary, and the exact test decides.
+        The disc of the footprint radius where no rectangle is known. Discs are exact (the box distance of
+        the centre in the robot's frame); rectangles are measured at the robot's outline (every 1 cm) and
+        at their corners, exact to that spacing.
         """
-        slack, shortest = self.slack_m, self.cell_m / 4
-        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
-        va, vb = self._value(ax, ay), self._value(bx, by)
-        if va is None or vb is None:
-            return self._exact(a, b)
-        if va + slack < 0 or vb + slack < 0:
-            return False
-        pieces = [(ax, ay, va - slack, bx, by, vb - slack)]
-        while pieces:
-            ax, ay, ca, bx, by, cb = pieces.pop()
-            length = math.hypot(bx - ax, by - ay)
-            if max(ca, 0.0) + max(cb, 0.0) > length:
-                continue
-            if length < shortest:
-                return self._exact(a, b)
-            mx, my = (ax + bx) / 2, (ay + by) / 2
-            vm = self._value(mx, my)
-            if vm is None:
-                return self._exact(a, b)
-            if vm + slack < 0:
-                return False
-            pieces.append((ax, ay, ca, mx, my, vm - slack))
-            pieces.append((mx, my, vm - slack, bx, by, cb))
-        return True
-
-    def _exact(self, a: np.ndarray, b: np.ndarray) -> bool:
-        return bool(self.grown.segment_clearance(np.asarray(a, float).reshape(1, 2),
-                                                 np.asarray(b, float).reshape(1, 2))[0] > 0.0)
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if footprint.half_extents_m is None:
+            return self.point_clearance(poses[:, :2]) - footprint.footprint_radius_m
+        half = footprint.half_extents_m
+        best = np.full(len(poses), np.inf)
+        if len(self.radii):
+            for lo in range(0, len(poses), CHUNK):
+                distance = footprint_distances(poses[lo:lo + CHUNK], self.centres, half) - self.radii[None]
+                best[lo:lo + CHUNK] = distance.min(axis=1)
+        if self.others:
+            outline = from_pose_frames(poses, outline_samples(half))  # (P, K, 2)
+            for g in self.others:
+                assert isinstance(g.core, Rectangle)  # every shape but a disc
+                best = np.minimum(best, g.signed_distance(outline).min(axis=1))
+                corners = footprint_distances(poses, g.core.corners(), half).min(axis=1) - g.margin_m
+                best = np.minimum(best, corners)
+        return best

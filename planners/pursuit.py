@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from planners.base import Command, Observation, Planner, RobotLimits, Task
-from planners.geometry import Circle, Shape, signed_distance
+from planners.geometry import GrownSet, GrownShape, Shape
 
 
 @dataclass(frozen=True)
@@ -64,52 +64,6 @@ def path_headings(path: np.ndarray) -> np.ndarray:
     return np.append(heading, heading[-1]) if len(heading) else np.zeros(len(path))
 
 
-def footprint_clearance(shapes: Sequence[Shape], points: np.ndarray, headings: np.ndarray,
-                        limits: RobotLimits) -> np.ndarray:
-    """Distance from the robot's footprint at each pose (point, heading) to the nearest shape; negative: overlap.
-
-    The footprint is the rectangle `limits.half_extents_m` where known, else the disc of the footprint radius.
-    Circles are exact (the box distance of the centre in the robot's frame); rectangles are measured at the
-    robot's outline (every 1 cm) and at their corners, exact to that spacing.
-    """
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    best = np.full(len(points), np.inf)
-    if limits.half_extents_m is None:
-        for shape in shapes:
-            best = np.minimum(best, signed_distance(shape, points) - limits.footprint_radius_m)
-        return best
-    h = np.asarray(limits.half_extents_m, dtype=float)
-    c, s = np.cos(headings), np.sin(headings)
-    circles = [sh for sh in shapes if isinstance(sh, Circle)]
-    if circles:
-        centres = np.array([sh.centre for sh in circles], dtype=float)
-        radii = np.array([sh.radius for sh in circles], dtype=float)
-        for lo in range(0, len(points), 512):
-            p, cc, ss = points[lo:lo + 512], c[lo:lo + 512, None], s[lo:lo + 512, None]
-            off = centres[None] - p[:, None]  # (P, M, 2)
-            local = np.stack([cc * off[..., 0] + ss * off[..., 1], -ss * off[..., 0] + cc * off[..., 1]], axis=-1)
-            q = np.abs(local) - h
-            box = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
-            best[lo:lo + 512] = np.min(box - radii[None], axis=1)
-    others = [sh for sh in shapes if not isinstance(sh, Circle)]
-    if others:
-        n = max(2, int(math.ceil(4 * float(h.sum()) / 0.01)))
-        t = np.linspace(0.0, 1.0, n, endpoint=False)
-        corners = np.array([[h[0], h[1]], [-h[0], h[1]], [-h[0], -h[1]], [h[0], -h[1]], [h[0], h[1]]])
-        outline = np.vstack([a + (b - a) * t[:, None] for a, b in zip(corners[:-1], corners[1:])])  # (K, 2)
-        world = points[:, None] + np.stack([c[:, None] * outline[:, 0] - s[:, None] * outline[:, 1],
-                                            s[:, None] * outline[:, 0] + c[:, None] * outline[:, 1]], axis=-1)
-        for shape in others:
-            best = np.minimum(best, signed_distance(shape, world).min(axis=1))
-            off = shape.corners()[None] - points[:, None]  # (P, 4, 2)
-            local = np.stack([c[:, None] * off[..., 0] + s[:, None] * off[..., 1],
-                              -s[:, None] * off[..., 0] + c[:, None] * off[..., 1]], axis=-1)
-            q = np.abs(local) - h
-            box = np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
-            best = np.minimum(best, box.min(axis=1))
-    return best
-
-
 class PathFollower:
     """Tracks progress along the path; each call gives the command towards the lookahead point.
 
@@ -132,10 +86,12 @@ class PathFollower:
         self.allowance_m = np.full(len(self.path), np.inf)  # how far the robot may stray near each point
         self.speed_cap_m_s = np.full(len(self.path), limits.max_speed_m_s)
         if obstacles:
-            self.clearance_m = footprint_clearance(obstacles, self.path, path_headings(self.path), limits)
+            shapes = GrownSet([GrownShape(s, 0.0) for s in obstacles])
+            headings = path_headings(self.path)
+            self.clearance_m = shapes.footprint_clearance(np.column_stack([self.path, headings]), limits)
             # At a vertex the robot holds both headings (it turns there): the smaller clearance counts.
-            self.clearance_m[1:] = np.minimum(self.clearance_m[1:], footprint_clearance(
-                obstacles, self.path[1:], path_headings(self.path)[:-1], limits))
+            self.clearance_m[1:] = np.minimum(self.clearance_m[1:], shapes.footprint_clearance(
+                np.column_stack([self.path[1:], headings[:-1]]), limits))
             self._tight_profile()
 
     def _tight_profile(self) -> None:

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from planners.base import PlannerEntry, Task
-from planners.geometry import ClearanceGrid, GrownSet, GrownShape
+from planners.freespace import ClearanceGrid
+from planners.geometry import GrownSet, GrownShape
 from planners.pursuit import PathFollowing
 from planners.shortest import Footprint, PlanningError, choose_footprint
 

@@ -35,8 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.arcs import footprint_clearance, near_points, rim_limited, rollout
+from planners.arcs import near_points, rim_limited, rollout
 from planners.base import Command, Observation, RobotLimits, wrap_angle
+from planners.geometry import footprint_clearance
 
 SAFETY_MODES = ("on", "off")
 CONTROL_PERIOD_S = 0.05  # the reaction delay allowed for (the testbed's control rate is 20 Hz)

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.base import PlannerEntry, RobotLimits, Task
-from planners.geometry import GrownSet, GrownShape, Rectangle
+from planners.freespace import FreeSpace, TreeFreeSpace
+from planners.geometry import GrownSet, GrownShape, bound_walls
 from planners.pursuit import PathFollowing
 
 TOLERANCE_M = 1e-6
@@ -78,70 +79,6 @@ def _bitangents(centres: np.ndarray, radii: np.ndarray):
             np.concatenate([p[2] for p in parts]), np.concatenate([p[3] for p in parts]))
 
 
-SMALL_WORK = 200_000  # queries x discs below which plain vectorised distances beat trees and culling
-
-
-class _FreeSpace:
-    """Which points and segments keep clear of every grown obstacle.
-
-    Points: per radius class of boundary discs, a k-d tree's nearest centre (exact, in C);
-    rectangles one by one. Segments: GrownSet's exact vectorised distances.
-    """
-
-    def __init__(self, grown: Sequence[GrownShape]) -> None:
-        from scipy.spatial import cKDTree
-
-        self.obstacles = GrownSet(grown)
-        self.others = self.obstacles.others
-        centres, radii = self.obstacles.centres, self.obstacles.radii
-        self.classes = []
-        for radius in np.unique(np.round(radii, 9)):
-            members = np.abs(radii - radius) < 5e-10
-            self.classes.append((float(radii[members].min()), cKDTree(centres[members])))
-        self.brute = len(self.classes) > 32  # many different radii: trees would not pay
-
-    def points_free(self, points: np.ndarray, tolerance_m: float) -> np.ndarray:
-        if len(points) == 0:
-            return np.zeros(0, dtype=bool)
-        if self.brute or len(points) * len(self.obstacles.radii) < SMALL_WORK:
-            return self.obstacles.point_clearance(points) >= -tolerance_m
-        free = np.ones(len(points), dtype=bool)
-        for radius, tree in self.classes:
-            d, _ = tree.query(points, k=1, distance_upper_bound=radius + 1.0)  # farther: free anyway
-            free &= d - radius >= -tolerance_m
-        for g in self.others:
-            free &= g.signed_distance(points) >= -tolerance_m
-        return free
-
-    def segments_free(self, a: np.ndarray, b: np.ndarray, tolerance_m: float) -> np.ndarray:
-        """Exact. Segments with a sample point inside an obstacle are blocked (a cheap tree query);
-        the rest are tested against the discs a few at a time, dropping each segment once it is blocked."""
-        free = np.ones(len(a), dtype=bool)
-        if len(a) == 0:
-            return free
-        if len(a) * len(self.obstacles.radii) < SMALL_WORK:
-            return self.obstacles.segment_clearance(a, b) >= -tolerance_m
-        for t in (0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875):
-            alive = np.flatnonzero(free)
-            free[alive] = self.points_free(a[alive] + t * (b[alive] - a[alive]), tolerance_m)
-        centres, radii = self.obstacles.centres, self.obstacles.radii
-        for lo in range(0, len(radii), 16):
-            alive = np.flatnonzero(free)
-            if len(alive) == 0:
-                break
-            sa, ab = a[alive], b[alive] - a[alive]
-            c, r = centres[lo:lo + 16], radii[lo:lo + 16]
-            denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-            ap = c[None] - sa[:, None]  # (S, K, 2)
-            t = np.clip(np.einsum("skd,sd->sk", ap, ab) / denom[:, None], 0.0, 1.0)
-            gap = np.linalg.norm(sa[:, None] + t[..., None] * ab[:, None] - c[None], axis=2) - r[None]
-            free[alive] = np.all(gap >= -tolerance_m, axis=1)
-        for g in self.others:
-            alive = np.flatnonzero(free)
-            free[alive] = g.segment_distance(a[alive], b[alive]) >= -tolerance_m
-        return free
-
-
 def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence[GrownShape],
                   goal_radius_m: float = 0.0) -> ShortestPath:
     """Exact shortest path from `start` to the disc of `goal_radius_m` about `goal` (0: the point).
@@ -155,7 +92,7 @@ def shortest_path(start: Sequence[float], goal: Sequence[float], grown: Sequence
         return ShortestPath(math.nan, np.zeros((0, 2)))
     if math.dist(start, goal) <= goal_radius_m:
         return ShortestPath(0.0, np.array([start_p]))
-    space = _FreeSpace(grown)
+    space = TreeFreeSpace(grown)
     centres = np.array([d.centre for d in discs], dtype=float).reshape(-1, 2)
     radii = np.array([d.radius for d in discs], dtype=float)
 
@@ -263,7 +200,7 @@ def _goal_crossings(centres: np.ndarray, radii: np.ndarray, goal: np.ndarray,
     return points, np.concatenate([i, i])
 
 
-def _radial_edges(node_xy: np.ndarray, goal: np.ndarray, radius_m: float, space: _FreeSpace,
+def _radial_edges(node_xy: np.ndarray, goal: np.ndarray, radius_m: float, space: FreeSpace,
                   edges: list[list[tuple[int, float]]]) -> dict[int, np.ndarray]:
     """Edges from every node (but the goal point) straight towards the goal to its disc, where free.
 
@@ -288,7 +225,7 @@ def _radial_edges(node_xy: np.ndarray, goal: np.ndarray, radius_m: float, space:
     return ends
 
 
-def _arcs(node_xy, node_disc, centres, radii, space: _FreeSpace) -> dict[str, np.ndarray]:
+def _arcs(node_xy, node_disc, centres, radii, space: FreeSpace) -> dict[str, np.ndarray]:
     on = np.flatnonzero(node_disc >= 0)
     empty = {k: np.zeros(0, dtype=int if k in "ij" else float) for k in ("i", "j", "disc", "a0", "sweep", "length")}
     if len(on) < 2:
@@ -312,7 +249,7 @@ def _arcs(node_xy, node_disc, centres, radii, space: _FreeSpace) -> dict[str, np
             "length": (radii[d] * sweep)[free]}
 
 
-def _arcs_free(centre, radius, a0, sweep, space: _FreeSpace) -> np.ndarray:
+def _arcs_free(centre, radius, a0, sweep, space: FreeSpace) -> np.ndarray:
     """For each arc, whether its points (every 1 cm) stay outside every grown obstacle."""
     if len(a0) == 0:
         return np.zeros(0, bool)
@@ -416,24 +353,13 @@ def choose_footprint(task: Task, margin_m: float, goal_radius_m: float = 0.0,
         raise PlanningError("needs the map (known_obstacles)")
     tried = []
     for footprint in footprint_tiers(task.robot, margin_m):
-        walls = _bound_walls(task.bounds, footprint.radius_m) if within_bounds else []
+        walls = bound_walls(task.bounds, footprint.radius_m) if within_bounds else []
         grown = [GrownShape(s, footprint.radius_m) for s in (*task.known_obstacles, *walls)]
         result = shortest_path(task.start_m, task.goal_m, grown, goal_radius_m)
         if not math.isinf(result.length_m):  # a path, or nan: too many discs to know
             return footprint, result
         tried.append(footprint.label)
     raise PlanningError(f"no path exists for the footprint ({', '.join(tried)}: the exact shortest path says so)")
-
-
-def _bound_walls(bounds: Sequence[float], radius_m: float) -> list[Rectangle]:
-    """Four walls whose faces, grown by `radius_m`, lie on the bounds."""
-    xmin, ymin, xmax, ymax = bounds
-    cx, cy, hx, hy = (xmin + xmax) / 2, (ymin + ymax) / 2, (xmax - xmin) / 2 + radius_m + 1, (ymax - ymin) / 2
-    hy_out = hy + radius_m + 1
-    return [Rectangle((xmin - radius_m - 0.5, cy), (0.5, hy_out)),
-            Rectangle((xmax + radius_m + 0.5, cy), (0.5, hy_out)),
-            Rectangle((cx, ymin - radius_m - 0.5), (hx, 0.5)),
-            Rectangle((cx, ymax + radius_m + 0.5), (hx, 0.5))]
 
 
 # --- the planner ----------------------------------------------------------------------------

@@ -9,7 +9,9 @@ import pytest
 
 from planners import arcs
 from planners.base import Observation, RobotLimits, Task
-from planners.dwa import Dwa, DwaParams, NavGrid, PointIndex, dynamic_window, sample_window, standing_floor
+from planners.dwa import Dwa, DwaParams, NavGrid, dynamic_window, sample_window, standing_floor
+from planners.freespace import PointIndex
+from planners.geometry import footprint_clearance
 
 # The compact robot's limits (testbed.scenario.robots), written out so the test needs no testbed.
 COMPACT = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, max_yaw_accel_rad_s2=8.0,
@@ -90,7 +92,7 @@ def test_a_wall_ahead_makes_the_robot_turn_and_never_touch_it():
     planner = _planner(goal=(5.0, 0.0))
     wall = _line((2.0, -1.5), (2.0, 1.5))
     poses, commands = _drive(planner, (0.0, 0.0, 0.0), wall, 160)
-    clearance = arcs.footprint_clearance(poses, wall, COMPACT)
+    clearance = footprint_clearance(poses, wall, COMPACT)
     assert clearance.min() > 0.0
     assert np.max(np.abs(poses[:, 2])) > 0.6  # it turned to pass an end of the wall
     assert any(abs(c.angular_rad_s) > 0.3 for c in commands if c.info["mode"] == "arc")
@@ -133,7 +135,7 @@ def test_it_does_not_drive_into_a_dead_end():
     poses, _ = _drive(planner, (0.0, 0.0, 0.0), u, 160)
     inside = (poses[:, 0] > 1.0) & (poses[:, 0] < 2.5) & (np.abs(poses[:, 1]) < 0.8)
     assert not inside.any()
-    assert arcs.footprint_clearance(poses, u, COMPACT).min() > 0.0
+    assert footprint_clearance(poses, u, COMPACT).min() > 0.0
     assert np.linalg.norm(poses[-1, :2] - [5.0, 0.0]) < 1.5  # and it made its way round to the goal
 
 
@@ -152,5 +154,5 @@ def test_the_fast_clearance_is_exact_beside_a_wall():
     wall = _line((-3.0, 0.3), (3.0, 0.3))
     poses = np.column_stack([rng.uniform(-1, 1, 200), rng.uniform(-0.2, 0.05, 200), rng.uniform(-0.3, 0.3, 200)])
     fast = PointIndex(wall, COMPACT, cap_m=0.5).clearance(poses)
-    exact = np.minimum(arcs.footprint_clearance(poses, wall, COMPACT), 0.5)
+    exact = np.minimum(footprint_clearance(poses, wall, COMPACT), 0.5)
     assert fast == pytest.approx(exact, abs=1e-9)

@@ -12,8 +12,8 @@ import pytest
 
 from conftest import HANG_GUARD_S, REPO
 from planners.base import Observation, RobotLimits, Task
-from planners.geometry import signed_distance
-from planners.pursuit import PathFollower, footprint_clearance
+from planners.geometry import GrownSet, GrownShape, signed_distance
+from planners.pursuit import PathFollower
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar
 from testbed.episode.runner import run_episode
 from testbed.evaluation.shortest_path import optimal_path
@@ -191,8 +191,8 @@ def test_follower_slows_beside_a_post_on_the_inside_of_a_curve_and_keeps_inside_
     # Measured: 0.050 m off the path beside the post, all of it outwards (the skid-steer base turns at about
     # 0.8 of the command), at 0.26-0.9 m/s; the rectangle kept 0.1 m from the post throughout.
     assert beside.any() and errors[beside].max() < 0.075
-    clearance = footprint_clearance(world_shapes(load_world(write_world(text))), poses[:, :2], poses[:, 2],
-                                    get_robot("compact").limits())
+    shapes = GrownSet([GrownShape(s, 0.0) for s in world_shapes(load_world(write_world(text)))])
+    clearance = shapes.footprint_clearance(poses[:, :3], get_robot("compact").limits())
     assert clearance.min() > 0.1 - RrtStarParams().margin_m  # never nearer the post than the margin allows
 
 
@@ -205,7 +205,7 @@ def test_rrtstar_goes_round_a_concave_trap(model):
 
 def test_the_clearance_grid_answers_as_the_exact_test():
     """RRT*'s motion checks go through a grid prefilter; on 4000 random segments and points it answers exactly."""
-    from planners.geometry import ClearanceGrid, GrownSet, GrownShape
+    from planners.freespace import ClearanceGrid
     from testbed.scenario.library import resolve_world
 
     world = load_world(resolve_world("barn:60"))

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from planners.apf import TangentialApf, TangentialParams
-from planners.arcs import footprint_clearance, rim_limited, rollout
+from planners.arcs import rim_limited, rollout
 from planners.base import Command, Observation, RobotLimits, Task
+from planners.geometry import footprint_clearance
 from planners.safety import SafetyLayer, SafetyParams
 
 COMPACT = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, track_width_m=0.39)

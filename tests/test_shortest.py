@@ -9,8 +9,8 @@ import pytest
 
 from planners.base import Observation, RobotLimits, Task
 from planners.catalogue import planner_registry
-from planners.geometry import Circle, Rectangle
-from planners.pursuit import PathFollower, footprint_clearance
+from planners.geometry import Circle, GrownSet, GrownShape, Rectangle
+from planners.pursuit import PathFollower
 from planners.rrtstar import RrtStarParams, plan_rrtstar
 from planners.shortest import PlanningError, Shortest, ShortestParams, choose_footprint
 
@@ -22,6 +22,12 @@ def _wall_with_gap(gap_m: float) -> tuple[Rectangle, ...]:
     """A wall 0.2 m thick across x = 5, 40 m long each side of a gap of `gap_m` about y = 0."""
     half = 20.0
     return (Rectangle((5.0, gap_m / 2 + half), (0.1, half)), Rectangle((5.0, -gap_m / 2 - half), (0.1, half)))
+
+
+def footprint_clearance(shapes, points: np.ndarray, headings: np.ndarray, limits: RobotLimits) -> np.ndarray:
+    """The footprint's clearance to the shapes at each point, headed as given (what the follower measures)."""
+    return GrownSet([GrownShape(s, 0.0) for s in shapes]).footprint_clearance(np.column_stack([points, headings]),
+                                                                               limits)
 
 
 def _task(obstacles, goal=(10.0, 0.0), seed: int = 0, robot: RobotLimits = COMPACT) -> Task:

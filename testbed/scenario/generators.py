@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from planners.geometry import GrownShape, Rectangle
+from planners.geometry import GrownShape, Rectangle, bound_walls, box_distance, in_box_frame
 from planners.params import ParamError, params_dict, parse_params
 from planners.registry import Registry
 from planners.shortest import ShortestPath, shortest_path
@@ -47,7 +47,6 @@ MAX_BOXES = 24
 MAX_WALLS = 8
 MAX_TRAPS = 8
 OVERSHOOT = 1.25  # a draw holding more than this times the cap (the cap bounds the expected count) is redrawn
-FENCE_THICKNESS_M = 1.0
 
 
 class DrawRejected(Exception):
@@ -198,18 +197,6 @@ def _first(mask: np.ndarray) -> int:
     return int(hits[0])
 
 
-def _box_distance(local: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Distance from points in a box's own frame (..., 2) to the box (negative inside)."""
-    q = np.abs(local) - half
-    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
-
-
-def _corners(centre: np.ndarray, half: np.ndarray, yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * half
-    return local @ np.array([[c, s], [-s, c]]) + centre
-
-
 def _overlaps(corners: np.ndarray, others: np.ndarray) -> np.ndarray:
     """Separating-axis test of one rectangle (4, 2) against many (n, 4, 2): which ones it meets."""
     if len(others) == 0:
@@ -269,12 +256,11 @@ def make_boxes(p: BoxParams, rng: np.random.Generator, footprint_radius_m: float
         reach = np.array([half[0] * c + half[1] * s, half[0] * s + half[1] * c])  # half extents of its AABB
         xy = np.column_stack([rng.uniform(reach[0], p.length_m - reach[0], PLACEMENT_TRIES),
                               rng.uniform(-p.width_m / 2 + reach[1], p.width_m / 2 - reach[1], PLACEMENT_TRIES)])
-        rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-        local = (ends[None] - xy[:, None]) @ rot  # start and goal in each candidate's frame
-        clear = _box_distance(local, half).min(axis=1) >= keep
+        local = in_box_frame(ends[None], xy[:, None], yaw)  # start and goal in each candidate's frame
+        clear = box_distance(local, half).min(axis=1) >= keep
         others = np.array(placed).reshape(-1, 4, 2)
         for k in np.flatnonzero(clear):
-            corners = _corners(xy[k], half, yaw)
+            corners = Rectangle((float(xy[k][0]), float(xy[k][1])), (float(half[0]), float(half[1])), yaw).corners()
             if not _overlaps(corners, others).any():
                 break
         else:
@@ -383,24 +369,14 @@ def generator_registry() -> Registry[Generator]:
 # --- checking and writing ---------------------------------------------------------------------------
 
 
-def bounds_fence(bounds: Sequence[float], footprint_radius_m: float) -> list[GrownShape]:
-    """Four boxes just outside the bounds, grown by the footprint radius to end exactly at the bounds.
-
-    shortest_path ignores bounds, but an episode ends when the robot's centre leaves them; with
-    the fence the exact path also stays inside them (and cannot go round a wall's end).
-    """
-    xmin, ymin, xmax, ymax = bounds
-    r, t = footprint_radius_m, FENCE_THICKNESS_M
-    cx, cy = (xmin + xmax) / 2, (ymin + ymax) / 2
-    hx, hy = (xmax - xmin) / 2 + r + t, (ymax - ymin) / 2 + r + t
-    boxes = [Rectangle((cx, ymax + r + t / 2), (hx, t / 2)), Rectangle((cx, ymin - r - t / 2), (hx, t / 2)),
-             Rectangle((xmax + r + t / 2, cy), (t / 2, hy)), Rectangle((xmin - r - t / 2, cy), (t / 2, hy))]
-    return [GrownShape(b, r) for b in boxes]
-
-
 def bounded_shortest_path(world: World, footprint_radius_m: float) -> ShortestPath:
-    """The exact shortest path for the footprint that keeps the robot's centre inside the bounds."""
-    grown = list(grown_shapes(world, footprint_radius_m)) + bounds_fence(world.bounds, footprint_radius_m)
+    """The exact shortest path for the footprint that keeps the robot's centre inside the bounds.
+
+    shortest_path ignores bounds, but an episode ends when the robot's centre leaves them: walls just
+    outside them (`bound_walls`) keep the path inside and stop it going round a wall's end.
+    """
+    fence = [GrownShape(wall, footprint_radius_m) for wall in bound_walls(world.bounds, footprint_radius_m)]
+    grown = list(grown_shapes(world, footprint_radius_m)) + fence
     return shortest_path(world.start, world.goal, grown)
 
 
