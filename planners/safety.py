@@ -35,8 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.arcs import footprint_clearance, near_points, rim_limited, rollout, turn_in_place_poses
+from planners.arcs import near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Observation, RobotLimits, wrap_angle
+from planners.geometry import footprint_clearance
 
 SAFETY_MODES = ("on", "off")
 
