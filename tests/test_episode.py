@@ -161,3 +161,12 @@ def test_run_refuses_a_video_or_plot_it_cannot_write(argv, message, tmp_path, ca
     assert main(["run", "fig5a", *argv]) == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_planners_wall_clock_figures_are_not_part_of_what_must_reproduce():
+    """dwa's replanning times (`*_ms`) vary from run to run; its counts do not."""
+    from testbed.evaluation.result import EpisodeResult
+
+    stats = {"replans": 3, "mean_replan_ms": 12.5, "planning_s": 0.4, "modes": {"arc": 10}}
+    result = EpisodeResult("w", "dwa", "compact", 0, "pybullet", "goal", True, "", {}, {}, stats, np.zeros((0, 4)))
+    assert result.reproducible_dict()["planner_stats"] == {"replans": 3, "modes": {"arc": 10}}

@@ -11,6 +11,7 @@ import numpy as np
 from testbed.evaluation.metrics import metric_names, timing_metrics
 
 IDENTITY_FIELDS = ("world", "planner", "robot", "seed", "model", "outcome", "success", "message")
+WALL_CLOCK_SUFFIXES = ("_s", "_ms")  # a planner's own figures named so are wall-clock times: never reproducible
 OUTCOMES = ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
 
 
@@ -53,7 +54,7 @@ class EpisodeResult:
         out = self.to_dict(with_trajectory=True)
         for key in timing_metrics():
             out.pop(key, None)
-        out["planner_stats"] = {k: v for k, v in self.planner_stats.items() if not k.endswith("_s")}
+        out["planner_stats"] = {k: v for k, v in self.planner_stats.items() if not k.endswith(WALL_CLOCK_SUFFIXES)}
         return out
 
 
