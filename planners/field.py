@@ -238,6 +238,12 @@ class _Kernels:
     turned: Callable[..., Any]
 
 
+def load_kernels() -> None:
+    """Compile the loops, or load them compiled from the disk cache, now rather than at the first field: a
+    process's one-off cost (3 s the first time after an install, then about 0.6 s)."""
+    _kernels()
+
+
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""

@@ -126,7 +126,12 @@ def apf_step_ms(obstacles: int = 100, safety: str = "off", steps: int = 200) -> 
 
 
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
+    from planners.field import load_kernels
+
     spec = get_robot(robot)
+    started = time.perf_counter()
+    load_kernels()  # a process's one-off cost, reported apart: never in a control step's figures
+    kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
     shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
     optimal_length_s = time.perf_counter() - started
@@ -154,6 +159,7 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "evaluation_s": evaluation_s,
         "planning_s": result.planning_time_s,
         "optimal_length_s": optimal_length_s,
+        "kernels_load_s": kernels_load_s,
         "loop_physics_s": cost["physics"],
         "mean_scan_ms": cost["scan"] / observations * 1e3,
         "mean_estimate_ms": cost["estimate"] / observations * 1e3,
