@@ -241,7 +241,10 @@ class _Kernels:
 def load_kernels() -> None:
     """Compile the loops, or load them compiled from the disk cache, now rather than at the first field: a
     process's one-off cost (3 s the first time after an install, then about 0.6 s)."""
-    _kernels()
+    terms = field_terms(np.zeros(2), np.ones(2), np.array([[0.5, 0.0]]), k=1.0, eta=1.0, rho_0_m=1.0, n=2.0,
+                        robot_radius_m=0.1, min_rho_m=0.01)
+    tangential_force(terms, turn_when="always", tie_rule="ccw", previous_sides=None, hysteresis=0.0,
+                     safety_distance_m=0.0)
 
 
 @lru_cache(maxsize=1)

@@ -351,3 +351,16 @@ def test_the_overlay_forces_add_up_to_the_direction_the_planner_moves(planner_ty
     else:
         assert np.allclose(resultant, terms.total())
     assert np.allclose(resultant / np.linalg.norm(resultant), command.direction)
+
+
+def test_loading_the_kernels_leaves_nothing_to_compile_at_the_first_field():
+    """A process pays for the compiled loops once, in load_kernels (bench reports it apart), not in a step."""
+    from planners.field import _kernels, load_kernels
+
+    load_kernels()
+    before = {name: len(getattr(_kernels(), name).signatures) for name in ("obstacle_terms", "sides", "turned")}
+    planner = TangentialApf(TangentialParams(safety="off", safety_distance_m=0.2))
+    planner.reset(Task((0, 0), (10, 0), (-5, -5, 15, 5), 0.3, RobotLimits(0.3, 1.0, 1.0), seed=0))
+    planner.act(Observation(np.array([0.5, 0.0]), 0.0, 0.0, POINTS))
+    after = {name: len(getattr(_kernels(), name).signatures) for name in ("obstacle_terms", "sides", "turned")}
+    assert after == before == {"obstacle_terms": 1, "sides": 1, "turned": 1}
