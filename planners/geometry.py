@@ -85,10 +85,17 @@ def box_distance(local: np.ndarray, half_extents: Sequence[float] | np.ndarray, 
     bit into whole trajectories; the footprint against sensed points has always used np.hypot, the shapes
     np.linalg.norm, and each keeps its own so that every result stays as it was.
     """
-    q = np.abs(local) - np.asarray(half_extents, dtype=float)
-    beyond = np.maximum(q, 0.0)
-    length = np.hypot(beyond[..., 0], beyond[..., 1]) if hypot else np.linalg.norm(beyond, axis=-1)
-    return length + np.minimum(np.max(q, axis=-1), 0.0)
+    h = np.asarray(half_extents, dtype=float)
+    if hypot:
+        return _box_distance_by_hypot(np.abs(local[..., 0]) - h[0], np.abs(local[..., 1]) - h[1])
+    q = np.abs(local) - h
+    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(np.max(q, axis=-1), 0.0)
+
+
+def _box_distance_by_hypot(qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+    """box_distance's hypot spelling on the two coordinates apart (|x| - h, |y| - h'): no (..., 2) stack, which
+    the footprint's many poses x points would pay for twice."""
+    return np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) + np.minimum(np.maximum(qx, qy), 0.0)
 
 
 def nearest_point(shape: Shape, point: np.ndarray) -> np.ndarray:
@@ -185,7 +192,12 @@ def footprint_distances(poses: np.ndarray, points: np.ndarray, half_extents_m: S
                         hypot: bool = False) -> np.ndarray:
     """Distance from the rectangle at each pose (P, 3) to each point ((M, 2), or (P, M, 2) per pose): (P, M),
     negative inside. `hypot`: as box_distance's."""
-    return box_distance(in_pose_frames(poses, points), half_extents_m, hypot=hypot)
+    if not hypot:
+        return box_distance(in_pose_frames(poses, points), half_extents_m)
+    offset = points - poses[:, None, :2]
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    along, across = c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
+    return _box_distance_by_hypot(np.abs(along) - half_extents_m[0], np.abs(across) - half_extents_m[1])
 
 
 def footprint_clearance(poses: np.ndarray, points: np.ndarray, footprint: RobotFootprint) -> np.ndarray:
