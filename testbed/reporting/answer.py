@@ -58,8 +58,10 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
 
     barn = {p: [r for r in groups.get("BARN", {}).get(p, []) if r.get("barn_score") is not None] for p in planners}
     with_score = any(barn.values())
-    fig, axes = plots.subplots(1, 2 if with_score else 1, 11 if with_score else 8, 0.9 + 0.42 * len(planners)
+    fig, axes = plots.subplots(1, 2 if with_score else 1, 14 if with_score else 8, 0.9 + 0.42 * len(planners)
                                * len(groups) + 0.3 * len(groups))
+    if with_score:
+        fig.subplots_adjust(wspace=0.55)  # room for the second panel's planner names
     ax = axes[0, 0]
     labels, y = [], 0.0
     for suite, by_planner in groups.items():
@@ -85,10 +87,9 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
         names = [p for p in planners if barn[p]]
         colours = [plots.colour(p) for p in names]
         rows = np.arange(len(names))
-        for column, offset, alpha, label in (("barn_score_2022", -0.19, 1.0, "2022 rule (4x; at most 0.25)"),
-                                             ("barn_score", 0.19, 0.4, "current rule (2x; at most 0.5)")):
+        for column, offset, alpha in (("barn_score_2022", -0.19, 1.0), ("barn_score", 0.19, 0.4)):
             means = [float(np.mean([r[column] for r in barn[p] if r.get(column) is not None] or [0.0])) for p in names]
-            ax2.barh(rows + offset, means, color=colours, alpha=alpha, height=0.36, label=label)
+            ax2.barh(rows + offset, means, color=colours, alpha=alpha, height=0.36)
         reference = BARN_PUBLISHED_DWA["barn_score_2022"]
         ax2.axvline(reference, color="k", ls="--", lw=1)
         ax2.text(reference, -0.65, " published DWA, 2022 rule (Gazebo)", fontsize=8, va="bottom")
@@ -96,7 +97,11 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
         ax2.invert_yaxis()
         ax2.set_xlim(0, 0.5)
         ax2.set_xlabel("mean BARN score (solid: 2022 rule, as the published DWA; light: current rule)")
-        ax2.legend(fontsize=8, loc="lower right")
+        from matplotlib.patches import Patch
+
+        ax2.legend(handles=[Patch(color="0.35", label="2022 rule (4x; at most 0.25)"),
+                            Patch(color="0.35", alpha=0.4, label="current rule (2x; at most 0.5)")],
+                   fontsize=8, loc="upper right")
         ax2.grid(axis="x", alpha=0.3)
     plots.save(fig, path)
 
