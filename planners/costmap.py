@@ -55,14 +55,18 @@ class Costmap:
     def centre_of(self, cells: np.ndarray) -> np.ndarray:
         return self.origin + (np.asarray(cells, dtype=float) + 0.5) * self.res
 
+    def _cells_inside(self, points: np.ndarray) -> np.ndarray:
+        """The cells (K, 2) holding those of the points (N, 2) that lie on the grid."""
+        cells = self.cell_of(points)
+        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] < self.shape[1])
+        return cells[inside]
+
     def add_points(self, points: np.ndarray) -> int:
         """Mark the cells holding these points occupied; how many cells were newly marked."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(points) == 0:
             return 0
-        cells = self.cell_of(points)
-        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] < self.shape[1])
-        cells = cells[inside]
+        cells = self._cells_inside(points)
         fresh = cells[~self.occupied[cells[:, 0], cells[:, 1]]]
         if len(fresh) == 0:
             return 0
@@ -86,10 +90,7 @@ class Costmap:
         keep = along[None, :] <= length[:, None] - np.where(hit, step, 0.0)[:, None]
         direction = (ends - origin) / np.maximum(length, 1e-12)[:, None]
         samples = origin + along[None, :, None] * direction[:, None, :]
-        cells = self.cell_of(samples[keep])
-        inside = ((cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0])
-                  & (cells[:, 1] < self.shape[1]))
-        cells = cells[inside]
+        cells = self._cells_inside(samples[keep])
         before = self.occupied.copy()
         changed = self.changed
         self.occupied[cells[:, 0], cells[:, 1]] = False

@@ -27,9 +27,8 @@ Objective (lower is better; every term in metres of navigation-function cost; th
 - N is the navigation function (move_base's global planner): a Dijkstra cost-to-goal (8-connected, metres
   times a cell cost) on a costmap (`planners.costmap.Costmap`, nav_cell_m) of every estimated surface point
   seen so far (the planner keeps its own copy: the observation holds only the points within 6 m). Occupied
-  cells and cells
-  whose centre lies closer to an occupied cell than the inscribed radius + margin_m (less half a cell's
-  diagonal: a point may lie anywhere in its cell, and a gap the robot fits must stay open) are lethal;
+  cells and cells whose centre lies closer to an occupied cell than the inscribed radius + margin_m (less
+  half a cell's diagonal: a point may lie anywhere in its cell, and a gap the robot fits must stay open) are lethal;
   unknown cells are free; a cell's cost rises from 1 to 1 + near_weight as its clearance falls from
   inflation_m to the inscribed radius (move_base's inflation), so the path keeps to the middle of gaps.
   N is recomputed every `replan_steps` control steps once new cells are occupied; lethal and unreachable

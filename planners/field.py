@@ -135,9 +135,7 @@ def tangential_rep1(terms: FieldTerms, *, turn_when: str, tie_rule: str, previou
     """
     _check_rules(turn_when, tie_rule)
     previous = None if previous_sides is None else (lambda rows: previous_sides)
-    count = len(terms.rho)
-    return _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, count, turn_when, tie_rule,
-                 previous, hysteresis, safety_distance_m)
+    return _turn(terms, turn_when, tie_rule, previous, hysteresis, safety_distance_m)
 
 
 PreviousSides = Callable[[np.ndarray], "np.ndarray | None"]
@@ -152,9 +150,7 @@ def tangential_force(terms: FieldTerms, *, turn_when: str, tie_rule: str, previo
     turned obstacles within `hysteresis` of a tie, for no previous side changes the others.
     """
     _check_rules(turn_when, tie_rule)
-    count = len(terms.rho)
-    turned, sides = _turn(terms.rep1, terms.normals, terms.rho, terms.active, terms.attraction, count, turn_when,
-                          tie_rule, previous_sides, hysteresis, safety_distance_m)
+    turned, sides = _turn(terms, turn_when, tie_rule, previous_sides, hysteresis, safety_distance_m)
     return terms.total(turned), turned, sides
 
 
@@ -165,10 +161,9 @@ def _check_rules(turn_when: str, tie_rule: str) -> None:
         raise ValueError(f"tie_rule must be one of {TIE_RULES}, got {tie_rule!r}")
 
 
-def _turn(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, active: np.ndarray, attraction: np.ndarray,
-          count: int, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None, hysteresis: float,
+def _turn(terms: FieldTerms, turn_when: str, tie_rule: str, previous_sides: PreviousSides | None, hysteresis: float,
           safety_distance_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """The tangential turn of F_rep1 (the paper's Fig. 4), for each of the `count` obstacles.
+    """The tangential turn of F_rep1 (the paper's Fig. 4), for each obstacle of `terms`.
 
     Of the two tangents +-rot90(n_i) the one with t . F_att >= 0 is taken (at most 90 deg from
     attraction). At a tie (t . F_att = 0: robot, obstacle and goal collinear) `tie_rule` decides: a fixed
@@ -179,16 +174,16 @@ def _turn(rep1: np.ndarray, normals: np.ndarray, rho: np.ndarray, active: np.nda
     weight at contact. Obstacles outside rho_0 keep their (zero) F_rep1 and side 0.
     """
     kernels = _kernels()
-    ax, ay = float(attraction[0]), float(attraction[1])
-    side, cosine, turn = kernels.sides(normals, active, ax, ay, turn_when == "opposing", tie_rule == "cw")
+    ax, ay = float(terms.attraction[0]), float(terms.attraction[1])
+    side, cosine, turn = kernels.sides(terms.normals, terms.active, ax, ay, turn_when == "opposing", tie_rule == "cw")
     if tie_rule == "hysteresis" and previous_sides is not None:
         unsure = turn & (side * cosine <= hysteresis)  # only these can be held to another side
         if unsure.any():
             previous = previous_sides(np.flatnonzero(unsure))
-            if previous is not None and len(previous) == count:
+            if previous is not None and len(previous) == len(side):
                 held = np.asarray(previous, dtype=float)
                 side = np.where(unsure & (held != 0) & (held * cosine >= -hysteresis), held, side)
-    turned = kernels.turned(rep1, normals, rho, side, turn, safety_distance_m)
+    turned = kernels.turned(terms.rep1, terms.normals, terms.rho, side, turn, safety_distance_m)
     return turned, np.where(turn, side, 0.0)
 
 

@@ -176,9 +176,14 @@ class RobotFootprint(Protocol):
 def in_pose_frames(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Points in the frame of each pose (x forward, y left): poses (P, 3); points (M, 2) shared or (P, M, 2)
     per pose; (P, M, 2)."""
+    return np.stack(_pose_frame_coordinates(poses, points), axis=-1)
+
+
+def _pose_frame_coordinates(poses: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`in_pose_frames`' two coordinates apart, (P, M) each: along each pose's heading, and to its left."""
     offset = points - poses[:, None, :2]
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    return np.stack([c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]], axis=-1)
+    return c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
 
 
 def from_pose_frames(poses: np.ndarray, local: np.ndarray) -> np.ndarray:
@@ -194,9 +199,7 @@ def footprint_distances(poses: np.ndarray, points: np.ndarray, half_extents_m: S
     negative inside. `hypot`: as box_distance's."""
     if not hypot:
         return box_distance(in_pose_frames(poses, points), half_extents_m)
-    offset = points - poses[:, None, :2]
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    along, across = c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
+    along, across = _pose_frame_coordinates(poses, points)
     return _box_distance_by_hypot(np.abs(along) - half_extents_m[0], np.abs(across) - half_extents_m[1])
 
 

@@ -178,7 +178,7 @@ def _barn_score(lower_clip: float) -> Callable[[EpisodeRecord], float | None]:
 def barn_score_2022_from_current(score: float | None) -> float | None:
     """The 2022 score from the current one, exactly: both are success x max(min(OT / t, 1 / clip), 1/8), so the
     4x rule's score is the 2x rule's capped at 0.25 (how rows stored before both were kept get theirs)."""
-    return None if score is None else min(score, 0.25)
+    return None if score is None else min(score, 1.0 / BARN_LOWER_CLIP["barn_score_2022"])
 
 
 def _centre_errors(r: EpisodeRecord) -> Sequence[float]:

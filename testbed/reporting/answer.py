@@ -88,7 +88,7 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
         colours = [plots.colour(p) for p in names]
         rows = np.arange(len(names))
         for column, offset, alpha in (("barn_score_2022", -0.19, 1.0), ("barn_score", 0.19, 0.4)):
-            means = [float(np.mean([r[column] for r in barn[p] if r.get(column) is not None] or [0.0])) for p in names]
+            means = [_mean_of(barn[p], column) or 0.0 for p in names]
             ax2.barh(rows + offset, means, color=colours, alpha=alpha, height=0.36)
         reference = BARN_PUBLISHED_DWA["barn_score_2022"]
         ax2.axvline(reference, color="k", ls="--", lw=1)

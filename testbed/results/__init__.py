@@ -25,6 +25,7 @@ from typing import Any
 from testbed.errors import UsageError
 from testbed.evaluation.metrics import METRICS
 from testbed.evaluation.result import OUTCOMES
+from testbed.results.store import ResultsDB, stored_columns
 
 # OMPL's ompl::base::PlannerStatus, as its benchmark logs enumerate it.
 OMPL_STATUS = ("Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",
@@ -43,8 +44,6 @@ def _database(folder: Path) -> Path:
 
 
 def _rows(folder: Path) -> list[dict[str, Any]]:
-    from testbed.results.store import ResultsDB
-
     with ResultsDB(_database(folder), read_only=True) as db:
         return list(db.rows())
 
@@ -56,8 +55,6 @@ def load_results(folder: str | Path) -> Any:
     rows = _rows(Path(folder))
     frame = pd.DataFrame(rows)
     if not rows:
-        from testbed.results.store import stored_columns
-
         frame = pd.DataFrame(columns=stored_columns())
     return frame
 

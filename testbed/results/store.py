@@ -13,7 +13,7 @@ import os
 import sqlite3
 import sys
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
@@ -50,6 +50,12 @@ def _column_types() -> dict[str, str]:
 def stored_columns() -> list[str]:
     """The episodes table's columns, as `ResultsDB.rows()` gives them."""
     return list(dict.fromkeys(["key", *_KEY_COLUMNS, *_result_columns()]))
+
+
+def _derivations(columns: list[str]) -> dict[str, Callable[[Mapping[str, Any]], Any]]:
+    """The metrics among `columns` that rows stored before they existed can have derived from their other columns
+    (the migration writes them; a read-only open gives them on reading)."""
+    return {m.name: m.derive for m in METRICS if m.name in columns and m.derive is not None}
 
 
 _NPY_MAGIC = b"\x93NUMPY"
@@ -181,18 +187,17 @@ class ResultsDB:
         """
         have = {row[1] for row in self.conn.execute("PRAGMA table_info(episodes)")}
         missing = [c for c in dict.fromkeys(wanted) if c not in have]
-        derived = [m for m in METRICS if m.name in missing and m.derive is not None]
+        derived = _derivations(missing)
         with self.conn:  # one transaction: the new columns and the values derived for the old rows, or nothing
             for column in missing:
                 self.conn.execute(f"ALTER TABLE episodes ADD COLUMN {column} {types.get(column, '')}".rstrip())
-            for metric in derived:
-                derive = metric.derive
-                assert derive is not None
-                cursor = self.conn.execute("SELECT * FROM episodes")
-                names = [d[0] for d in cursor.description]
-                updates = [(derive(dict(zip(names, values))), values[names.index("key")]) for values in cursor]
-                self.conn.executemany(f"UPDATE episodes SET {metric.name} = ? WHERE key = ?",
-                                      [(v, k) for v, k in updates if v is not None])
+            if derived:
+                scalars = [c for c in dict.fromkeys(["key", *have]) if c not in _ARRAY_COLUMNS]  # no blobs read
+                cursor = self.conn.execute(f"SELECT {', '.join(scalars)} FROM episodes")
+                rows = [dict(zip(scalars, values)) for values in cursor]
+                for name, derive in derived.items():
+                    self.conn.executemany(f"UPDATE episodes SET {name} = ? WHERE key = ?",
+                                          [(v, r["key"]) for r in rows if (v := derive(r)) is not None])
         return missing
 
     def close(self) -> None:
@@ -232,8 +237,7 @@ class ResultsDB:
     def rows(self, where: str = "", args: tuple = ()) -> Iterator[dict[str, Any]]:
         cursor = self.conn.execute(f"SELECT * FROM episodes {where} ORDER BY world, planner, seed, model", args)
         names = [d[0] for d in cursor.description]
-        # An old file opened read only: its rows get the derivable metrics they lack, as the migration would write.
-        underived = {m.name: m.derive for m in METRICS if m.derive is not None and m.name not in names}
+        underived = _derivations([m.name for m in METRICS if m.name not in names])  # an old file, read only
         for values in cursor:
             row = dict(zip(names, values))
             for name, derive in underived.items():
