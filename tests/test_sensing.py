@@ -208,29 +208,15 @@ def test_planar_rays_find_a_shape_straddling_a_full_circle_lidars_seam():
     assert np.max(np.abs(ours[np.isfinite(ours)] - reference[np.isfinite(reference)])) < 2e-3
 
 
-# --- Whole-scan association against the estimator taken one group at a time ---------------------------------------
-# _Reference is a plain re-implementation of the association as it was before the whole-scan rewrite: each group
-# in scan order joins every tracked obstacle that has a sample within association_m of one of its points, or whose
+# --- The estimator against a plain numpy reference ------------------------------------------------------------------
+# _Reference is the association written with numpy only and brute force: each group in scan order joins every
+# tracked obstacle that has a sample within association_m of one of its points (the whole distance matrix), or whose
 # fitted circle one of its points lies on (within association_m / 2), merged into the earliest; otherwise it starts
-# a new one. The rewrite must give the same tracks: the same cells, sums, counts and boxes, in the same order.
+# a new one; cells absorbed by np.unique and np.bincount; the circle fit is the estimator's own. The estimator,
+# whose loops are compiled, must give the same tracks: the same cells, sums, counts and boxes, in the same order.
 
 REF_CELL_M = 0.05
 REF_KEY_OFFSET = 2**31
-
-
-def _ref_fit_circle(points, max_radius_m):
-    centroid = points.mean(axis=0)
-    if len(points) >= 3:
-        local = points - centroid
-        a = np.column_stack([local, np.ones(len(local))])
-        b = np.sum(local**2, axis=1)
-        sol, *_ = np.linalg.lstsq(a, b, rcond=None)
-        centre_local = sol[:2] / 2
-        radius_sq = sol[2] + centre_local @ centre_local
-        if radius_sq > 0 and np.sqrt(radius_sq) <= max_radius_m:
-            return centroid + centre_local, float(np.sqrt(radius_sq))
-    radius = float(np.max(np.linalg.norm(points - centroid, axis=1))) if len(points) else 0.0
-    return centroid, radius
 
 
 def _ref_cell_keys(points):
@@ -253,7 +239,7 @@ class _RefTrack:
 
     def fitted(self):
         if self.circle is None:
-            self.circle = _ref_fit_circle(self.points, self.max_radius_m)
+            self.circle = fit_circle(self.points, self.max_radius_m)  # tested on its own above
         return self.circle
 
     def absorb(self, keys, sums, counts):
@@ -403,7 +389,7 @@ def _driven_scans(world_name, robot, count=80):
 
 
 @pytest.mark.parametrize("world_name, robot", [("fig67", "husky"), ("barn:60", "compact"), ("barn:0", "compact")])
-def test_whole_scan_association_gives_the_tracks_of_one_group_at_a_time(world_name, robot):
+def test_the_estimator_gives_the_reference_tracks_on_driven_scans(world_name, robot):
     events = _replay_and_compare(_driven_scans(world_name, robot))
     assert events["started"] > 3 and events["joined_near"] > 100  # the recorded scans exercised the association
     if world_name != "fig67":  # BARN's walls: obstacles merged, joins by circle, and groups joining this scan's tracks
@@ -430,7 +416,7 @@ def _scene_scan(rng, origin, circles, rays, fov, dropout):
     return LidarScan(Pose2D(*origin), angles, ranges, 8.0)
 
 
-def test_whole_scan_association_gives_the_tracks_of_one_group_at_a_time_on_seeded_scenes():
+def test_the_estimator_gives_the_reference_tracks_on_seeded_scenes():
     """Dense random scenes: touching and overlapping cylinders, lost rays, full-circle seams, partial fields of view."""
     from testbed.sensing.estimation import EstimatorParams
 
@@ -445,3 +431,17 @@ def test_whole_scan_association_gives_the_tracks_of_one_group_at_a_time_on_seede
         for name, n in _replay_and_compare(scans, params).items():
             totals[name] = totals.get(name, 0) + n
     assert all(totals.values()), totals
+
+
+def test_loading_the_estimators_kernels_leaves_nothing_to_compile_at_the_first_scan():
+    from testbed.sensing.estimation import _kernels, load_kernels
+
+    names = ("cell_keys", "any_within", "any_on_circle", "absorb")
+    load_kernels()
+    before = {name: len(getattr(_kernels(), name).signatures) for name in names}
+    rng = np.random.default_rng(3)
+    estimate = ObstacleMap()
+    for _ in range(3):
+        estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5)], 360, 2 * math.pi, 0.0))
+    assert len(estimate.tracks) == 2
+    assert {name: len(getattr(_kernels(), name).signatures) for name in names} == before == dict.fromkeys(names, 1)
