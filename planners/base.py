@@ -44,10 +44,21 @@ class Task:
     robot: RobotLimits
     seed: int
     known_obstacles: tuple[Shape, ...] | None = None  # given only to planners that use a map
+    # The map is out of date (the world has obstacles it leaves out): a planner given it should watch for them.
+    prior_map: bool = False
     control_period_s: float = 0.05  # the time between two act() calls: how long a command holds (20 Hz here)
 
 
 LOCAL_RADIUS_M = 6.0
+
+
+@dataclass(frozen=True)
+class Rays:
+    """One lidar scan in the world frame: what a costmap needs to clear the free space it saw."""
+
+    origin_m: np.ndarray  # (2,): the sensor
+    ends_m: np.ndarray  # (R, 2): each ray's hit, or its end at the sensor's range
+    hit: np.ndarray  # (R,) bool: the ray hit something at its end
 
 
 @dataclass(frozen=True)
@@ -61,6 +72,7 @@ class Observation:
     # (M, 2): every estimated surface sample within LOCAL_RADIUS_M of the robot (what a local planner checks arcs
     # against); empty where the model has none to give.
     surface_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    rays: Rays | None = None  # this step's scan, where the model has a lidar (a sensed map is built from it)
 
 
 @dataclass(frozen=True)
@@ -98,12 +110,16 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
+class PlanningError(RuntimeError):
+    """No path: the planner cannot start (or, on a sensed map, keeps what it had)."""
+
+
 class Planner:
     """Base class. Subclasses set `name`, `Params` (a frozen dataclass) and `uses_map`."""
 
     name: ClassVar[str]
     Params: ClassVar[type]
-    uses_map: ClassVar[bool] = False  # True: the planner is given the world's true obstacles
+    uses_map: ClassVar[bool] = False  # True: the planner can be given the world's true obstacles (map=known)
 
     def __init__(self, params: Any) -> None:
         self.params = params
@@ -134,3 +150,20 @@ class PlannerEntry:
     build: Callable[[Any], Planner]
     uses_map: bool
     presets: tuple[str, ...] = ()  # NAME=VALUE set before the caller's own (a variant: `apf-tangential@safety=off`)
+    # What the planner may know of the obstacles (MAP_MODES), its default first; () means ("known",) for a planner
+    # that uses a map and ("none",) for one that sees only the lidar's estimate.
+    map_modes: tuple[str, ...] = ()
+
+    def modes(self) -> tuple[str, ...]:
+        return self.map_modes or (("known",) if self.uses_map else ("none",))
+
+    def map_mode(self, params: Any) -> str:
+        """What this planner, with these parameters, knows of the obstacles: one of MAP_MODES."""
+        mode = getattr(params, "map", None)
+        return mode if mode in self.modes() else self.modes()[0]
+
+
+# known: the world's true obstacles, before the episode; prior: a map of the world without the obstacles marked
+# in_map: false (out of date); sensed: a map built from the lidar alone during the episode; none: no map at all,
+# only the lidar's estimate of the obstacles near the robot.
+MAP_MODES = ("known", "prior", "sensed", "none")

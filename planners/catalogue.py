@@ -104,6 +104,7 @@ def describe(entry: PlannerEntry) -> dict[str, Any]:
             defaults[f.name] = f.default
         elif f.default_factory is not dataclasses.MISSING:
             defaults[f.name] = f.default_factory()
-    return {"name": entry.name, "description": entry.description, "uses_map": entry.uses_map, "params": defaults}
+    return {"name": entry.name, "description": entry.description, "uses_map": entry.uses_map,
+            "map_modes": list(entry.modes()), "params": defaults}
 
 

@@ -12,6 +12,9 @@ scipy: any planner can keep one.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -44,6 +47,7 @@ class Costmap:
         self.outside_cost = outside_cost
         self.cost = np.zeros(self.shape)  # the navigation function, filled everywhere (see compute)
         self.reachable = np.zeros(self.shape, dtype=bool)
+        self.lethal = np.zeros(self.shape, dtype=bool)  # as the last compute() found them
         self.blocked = np.zeros(self.shape, dtype=bool)  # cells closed by the planner (a gap it failed to pass)
         self.clearance = np.full(self.shape, np.inf)  # each cell centre's distance to the nearest occupied cell
         self.predecessors = np.full(self.shape[0] * self.shape[1], -9999)
@@ -84,36 +88,31 @@ class Costmap:
         hit = np.asarray(hit, dtype=bool).reshape(-1)
         if len(ends) == 0:
             return 0
-        length = np.linalg.norm(ends - origin, axis=1)
-        step = 0.5 * self.res  # two samples a cell: every cell a ray crosses holds one
-        along = np.arange(0.0, float(length.max()) + step, step)
-        keep = along[None, :] <= length[:, None] - np.where(hit, step, 0.0)[:, None]
-        direction = (ends - origin) / np.maximum(length, 1e-12)[:, None]
-        samples = origin + along[None, :, None] * direction[:, None, :]
-        cells = self._cells_inside(samples[keep])
         before = self.occupied.copy()
         changed = self.changed
-        self.occupied[cells[:, 0], cells[:, 1]] = False
+        _kernels().clear_along_rays(self.occupied, origin, ends, hit, self.origin, self.res)
         self.add_points(ends[hit])
         emptied = int(np.count_nonzero(before & ~self.occupied))
         self.changed = changed or bool(np.any(before != self.occupied))
         return emptied
 
-    def cell_costs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lethal, cost): cells the robot's centre cannot be in, and the cost of crossing each cell."""
+    def cell_costs(self, radius_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(lethal, cost): cells the robot's centre cannot be in (within `radius_m` of an obstacle, by default
+        the inscribed radius plus the margin), and the cost of crossing each cell."""
         clearance = ndimage.distance_transform_edt(~self.occupied) * self.res if self.occupied.any() else \
             np.full(self.shape, np.inf)
         # A point may lie anywhere in its cell: half a diagonal of slack keeps a gap the robot fits open.
         self.clearance = clearance
-        lethal = clearance < self.inscribed_m + self.margin_m - self.res * math.sqrt(0.5)
+        radius = self.inscribed_m + self.margin_m if radius_m is None else radius_m
+        lethal = clearance < radius - self.res * math.sqrt(0.5)
         lethal |= self.blocked | self.occupied
         depth = np.clip((self.inflation_m - clearance) / (self.inflation_m - self.inscribed_m), 0.0, 1.0)
         return lethal, 1.0 + self.near_weight * depth**2
 
-    def compute(self, goal_m: np.ndarray) -> None:
-        """Dijkstra from the goal's cell over the non-lethal cells; lethal and unreachable cells take the
-        nearest reachable cell's value plus outside_cost per metre."""
-        lethal, cost = self.cell_costs()
+    def compute(self, goal_m: np.ndarray, radius_m: float | None = None) -> None:
+        """Dijkstra from the goal's cell over the non-lethal cells (for `radius_m`, as in cell_costs); lethal
+        and unreachable cells take the nearest reachable cell's value plus outside_cost per metre."""
+        lethal, cost = self.cell_costs(radius_m)
         nx, ny = self.shape
         goal = np.clip(self.cell_of(goal_m), 0, [nx - 1, ny - 1])
         lethal[goal[0], goal[1]] = False
@@ -139,6 +138,7 @@ class Costmap:
         else:
             filled = np.zeros(self.shape)
         self.cost = filled
+        self.lethal = lethal
         self.reachable = reachable
         self.predecessors = predecessors
         self.changed = False
@@ -195,3 +195,38 @@ class Costmap:
             nodes.append(node)
         cells = np.column_stack([np.array(nodes) // ny, np.array(nodes) % ny])
         return self.centre_of(cells)
+
+
+def _clear_along_rays(occupied: np.ndarray, origin: np.ndarray, ends: np.ndarray, hit: np.ndarray,
+                      grid_origin: np.ndarray, res: float) -> None:
+    """Empty the cells of samples half a cell apart along each ray from `origin`, up to its end (a hit ray:
+    up to half a cell short of it)."""
+    step = 0.5 * res
+    nx, ny = occupied.shape
+    for r in range(len(ends)):
+        dx, dy = ends[r, 0] - origin[0], ends[r, 1] - origin[1]
+        length = math.sqrt(dx * dx + dy * dy)
+        scale = max(length, 1e-12)
+        ux, uy = dx / scale, dy / scale
+        limit = length - step if hit[r] else length
+        k = 0
+        while k * step <= limit:
+            along = k * step
+            i = math.floor((origin[0] + along * ux - grid_origin[0]) / res)
+            j = math.floor((origin[1] + along * uy - grid_origin[1]) / res)
+            if 0 <= i < nx and 0 <= j < ny:
+                occupied[i, j] = False
+            k += 1
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    clear_along_rays: Callable[..., None]
+
+
+@lru_cache(maxsize=1)
+def _kernels() -> _Kernels:
+    """The loop above compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return _Kernels(numba.njit(cache=True)(_clear_along_rays))

@@ -354,4 +354,5 @@ class Dwa(Planner):
 
 def entries() -> list[PlannerEntry]:
     return [PlannerEntry("dwa", "dynamic window approach (Fox et al. 1997) on the lidar estimate, scored by a "
-                         "navigation function on the accumulated estimate (move_base's DWA)", DwaParams, Dwa, False)]
+                         "navigation function on the accumulated estimate (move_base's DWA)", DwaParams, Dwa, False,
+                         map_modes=("sensed",))]

@@ -14,6 +14,7 @@ plans again from where it stands (at most `max_replans` times).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -23,28 +24,25 @@ from planners.apf import TangentialApf, TangentialParams
 from planners.base import Command, Observation, PlannerEntry, Task
 from planners.field import FieldTerms, field_terms
 from planners.pursuit import PathFollower, PursuitParams, densify
-from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar
+from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar, plan_rrtstar_sensed
+from planners.sensed import MapParams, PlanRecord, SensedMap
 
 
 @dataclass(frozen=True)
-class GuidedParams(TangentialParams):
+class GuidedParams(MapParams, TangentialParams):
     rho_0_m: float = 0.6  # the path keeps clear of the map already: repel only what comes close
     carrot_m: float = 0.5  # how far along the path, beyond the robot's progress, the attraction points
-    replan_after_s: float = 5.0  # no progress of `progress_m` along the path in this long: plan again
-    progress_m: float = 0.3
-    off_path_m: float = 1.0  # further than this from the path: plan again
-    max_replans: int = 5
     iterations: int = 5000  # RRT*'s (see rrtstar); its other settings are rrtstar's defaults
     tight_m: float = 0.2  # the path's footprint clearance below which the path is followed, not the field
 
     def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.carrot_m <= 0 or self.replan_after_s <= 0 or self.progress_m <= 0 or self.off_path_m <= 0:
-            raise ValueError("carrot_m, replan_after_s, progress_m and off_path_m must be positive")
+        super().__post_init__()  # the map's checks, then the field's, then the safety layer's
+        if self.carrot_m <= 0:
+            raise ValueError("carrot_m must be positive")
         if self.tight_m < 0:
             raise ValueError("tight_m must be non-negative")
-        if self.max_replans < 0 or self.iterations < 1:
-            raise ValueError("max_replans must be non-negative, iterations at least 1")
+        if self.iterations < 1:
+            raise ValueError("iterations must be at least 1")
 
 
 class GuidedApf(TangentialApf):
@@ -67,29 +65,57 @@ class GuidedApf(TangentialApf):
     def reset(self, task: Task) -> None:
         super().reset(task)
         self._stats = {"replans": 0, "replan_failures": 0, "planning_time_s": 0.0, "path_following_steps": 0}
-        self._plan(task, 0.0)
-        self._stats.update(first_plan=dict(self._last_plan_stats))
+        self.sensed = None
+        if self.params.map == "sensed":
+            self.sensed = SensedMap(task, self.params.map_cell_m)
+        elif task.prior_map:  # a map out of date: watch for what it leaves out
+            self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
+        self.record = PlanRecord()
+        self.path = np.zeros((0, 2))
+        self.follower = None
+        if self.params.map == "known":
+            self._plan(task, 0.0)
+            self._stats.update(first_plan=dict(self._last_plan_stats))
+            self.record.add("first", float(self._last_plan_stats.get("planning_time_s", 0.0)), failed=False)
 
     def _plan(self, task: Task, time_s: float) -> None:
-        result = plan_rrtstar(task, RrtStarParams(iterations=self.params.iterations))
+        rrtstar = RrtStarParams(iterations=self.params.iterations)
+        if self.params.map == "sensed":
+            assert self.sensed is not None
+            result = plan_rrtstar_sensed(task, rrtstar, self.sensed)
+        else:
+            if self.sensed is not None:  # the prior map and what the lidar has added to it
+                task = replace(task, known_obstacles=(*(task.known_obstacles or ()), *self.sensed.as_shapes()))
+            result = plan_rrtstar(task, rrtstar)
         self._last_plan_stats = result.stats
         self._stats["planning_time_s"] += float(result.stats.get("planning_time_s", 0.0))
         self.path = densify(result.path)
-        self.follower = PathFollower(result.path, task.robot, PursuitParams(), obstacles=task.known_obstacles)
+        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
+        surface = self.sensed.occupied_points() if self.params.map == "sensed" and self.sensed is not None else None
+        self.follower = PathFollower(result.path, task.robot, pursuit, obstacles=task.known_obstacles,
+                                     surface_points=surface)
         self._speed_m_s = task.robot.max_speed_m_s
         self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.path, axis=0), axis=1))])
         self._index = 0
         self._best_arc_m = 0.0
         self._best_time_s = time_s
 
-    def _replan(self, obs: Observation) -> None:
+    def _replan(self, obs: Observation, reason: str = "no_progress") -> None:
+        """Plan from where the robot stands (the first plan too, on a sensed map)."""
         assert self.task is not None
-        self._stats["replans"] += 1
+        first = self.follower is None
+        self._stats["replans"] += not first
+        started = time.perf_counter()
         try:
             self._plan(replace(self.task, start_m=(float(obs.position_m[0]), float(obs.position_m[1]))), obs.time_s)
+            failed = False
         except PlanningError:
             self._stats["replan_failures"] += 1  # e.g. the robot stands closer to a wall than the plan's margin
             self._best_time_s = obs.time_s  # keep the old path; try again after another wait
+            failed = True
+        self.record.add("first" if first else reason, time.perf_counter() - started, failed)
+        if first and not failed:
+            self._stats.update(first_plan=dict(self._last_plan_stats))
 
     def _follow(self, obs: Observation) -> float:
         """Advance the progress along the path; the distance from the path."""
@@ -105,11 +131,20 @@ class GuidedApf(TangentialApf):
 
     def act(self, obs: Observation) -> Command:
         p = self.params
+        if self.sensed is not None:
+            assert self.task is not None
+            self.sensed.update(obs)
+            if self.follower is None:
+                self._replan(obs, "first")
+                if self.follower is None:  # nothing to follow on what has been seen yet: stand and look
+                    return Command(np.zeros(2), 0.0, 0.0, {"mode": "no path"})
+            elif self.sensed.blocks(self.path[self._index:], self.task.robot.footprint_radius_m):
+                self._replan(obs, "blocked")
         off_path = self._follow(obs)
         near_end = self._arc[-1] - self._arc[self._index] < p.carrot_m
-        if self._stats["replans"] < p.max_replans and not near_end and (
+        if self._stats["replans"] - self.record.stats()["replans_blocked"] < p.max_replans and not near_end and (
                 off_path > p.off_path_m or obs.time_s - self._best_time_s > p.replan_after_s):
-            self._replan(obs)
+            self._replan(obs, "off_path" if off_path > p.off_path_m else "no_progress")
             self._follow(obs)
         assert self.follower is not None
         on_path = self.follower.act(obs, self._speed_m_s)  # keeps the follower's progress, used or not
@@ -142,10 +177,13 @@ class GuidedApf(TangentialApf):
         out = dict(self._stats)
         first = out.pop("first_plan", {})
         out.update({k: v for k, v in first.items() if k in ("footprint", "iterations", "path_cost_m")})
+        if self.sensed is not None:
+            out.update(self.record.stats())
         return out
 
 
 def entries() -> list[PlannerEntry]:
     return [PlannerEntry("apf-guided", "the tangential field pulled along an RRT* path by a moving carrot; "
-                                       "replans when blocked", GuidedParams, GuidedApf, True)]
+                                       "replans when blocked; map=sensed: the path on the lidar's costmap",
+                         GuidedParams, GuidedApf, True, map_modes=("known", "sensed"))]
 

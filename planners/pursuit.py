@@ -11,14 +11,15 @@ brake in time for every tight place ahead. In the open it runs as plain regulate
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from planners.base import Command, Observation, Planner, RobotLimits, Task
-from planners.geometry import GrownSet, GrownShape, Shape
+from planners.geometry import GrownSet, GrownShape, Shape, footprint_clearance
 
 
 @dataclass(frozen=True)
@@ -67,11 +68,12 @@ def path_headings(path: np.ndarray) -> np.ndarray:
 class PathFollower:
     """Tracks progress along the path; each call gives the command towards the lookahead point.
 
-    With `obstacles`, it slows and shortens its lookahead where the footprint's clearance along the path is small.
+    With `obstacles` (shapes), or `surface_points` (a sensed map's), it slows and shortens its lookahead where
+    the footprint's clearance along the path is small.
     """
 
     def __init__(self, path: np.ndarray, limits: RobotLimits, params: PursuitParams = PursuitParams(),
-                 obstacles: Sequence[Shape] | None = None) -> None:
+                 obstacles: Sequence[Shape] | None = None, surface_points: np.ndarray | None = None) -> None:
         if len(path) < 2:
             raise ValueError("a path needs at least two points")
         self.path = densify(np.asarray(path, dtype=float))
@@ -85,13 +87,19 @@ class PathFollower:
         self.lookahead_cap_m = np.full(len(self.path), params.max_lookahead_m)
         self.allowance_m = np.full(len(self.path), np.inf)  # how far the robot may stray near each point
         self.speed_cap_m_s = np.full(len(self.path), limits.max_speed_m_s)
+        clearance: Callable[[np.ndarray], np.ndarray] | None = None
         if obstacles:
-            shapes = GrownSet([GrownShape(s, 0.0) for s in obstacles])
+            clearance = partial(GrownSet([GrownShape(s, 0.0) for s in obstacles]).footprint_clearance,
+                                footprint=limits)
+        elif surface_points is not None and len(surface_points):
+            points = np.asarray(surface_points, dtype=float)
+            clearance = partial(_clearance_to_points, points=points, limits=limits)
+        if clearance is not None:
             headings = path_headings(self.path)
-            self.clearance_m = shapes.footprint_clearance(np.column_stack([self.path, headings]), limits)
+            self.clearance_m = clearance(np.column_stack([self.path, headings]))
             # At a vertex the robot holds both headings (it turns there): the smaller clearance counts.
-            self.clearance_m[1:] = np.minimum(self.clearance_m[1:], shapes.footprint_clearance(
-                np.column_stack([self.path[1:], headings[:-1]]), limits))
+            self.clearance_m[1:] = np.minimum(self.clearance_m[1:],
+                                              clearance(np.column_stack([self.path[1:], headings[:-1]])))
             self._tight_profile()
 
     def _tight_profile(self) -> None:
@@ -193,6 +201,13 @@ class PathFollower:
             w = math.copysign(w_max, w)
             v = abs(w / curvature)
         return Command(direction, v, w, {"lookahead": point})
+
+
+def _clearance_to_points(poses: np.ndarray, points: np.ndarray, limits: RobotLimits) -> np.ndarray:
+    """The footprint's clearance at each pose to the points near the path (those farther cannot be nearest)."""
+    lo, hi = poses[:, :2].min(axis=0) - 2.0, poses[:, :2].max(axis=0) + 2.0
+    near = points[np.all((points >= lo) & (points <= hi), axis=1)]
+    return footprint_clearance(poses, near, limits)
 
 
 def _chord_deviation(points: np.ndarray) -> float:

@@ -18,22 +18,22 @@ from __future__ import annotations
 import gc
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from planners.base import PlannerEntry, Task
+from planners.base import PlannerEntry, PlanningError, Task
 from planners.freespace import ClearanceGrid
 from planners.geometry import GrownSet, GrownShape
-from planners.pursuit import PathFollowing
-from planners.shortest import Footprint, PlanningError, choose_footprint
+from planners.sensed import GridFreeSpace, MapParams, MapPathFollowing, SensedMap, reachable_tier
+from planners.shortest import Footprint, choose_footprint, footprint_tiers
 
-__all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrtstar"]
+__all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrtstar", "plan_rrtstar_sensed"]
 
 
 @dataclass(frozen=True)
-class RrtStarParams:
+class RrtStarParams(MapParams):
     iterations: int = 5000  # at least this many (reproducible)
     max_iterations: int = 200000  # past `iterations` only until the first exact solution, up to this cap
     informed: bool = True  # informed sampling once a solution exists (OMPL's InformedRRTstar)
@@ -42,10 +42,10 @@ class RrtStarParams:
     goal_bias: float = 0.05
     margin_m: float = 0.05  # tier 1: clearance beyond the circumscribed radius (tier 2 plans without it)
     goal_tolerance_m: float = 0.05  # how near the goal the tree must reach
-    lookahead_time_s: float = 1.0  # pure pursuit: lookahead = speed x this, within 0.4-2.0 m
     verbose: bool = False  # OMPL's own log (stderr)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.iterations < 1 or self.max_iterations < self.iterations:
             raise ValueError("iterations must be at least 1, max_iterations at least iterations")
         if self.time_budget_s < 0 or self.range_m < 0 or self.margin_m < 0 or self.goal_tolerance_m <= 0:
@@ -63,30 +63,46 @@ class PlanResult:
 
 
 def plan_rrtstar(task: Task, params: RrtStarParams) -> PlanResult:
-    """Plan with OMPL; every OMPL object is released before returning (no leaks at exit)."""
+    """Plan on the known map with OMPL; every OMPL object is released before returning (no leaks at exit)."""
+    if task.known_obstacles is None:
+        raise PlanningError("rrtstar needs the map (known_obstacles)")
+    footprint, optimum = choose_footprint(task, params.margin_m, within_bounds=True)
+    grown = GrownSet([GrownShape(s, footprint.radius_m) for s in task.known_obstacles])
     try:
-        return _plan(task, params)
+        return _plan(task, params, ClearanceGrid.within_budget(grown, task.bounds), footprint, optimum.length_m)
     finally:
         gc.collect()  # the validator and the space information refer to each other
 
 
-def _plan(task: Task, params: RrtStarParams) -> PlanResult:
+def plan_rrtstar_sensed(task: Task, params: RrtStarParams, sensed: SensedMap) -> PlanResult:
+    """Plan on the sensed map's grid, for the first footprint tier that reaches the goal on it."""
+    start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
+    chosen = reachable_tier(sensed, footprint_tiers(task.robot, params.margin_m), start, goal)
+    if chosen is None:
+        raise PlanningError("no path on the sensed map for any footprint tier")
+    footprint, space = chosen
+    lead = np.zeros((0, 2))
+    if not space.point_free(start):  # nearer an obstacle than the tier allows: plan from the nearest free cell
+        lead, start = start[None], sensed.costmap.path_from(start, max_cells=1)[0]
+        task = replace(task, start_m=(float(start[0]), float(start[1])))
+    try:
+        result = _plan(task, params, space, footprint, math.nan)
+    finally:
+        gc.collect()
+    return PlanResult(np.vstack([lead, result.path]), result.stats)
+
+
+def _plan(task: Task, params: RrtStarParams, free_space: ClearanceGrid | GridFreeSpace, footprint: Footprint,
+          optimum_m: float) -> PlanResult:
     import ompl.base as ob
     import ompl.geometric as og
     import ompl.util as ou
 
-    if task.known_obstacles is None:
-        raise PlanningError("rrtstar needs the map (known_obstacles)")
     if params.verbose:
         ou.setLogLevel(ou.LOG_INFO)
     else:
         ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(task.seed) + 1)  # before any planner or sampler of this episode exists; OMPL wants > 0
-
-    footprint, optimum = choose_footprint(task, params.margin_m, within_bounds=True)
-    clearance_m = footprint.radius_m
-    grown = GrownSet([GrownShape(s, clearance_m) for s in task.known_obstacles])
-    free_space = ClearanceGrid.within_budget(grown, task.bounds)
     xmin, ymin, xmax, ymax = task.bounds
 
     space = ob.RealVectorStateSpace(2)
@@ -164,7 +180,7 @@ def _plan(task: Task, params: RrtStarParams) -> PlanResult:
         "range_m": float(planner.getRange()),
         "goal_bias": float(planner.getGoalBias()),
         "informed": bool(params.informed),
-        **_footprint_stats(footprint, optimum.length_m),
+        **_footprint_stats(footprint, optimum_m),
     }
     if not exact:
         raise PlanningError(
@@ -178,21 +194,26 @@ def _footprint_stats(footprint: Footprint, optimum_m: float) -> dict[str, Any]:
             "footprint_optimum_m": optimum_m if math.isfinite(optimum_m) else None}
 
 
-class RrtStar(PathFollowing):
-    """Global: plans once from the true map in `reset`, then only follows; it never replans."""
+class RrtStar(MapPathFollowing):
+    """Global: on the true map, plans once in `reset` and then only follows; it never replans. On a sensed
+    map, plans after the first scan and again when due (planners.sensed)."""
 
     name = "rrtstar"
     Params = RrtStarParams
+    params: RrtStarParams
     uses_map = True
 
-    def reset(self, task: Task) -> None:
-        super().reset(task)
+    def plan_known(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
         plan = plan_rrtstar(task, self.params)
-        self._stats = dict(plan.stats)
-        self.follow(plan.path, task, self.params.lookahead_time_s)
+        return plan.path, plan.stats
+
+    def plan_sensed(self, task: Task, sensed: SensedMap) -> tuple[np.ndarray, dict[str, Any]]:
+        plan = plan_rrtstar_sensed(task, self.params, sensed)
+        return plan.path, plan.stats
 
 
 def entries() -> list[PlannerEntry]:
     return [PlannerEntry("rrtstar", "OMPL informed RRT* on the true map for the robot's footprint, planned once, "
-                         "followed by regulated pure pursuit that slows where the path is tight",
-                         RrtStarParams, RrtStar, True)]
+                         "followed by regulated pure pursuit that slows where the path is tight; map=sensed: on "
+                         "the lidar's costmap, replanned", RrtStarParams, RrtStar, True,
+                         map_modes=("known", "sensed"))]

@@ -20,13 +20,14 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from planners.base import PlannerEntry, RobotLimits, Task
+from planners.base import PlannerEntry, PlanningError, RobotLimits, Task
 from planners.freespace import FreeSpace, TreeFreeSpace
 from planners.geometry import GrownSet, GrownShape, bound_walls
-from planners.pursuit import PathFollowing
+from planners.sensed import MapParams, MapPathFollowing, SensedMap, grid_path, reachable_tier
 
 TOLERANCE_M = 1e-6
 ARC_STEP_M = 0.01
@@ -311,10 +312,6 @@ def _waypoints(prev, dist, node_xy, arcs, centres, radii) -> np.ndarray:
 # --- the planning footprint, chosen where it has a path ---------------------------------------
 
 
-class PlanningError(RuntimeError):
-    """No path: the episode ends as outcome 'error' with this message."""
-
-
 @dataclass(frozen=True)
 class Footprint:
     """What a path is planned for: its points keep clear of every obstacle by `radius_m`."""
@@ -366,26 +363,41 @@ def choose_footprint(task: Task, margin_m: float, goal_radius_m: float = 0.0,
 
 
 @dataclass(frozen=True)
-class ShortestParams:
+class ShortestParams(MapParams):
     margin_m: float = 0.05  # tier 1's clearance beyond the circumscribed radius (the same default as rrtstar)
     to_goal_disc: bool = True  # plan to the goal disc (the metrics' optimum); False: to the goal point
     goal_overshoot_m: float = 0.25  # the path goes on this far into the goal disc (straight, where free)
-    lookahead_time_s: float = 1.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.margin_m < 0 or self.goal_overshoot_m < 0 or self.lookahead_time_s <= 0:
             raise ValueError("margin_m and goal_overshoot_m must be non-negative, lookahead_time_s positive")
 
 
-class Shortest(PathFollowing):
-    """Global reference: the exact shortest path on the true map, followed by the same follower as rrtstar."""
+class Shortest(MapPathFollowing):
+    """Global reference: the exact shortest path on the true map, followed by the same follower as rrtstar.
+
+    On a sensed map: the shortest path on the costmap's grid (8-connected, pulled taut), the best any
+    planner can do knowing only what has been seen: the optimistic lower bound of the sensed-map planners."""
 
     name = "shortest"
     Params = ShortestParams
+    params: ShortestParams
     uses_map = True
 
-    def reset(self, task: Task) -> None:
-        super().reset(task)
+    def plan_sensed(self, task: Task, sensed: SensedMap) -> tuple[np.ndarray, dict[str, Any]]:
+        start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
+        chosen = reachable_tier(sensed, footprint_tiers(task.robot, self.params.margin_m), start, goal)
+        if chosen is None:
+            raise PlanningError("no path on the sensed map for any footprint tier")
+        footprint, space = chosen
+        path = grid_path(space, sensed.costmap, start, goal)
+        if len(path) < 2:
+            path = np.array([start, goal])
+        return path, {"footprint": footprint.label, "footprint_tier": footprint.tier,
+                      "footprint_radius_m": footprint.radius_m}
+
+    def plan_known(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
         started = time.perf_counter()
         goal_radius = task.goal_tolerance_m if self.params.to_goal_disc else 0.0
         footprint, result = choose_footprint(task, self.params.margin_m, goal_radius)
@@ -396,7 +408,7 @@ class Shortest(PathFollowing):
             path = np.array([task.start_m, task.goal_m], dtype=float)
         path = _overshoot(path, np.asarray(task.goal_m, dtype=float), self.params.goal_overshoot_m,
                           [GrownShape(s, footprint.radius_m) for s in task.known_obstacles or ()])
-        self._stats = {
+        return path, {
             "planning_time_s": time.perf_counter() - started,
             "path_cost_m": float(result.length_m),
             "footprint": footprint.label,
@@ -404,7 +416,6 @@ class Shortest(PathFollowing):
             "footprint_radius_m": footprint.radius_m,
             "goal_radius_m": goal_radius,
         }
-        self.follow(path, task, self.params.lookahead_time_s)
 
 
 def _overshoot(path: np.ndarray, goal: np.ndarray, distance_m: float, grown: Sequence[GrownShape]) -> np.ndarray:
@@ -421,5 +432,6 @@ def _overshoot(path: np.ndarray, goal: np.ndarray, distance_m: float, grown: Seq
 
 def entries() -> list[PlannerEntry]:
     return [PlannerEntry("shortest", "the exact shortest path (the metrics' optimum) on the true map, followed by "
-                         "the same follower as rrtstar: planning apart from following", ShortestParams, Shortest,
-                         True)]
+                         "the same follower as rrtstar: planning apart from following; map=sensed: the shortest "
+                         "path on the lidar's costmap, replanned", ShortestParams, Shortest, True,
+                         map_modes=("known", "sensed"))]

@@ -76,7 +76,10 @@ def cmd_planners(args: argparse.Namespace) -> int:
         print(json.dumps(entries, default=str))
         return 0
     for entry in entries:
-        kind = "global, uses the map" if entry["uses_map"] else "reactive, uses the lidar estimate"
+        modes = entry["map_modes"]
+        kind = (f"global; map={'|'.join(modes)} (default {modes[0]})" if entry["uses_map"] else
+                "reactive, builds its own map from the lidar" if modes == ["sensed"] else
+                "reactive, the lidar's estimate only")
         print(f"{entry['name']}: {entry['description']} ({kind})")
         print("    " + " ".join(f"{k}={v}" for k, v in entry["params"].items()))
     return 0
@@ -225,7 +228,7 @@ def cmd_import_sdf(args: argparse.Namespace) -> int:
 def cmd_generate(args: argparse.Namespace) -> int:
     from testbed.scenario.generators import generate
 
-    paths = generate(args.kind, args.count, args.seed, args.robot, Path(args.out), tuple(args.param))
+    paths = generate(args.kind, args.count, args.seed, args.robot, Path(args.out), tuple(args.param), args.unmapped)
     print(f"wrote {len(paths)} {args.kind} worlds to {args.out} (seed {args.seed}, robot {args.robot})")
     return 0
 
@@ -433,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names),
                    help=robot_help + f" (default: {DEFAULT_ROBOT})")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="a parameter of the kind")
+    p.add_argument("--unmapped", type=float, default=0.0, metavar="FRACTION",
+                   help="mark this fraction of the obstacles in_map: false: in the world, not in the map a planner "
+                        "with map=known is given (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="the folder to write into")
     p.set_defaults(func=cmd_generate)
 

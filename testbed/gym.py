@@ -14,6 +14,12 @@ Observation (a dict, float32):
   zeros; `obstacle_mask`: 1 where a row is a real point. In `pybullet` these come from the online
   lidar estimate, in `pointmass` from the true obstacles (the paper's model);
 - `lidar` (with `lidar=True`, `pybullet` only): the scan's ranges, the sensor's range where no hit.
+- `map` (with `map="known"` or `map="sensed"`, as the planners' option): an occupancy grid over the
+  world's bounds, (nx, ny) uint8, cell (i, j) covering x0 + i `map_cell_m` (0.1 m) ... in the world
+  frame; 1 where an obstacle is. `known`: the world's map (obstacles marked `in_map: false` left
+  out), the same at every step; `sensed` (`pybullet` only): the cells the lidar's hits have marked so
+  far, cleared again where later rays pass (planners.costmap.Costmap). Without it (`map="none"`, the
+  default) the observation is as above.
 
 Action: `(v, w)`, linear m/s in [0, top speed] and angular rad/s within the robot's yaw-rate limit.
 In `pybullet` the wheel motors are driven as in every episode; in `pointmass` the particle moves
@@ -28,6 +34,7 @@ time limit) follow the testbed's own episode rules; `info["outcome"]` says which
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
@@ -35,24 +42,33 @@ import numpy as np
 from gymnasium import spaces
 
 from planners.base import Command
+from planners.costmap import Costmap
+from planners.geometry import GrownSet, GrownShape, Shape
 from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv
 from testbed.episode.runner import MAX_SEED, check_model
 from testbed.errors import UsageError
 from testbed.scenario.library import resolve_world
 from testbed.scenario.robots import RobotSpec, get_robot
-from testbed.scenario.shapes import check_placement
+from testbed.scenario.shapes import check_placement, mapped_shapes
 from testbed.scenario.world import World, load_world
 
 ENV_ID = "testbed/Navigate-v0"
+GYM_MAP_MODES = ("none", "known", "sensed")  # what the observation adds of a map (planners.base.MAP_MODES)
 
 
 class NavigateEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, world: str | World = "fig5a", robot: str = "husky", model: str = "pybullet", *,
-                 nearest_obstacles: int = 16, lidar: bool = False, goal_reward: float = 10.0,
-                 collision_penalty: float = 10.0, render_mode: str | None = None) -> None:
+                 nearest_obstacles: int = 16, lidar: bool = False, map: str = "none", map_cell_m: float = 0.1,
+                 goal_reward: float = 10.0, collision_penalty: float = 10.0, render_mode: str | None = None) -> None:
         check_model(model)
+        if map not in GYM_MAP_MODES:
+            raise UsageError(f"map must be one of {', '.join(GYM_MAP_MODES)}, got {map!r}")
+        if map == "sensed" and model != "pybullet":
+            raise UsageError("map='sensed' needs model='pybullet' (the particle has no sensor)")
+        if not map_cell_m > 0:
+            raise UsageError(f"map_cell_m must be positive, got {map_cell_m}")
         if render_mode not in (None, "rgb_array"):
             raise UsageError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         if lidar and model != "pybullet":
@@ -85,6 +101,15 @@ class NavigateEnv(gymnasium.Env):
         }
         if lidar:
             observation["lidar"] = spaces.Box(0.0, s.lidar.range_m, (s.lidar.ray_count,), np.float32)
+        self.map_mode = map
+        self.map_cell_m = map_cell_m
+        self._grid: Costmap | None = None
+        self._known_grid: np.ndarray | None = None
+        if map != "none":
+            self._grid = self._new_grid()
+            observation["map"] = spaces.Box(0, 1, self._grid.shape, np.uint8)
+            if map == "known":
+                self._known_grid = self._rasterised(mapped_shapes(self.world))
         self.observation_space = spaces.Dict(observation)
         self._distance = math.inf
         self._renderer: Any = None
@@ -97,6 +122,8 @@ class NavigateEnv(gymnasium.Env):
         super().reset(seed=seed)
         episode_seed = int(self.np_random.integers(0, MAX_SEED))  # from the seeded generator: reproducible
         obs, info = self._inner.reset(episode_seed)
+        if self.map_mode == "sensed":
+            self._grid = self._new_grid()
         self._distance = self._goal_distance(obs.position_m)
         self._last_obs, self._last_info = obs, info
         return self._observation(obs, info), {"outcome": None, "episode_seed": episode_seed}
@@ -170,7 +197,29 @@ class NavigateEnv(gymnasium.Env):
         if self.lidar:
             ranges = np.asarray(info.get("ranges_m", np.zeros(0)), dtype=float)
             out["lidar"] = np.where(np.isfinite(ranges), ranges, self.robot_spec.lidar.range_m).astype(np.float32)
+        if self._known_grid is not None:
+            out["map"] = self._known_grid.copy()
+        elif self._grid is not None:
+            if obs.rays is not None:
+                self._grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
+            out["map"] = self._grid.occupied.astype(np.uint8)
         return out
+
+    def _new_grid(self) -> Costmap:
+        r = self.robot_spec.footprint_radius_m
+        return Costmap(self.world.bounds, self.map_cell_m, inscribed_m=r, inflation_m=r, near_weight=0.0,
+                       outside_cost=0.0)
+
+    def _rasterised(self, shapes: Sequence[Shape]) -> np.ndarray:
+        """The cells whose centre lies within half a cell diagonal of an obstacle (every cell it touches)."""
+        assert self._grid is not None
+        grid = self._grid
+        if not shapes:
+            return np.zeros(grid.shape, np.uint8)
+        cells = np.stack(np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1)
+        centres = grid.centre_of(cells.reshape(-1, 2))
+        clearance = GrownSet([GrownShape(s, 0.0) for s in shapes]).point_clearance(centres)
+        return (clearance <= grid.res * math.sqrt(0.5)).reshape(grid.shape).astype(np.uint8)
 
 
 def register() -> None:

@@ -9,9 +9,11 @@ from testbed.scenario.library import bundled_worlds, resolve_world
 from testbed.scenario.world import load_world
 
 
-def _row(world, planner, outcome, seed=0, score=None, end=(0.0, 0.0, 0.0)):
+def _row(world, planner, outcome, seed=0, score=None, end=(0.0, 0.0, 0.0), map_mode=None):
     trajectory = np.array([[0.0, *world.start, 0.0], [end[0], end[1], end[2], 0.0]])
+    map_mode = map_mode or ("known" if planner == "rrtstar" else "none")
     return {"world": world.name, "world_sha256": world.content_sha256, "planner": planner, "seed": seed,
+            "map": map_mode,
             "outcome": outcome, "success": outcome == "goal", "barn_score": score,
             "barn_score_2022": None if score is None else min(score, 0.25), "trajectory": trajectory,
             "message": ""}
@@ -27,21 +29,28 @@ def test_sentences_name_the_best_planner_the_biggest_gap_and_how_the_paper_metho
     assert list(groups) == ["paper scenes"]
     first, second = answer_sentences(groups, ["apf-tangential", "rrtstar"])
     # rrtstar 10/10: Wilson 72-100%; apf-tangential 3/12: 25%, its interval (9%-53%) below rrtstar's.
-    assert first == ("On the paper scenes, rrtstar reaches the goal most often: 10 of 10 episodes (100%, 95% interval "
-                     "72%–100%). The biggest difference is rrtstar against apf-tangential: 75% points (3 of 12 for "
-                     "apf-tangential; the intervals do not overlap).")
+    assert first == ("On the paper scenes, given the true map, rrtstar reaches the goal most often: 10 of 10 episodes "
+                     "(100%, 95% interval 72%–100%); with only what the lidar has shown, apf-tangential does best: 3 "
+                     "of 12 episodes (25%, 95% interval 9%–53%). The price of not knowing the map: 75% points of "
+                     "success between the best of each group (rrtstar against apf-tangential).")
     assert second == ("The paper's method (apf-tangential) fails 9 of 12 episodes: 7 stuck, 2 collision; most often "
                       "on fig1a (7 times), fig2 (2 times).")
 
 
 def test_barn_worlds_are_their_own_suite_with_the_best_score():
     barn = load_world(resolve_world("barn:0"))
-    rows = [_row(barn, "dwa", "goal", 0, 0.3), _row(barn, "dwa", "collision", 1, 0.0), _row(barn, "rrtstar", "goal", 0, 0.2)]
-    (sentence,) = answer_sentences(grouped(rows, [barn]), ["dwa", "rrtstar"])
-    assert sentence.startswith("On BARN, rrtstar reaches the goal most often: 1 of 1")
+    rows = [_row(barn, "dwa", "goal", 0, 0.3), _row(barn, "dwa", "collision", 1, 0.0),
+            _row(barn, "rrtstar", "goal", 0, 0.2), _row(barn, "rrtstar@map=sensed", "goal", 0, 0.1, map_mode="sensed")]
+    (sentence,) = answer_sentences(grouped(rows, [barn]), ["dwa", "rrtstar", "rrtstar@map=sensed"])
+    assert sentence.startswith("On BARN, given the true map, rrtstar reaches the goal most often: 1 of 1")
+    # Like with like: the sensed map's rrtstar (1 of 1) and dwa (1 of 2) are compared with each other.
+    assert "; with only what the lidar has shown, rrtstar@map=sensed does best: 1 of 1 episodes" in sentence
+    assert ("The price of not knowing the map: 0% points of success between the best of each group (rrtstar against "
+            "rrtstar@map=sensed) and 0.100 of mean BARN score (2022 rule)") in sentence
     assert ("the best mean BARN score is rrtstar's, 0.200 under the benchmark's 2022 rule (time clipped to at least "
             "4x the optimal time), the rule of the published DWA baseline's 0.169 (ROS in Gazebo), and 0.200 under the "
             "current rule (2x)") in sentence
+    assert "The biggest difference is rrtstar against dwa" in sentence
     assert "the intervals overlap, so the runs do not yet tell them apart" in sentence
 
 

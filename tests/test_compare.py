@@ -58,7 +58,7 @@ def test_a_second_run_does_nothing_and_export_writes_every_row(comparison, tmp_p
     csv_path = tmp_path / "all.csv"
     assert main(["export", str(comparison), "--csv", str(csv_path)]) == 0
     lines = csv_path.read_text().splitlines()
-    assert len(lines) == 1 + 8 and lines[0].startswith("key,world,planner,robot,seed,model,outcome")
+    assert len(lines) == 1 + 8 and lines[0].startswith("key,world,planner,robot,seed,model,map,outcome")
 
 
 def test_videos_have_their_frame_counts(comparison):
@@ -146,7 +146,7 @@ def test_report_in_a_real_headless_browser(comparison, tmp_path):
     assert images and all(ok for _, ok in images), images
     assert state[0] >= 2 and state[1] > 0 and state[2] is None
     assert headings[:2] == ["The answer", "Summary per planner"]
-    assert lead.startswith("On the paper scenes, rrtstar reaches the goal most often")
+    assert lead.startswith("On the paper scenes, given the true map, rrtstar reaches the goal most often")
     import cv2
 
     shot = cv2.imread(str(tmp_path / "report.png"))

@@ -168,5 +168,6 @@ def test_a_planners_wall_clock_figures_are_not_part_of_what_must_reproduce():
     from testbed.evaluation.result import EpisodeResult
 
     stats = {"replans": 3, "mean_replan_ms": 12.5, "planning_s": 0.4, "modes": {"arc": 10}}
-    result = EpisodeResult("w", "dwa", "compact", 0, "pybullet", "goal", True, "", {}, {}, stats, np.zeros((0, 4)))
+    result = EpisodeResult("w", "dwa", "compact", 0, "pybullet", "sensed", "goal", True, "", {}, {}, stats,
+                           np.zeros((0, 4)))
     assert result.reproducible_dict()["planner_stats"] == {"replans": 3, "modes": {"arc": 10}}

@@ -71,3 +71,36 @@ def test_bad_arguments_are_usage_errors():
         gymnasium.make("testbed/Navigate-v0", model="pointmass", lidar=True)
     with pytest.raises(UsageError, match="unknown model"):
         gymnasium.make("testbed/Navigate-v0", model="gazebo")
+
+
+def test_the_map_option_adds_the_known_map_or_what_the_lidar_has_marked():
+    from planners.geometry import GrownSet, GrownShape
+    from testbed.gym import NavigateEnv
+    from testbed.scenario.shapes import mapped_shapes
+
+    known = NavigateEnv("trap", robot="husky", model="pybullet", map="known")
+    obs, _ = known.reset(seed=0)
+    grid = obs["map"]
+    assert grid.dtype == np.uint8 and grid.shape == known.observation_space["map"].shape
+    # A cell is marked where its centre lies within half a cell diagonal of a box: check two by hand.
+    x0, y0 = known.world.bounds[:2]
+    at = lambda x, y: grid[int((x - x0) / 0.1), int((y - y0) / 0.1)]  # noqa: E731
+    assert at(5.0, 0.0) == 1 and at(0.0, 0.0) == 0
+    shapes = GrownSet([GrownShape(s, 0.0) for s in mapped_shapes(known.world)])
+    assert grid.sum() > 0 and shapes.point_clearance(np.array([[5.0, 0.0]]))[0] < 0
+    known.close()
+
+    sensed = NavigateEnv("trap", robot="husky", model="pybullet", map="sensed")
+    obs, _ = sensed.reset(seed=0)
+    first = int(obs["map"].sum())
+    assert first > 0  # the first scan's hits: the trap's inside faces
+    for _ in range(20):
+        obs, *_ = sensed.step(np.array([0.8, 0.0]))
+    assert obs["map"].sum() > first
+    # Hits lie on the boxes' faces, so their cells are the known map's, but for the range noise (1 cm) at a cell edge.
+    assert np.count_nonzero(obs["map"] > grid) <= 0.05 * obs["map"].sum()
+    sensed.close()
+    with pytest.raises(UsageError, match="map must be one of none, known, sensed"):
+        NavigateEnv("trap", map="prior")
+    with pytest.raises(UsageError, match="needs model='pybullet'"):
+        NavigateEnv("trap", model="pointmass", map="sensed")

@@ -7,6 +7,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from testbed.evaluation.metrics import timing_metrics  # noqa: E402
 from testbed.experiments.compare import Backend, run_suite  # noqa: E402
 from testbed.experiments.jobs import execute, make_jobs  # noqa: E402
 from testbed.experiments.ray_backend import run_jobs_ray  # noqa: E402
@@ -14,8 +15,7 @@ from testbed.results.store import ResultsDB  # noqa: E402
 from testbed.scenario.library import bundled_worlds  # noqa: E402
 from testbed.scenario.world import load_world  # noqa: E402
 
-TIMING = {"wall_time_s", "mean_step_ms", "max_step_ms", "planning_time_s", "mean_estimate_ms", "render_s",
-          "created_at", "planner_stats"}
+TIMING = {*timing_metrics(), "created_at", "planner_stats"}
 
 
 def _jobs(tmp_path, seeds=2, model="pybullet"):

@@ -171,7 +171,7 @@ def test_every_consumer_takes_every_type(every_type_world, tmp_path):
 def _record(**overrides) -> EpisodeRecord:
     trajectory = np.array([[0.0, 0, 0, 0], [1.0, 3, 0, 0], [2.0, 3, 4, 0]])
     values = dict(outcome="goal", trajectory=trajectory, time_s=2.0, collisions=0, min_clearance_m=0.5,
-                  optimal_length_m=5.0, step_ms=[1.0, 3.0], estimate_ms=[2.0],
+                  optimal_length_m=5.0, step_ms=[1.0, 3.0], control_period_s=0.05, estimate_ms=[2.0],
                   estimation={"centre_errors_m": [0.1, 0.3], "coverage": 0.5},
                   planning_time_s=0.25, wall_time_s=1.5)
     values.update(overrides)
@@ -269,10 +269,11 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        # Since then: two version columns and seven metrics (SPL, BARN's clock and two scores, surface error, coverage).
-        assert set(db.added_columns) == {"numpy_version", "opencv_version", "spl", "barn_time_s", "barn_score",
-                                         "barn_score_2022",
-                                         "surface_error_mean_m", "surface_error_p95_m", "estimate_coverage"}
+        # Since then: two version columns, what the planner knew of the map, and nine metrics (SPL, BARN's clock and
+        # two scores, surface error, coverage, the 95th-percentile step and the late steps).
+        assert set(db.added_columns) == {"numpy_version", "opencv_version", "map", "spl", "barn_time_s", "barn_score",
+                                         "barn_score_2022", "surface_error_mean_m", "surface_error_p95_m",
+                                         "estimate_coverage", "p95_step_ms", "deadline_misses"}
         assert db.keys() == {"k-old"}
         assert next(db.rows())["time_s"] == 13.6
         db.insert("k-new", {"world": "fig5a", "outcome": "goal", "success": True, "time_s": 1.0, "params": {},

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from planners.base import LOCAL_RADIUS_M, Command, Observation
+from planners.base import LOCAL_RADIUS_M, Command, Observation, Rays
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
@@ -27,7 +27,7 @@ from testbed.scenario.shapes import world_shapes
 from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap
 from testbed.sensing.quality import estimate_quality
-from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Simulation
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
@@ -160,7 +160,7 @@ class PhysicsEnv(_Recording):
         self.cost_s["estimate"] += t2 - t1
         self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
-        return Observation(pose.xy, pose.yaw, self.time_s, points, surface), info
+        return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan)), info
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.
@@ -223,6 +223,16 @@ class PhysicsEnv(_Recording):
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+
+
+def _rays(scan: LidarScan) -> Rays:
+    """The scan in the world frame: each ray's end at its hit, or at the sensor's range."""
+    hit = np.isfinite(scan.ranges_m)
+    reach = np.where(hit, scan.ranges_m, scan.max_range_m)
+    angles = scan.angles_rad + scan.origin.yaw
+    origin = np.array([scan.origin.x, scan.origin.y])
+    ends = origin + reach[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])
+    return Rays(origin, ends, hit)
 
 
 class PointMassEnv(_Recording):

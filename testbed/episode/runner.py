@@ -20,7 +20,7 @@ from testbed.evaluation.metrics import EpisodeRecord, compute_metrics
 from testbed.evaluation.result import EpisodeResult
 from testbed.evaluation.shortest_path import optimal_path
 from testbed.scenario.robots import RobotSpec, get_robot
-from testbed.scenario.shapes import check_placement, world_shapes
+from testbed.scenario.shapes import check_placement, mapped_shapes
 from testbed.scenario.world import World
 
 MAX_SEED = 2**31 - 2  # OMPL's seed is a 32-bit value
@@ -99,11 +99,14 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     check_seed(seed)
     check_placement(world, spec.footprint_radius_m, spec.name)
     inner = make_env(world, spec, model)
+    map_mode = entry.map_mode(planner_params)
     task = Task(
         start_m=world.start, goal_m=world.goal, bounds=world.bounds, goal_tolerance_m=world.goal_tolerance,
-        robot=spec.limits(), seed=seed,
-        known_obstacles=world_shapes(world) if entry.uses_map else None, control_period_s=inner.control_period_s,
+        robot=spec.limits(), seed=seed, known_obstacles=mapped_shapes(world) if map_mode == "known" else None,
+        control_period_s=inner.control_period_s, prior_map=map_mode == "known" and bool(world.unmapped),
     )
+    if map_mode == "known" and world.unmapped:
+        map_mode = "prior"  # a map, but one without the obstacles marked in_map: false
     controller = entry.build(planner_params)
     step_ms: list[float] = []
     outcome, message = "error", ""
@@ -144,7 +147,8 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
                 min_clearance_m=inner.min_clearance_m(),
                 optimal_length_m=optimal_path(world, spec.footprint_radius_m, inner.goal_radius_m).length_m,
                 benchmark_optimal_time_s=world.benchmark.optimal_time_s if world.benchmark else None,
-                step_ms=step_ms, estimate_ms=inner.estimate_ms(), estimation=inner.estimation_figures(),
+                step_ms=step_ms, control_period_s=inner.control_period_s, estimate_ms=inner.estimate_ms(),
+                estimation=inner.estimation_figures(),
                 planning_time_s=planning_time_s, wall_time_s=0.0, video_frames=int(extra.get("video_frames", 0)),
                 render_s=float(extra.get("render_s", 0.0)))
         finally:
@@ -156,7 +160,7 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
     metrics["wall_time_s"] = time.perf_counter() - started
     overlay = controller.overlay()
     return EpisodeResult(
-        world=world.name, planner=planner, robot=spec.name, seed=seed, model=model, outcome=outcome,
+        world=world.name, planner=planner, robot=spec.name, seed=seed, model=model, map=map_mode, outcome=outcome,
         success=outcome == "goal", message=message, metrics=metrics, params=params_dict(planner_params),
         planner_stats=dict(controller.stats()), trajectory=record.trajectory,
         global_path=np.asarray(overlay.get("global_path", np.zeros((0, 2)))),

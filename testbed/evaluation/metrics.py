@@ -79,6 +79,7 @@ class EpisodeRecord:
     min_clearance_m: float
     optimal_length_m: float  # inf: no path; nan: not computed
     step_ms: Sequence[float]
+    control_period_s: float  # the time a planner's step had before the next (its deadline on a real robot)
     estimate_ms: Sequence[float]
     estimation: Mapping[str, Any]  # the env's estimation figures (surface error, coverage, centre_errors_m)
     planning_time_s: float
@@ -185,6 +186,10 @@ def _centre_errors(r: EpisodeRecord) -> Sequence[float]:
     return r.estimation.get("centre_errors_m", ())
 
 
+def _deadline_misses(r: EpisodeRecord) -> int:
+    return int(np.count_nonzero(np.asarray(r.step_ms, dtype=float) > r.control_period_s * 1e3))
+
+
 def _mean(values: Sequence[float]) -> float | None:
     return float(np.mean(values)) if len(values) else None
 
@@ -233,8 +238,14 @@ METRICS: tuple[Metric, ...] = (
            lambda r: r.planning_time_s, "median", "median planning s", timing=True),
     Metric("mean_step_ms", "ms", "planner compute per control step", lambda r: _mean(r.step_ms) or 0.0,
            "median", "median step ms", timing=True),
+    Metric("p95_step_ms", "ms", "planner compute per control step, 95th percentile",
+           lambda r: float(np.percentile(r.step_ms, 95)) if len(r.step_ms) else 0.0, "median", "p95 step ms",
+           timing=True),
     Metric("max_step_ms", "ms", "slowest planner step", lambda r: float(np.max(r.step_ms)) if len(r.step_ms) else 0.0,
            "max", "max step ms", timing=True),
+    Metric("deadline_misses", "", "control steps whose planning took longer than the control period: on a robot at "
+           "this rate, the command would have come late", _deadline_misses, "sum", "deadline misses", kind=int,
+           timing=True),
     Metric("mean_estimate_ms", "ms", "obstacle estimation per scan", lambda r: _mean(r.estimate_ms) or 0.0,
            timing=True),
     Metric("wall_time_s", "s", "wall time of the whole episode", lambda r: r.wall_time_s, timing=True),

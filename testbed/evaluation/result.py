@@ -10,7 +10,7 @@ import numpy as np
 
 from testbed.evaluation.metrics import metric_names, timing_metrics
 
-IDENTITY_FIELDS = ("world", "planner", "robot", "seed", "model", "outcome", "success", "message")
+IDENTITY_FIELDS = ("world", "planner", "robot", "seed", "model", "map", "outcome", "success", "message")
 WALL_CLOCK_SUFFIXES = ("_s", "_ms")  # a planner's own figures named so are wall-clock times: never reproducible
 OUTCOMES = ("goal", "collision", "timeout", "stuck", "out_of_bounds", "error")
 
@@ -22,6 +22,7 @@ class EpisodeResult:
     robot: str
     seed: int
     model: str
+    map: str  # what the planner knew of the obstacles: one of planners.base.MAP_MODES
     outcome: str  # one of OUTCOMES
     success: bool
     message: str

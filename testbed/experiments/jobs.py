@@ -114,7 +114,9 @@ def result_row(result: EpisodeResult) -> dict[str, Any]:
 
 def error_row(job: EpisodeJob, message: str) -> dict[str, Any]:
     """A result for an episode that never returned one (its worker died or ran out of time)."""
-    params = params_dict(build_params(resolve_planner(job.planner), job.params))
+    entry = resolve_planner(job.planner)
+    built = build_params(entry, job.params)
+    params = params_dict(built)
     return {"world": job.world_name, "planner": job.planner, "robot": job.robot, "seed": job.seed,
-            "model": job.model, "outcome": "error", "success": False, "message": message, "params": params,
-            "planner_stats": {}, "collisions": 0, "steps": 0}
+            "model": job.model, "map": entry.map_mode(built), "outcome": "error", "success": False,
+            "message": message, "params": params, "planner_stats": {}, "collisions": 0, "steps": 0}

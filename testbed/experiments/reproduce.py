@@ -38,7 +38,7 @@ RAW = ("safety=off",)  # the paper's methods as written: no safety layer choosin
 def _result(row: dict) -> EpisodeResult:
     """A stored row as the EpisodeResult it was made from (arrays in float32, as stored)."""
     return EpisodeResult(world=row["world"], planner=row["planner"], robot=row["robot"], seed=row["seed"],
-                         model=row["model"], outcome=row["outcome"], success=bool(row["success"]),
+                         model=row["model"], map=row.get("map") or "unknown", outcome=row["outcome"], success=bool(row["success"]),
                          message=row["message"] or "", metrics={m.name: row.get(m.name) for m in METRICS},
                          params=row["params"], planner_stats=row["planner_stats"], trajectory=row["trajectory"],
                          global_path=row["global_path"])

@@ -114,21 +114,45 @@ def _percent(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
+KNEW_THE_MAP = ("known", "prior")  # map modes in which a planner was given a map before the episode
+
+
+def map_of(rows: Sequence[dict[str, Any]]) -> str:
+    """What a planner's rows say it knew of the obstacles (planners.base.MAP_MODES; "unknown" for old rows)."""
+    modes = {r.get("map") or "unknown" for r in rows}
+    return modes.pop() if len(modes) == 1 else "mixed"
+
+
 def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequence[str]) -> list[str]:
-    """The best planner per suite, the biggest difference, and where the reactive method fails."""
+    """Per suite: the best planner among those that knew the map and among those that did not (like with like),
+    the price of not knowing it, and the biggest difference; then where the reactive method fails."""
     sentences = []
     for suite, by_planner in groups.items():
         rates = {p: _rate(by_planner[p]) for p in planners if p in by_planner}
         if not rates:
             continue
+        knew = [p for p in rates if map_of(by_planner[p]) in KNEW_THE_MAP]
+        blind = [p for p in rates if p not in knew]
+        parts: list[str] = []
+        for members, label in ((knew, "given the true map"), (blind, "with only what the lidar has shown")):
+            if members:
+                parts.append(_best_of(suite, {p: rates[p] for p in members}, by_planner, label, lead=not parts))
+        text = "; ".join(parts)
+        best_knew = best_blind = None
+        if knew and blind:
+            best_knew = max(knew, key=lambda p: (rates[p][2], rates[p][3]))
+            best_blind = max(blind, key=lambda p: (rates[p][2], rates[p][3]))
+            text += (f". The price of not knowing the map: {_percent(rates[best_knew][2] - rates[best_blind][2])} "
+                     f"points of success between the best of each group ({best_knew} against {best_blind})")
+            if suite == "BARN":
+                known_score = _mean_of(by_planner[best_knew], "barn_score_2022")
+                blind_score = _mean_of(by_planner[best_blind], "barn_score_2022")
+                if known_score is not None and blind_score is not None:
+                    text += f" and {known_score - blind_score:.3f} of mean BARN score (2022 rule)"
         best = max(rates, key=lambda p: (rates[p][2], rates[p][3]))
         worst = min(rates, key=lambda p: (rates[p][2], rates[p][4]))
-        k, n, rate, low, high = rates[best]
-        text = (f"On {_suite_phrase(suite)}, {best} reaches the goal most often: {k} of {n} episodes "
-                f"({_percent(rate)}, 95% interval {_percent(low)}–{_percent(high)})")
-        if suite == "BARN":
-            text += _barn_score_clause({p: by_planner[p] for p in rates})
-        if worst != best:
+        if worst != best and (best, worst) != (best_knew, best_blind):
+            k, n, rate, low, high = rates[best]
             wk, wn, wrate, wlow, whigh = rates[worst]
             apart = ("the intervals do not overlap" if whigh < low else
                      "the intervals overlap, so the runs do not yet tell them apart")
@@ -151,6 +175,18 @@ def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequenc
             sentences.append(f"The paper's method ({REACTIVE_METHOD}) reaches the goal in all {len(reactive)} "
                              "episodes.")
     return sentences
+
+
+def _best_of(suite: str, rates: dict[str, tuple[int, int, float, float, float]],
+             by_planner: dict[str, list[dict]], label: str, lead: bool) -> str:
+    best = max(rates, key=lambda p: (rates[p][2], rates[p][3]))
+    k, n, rate, low, high = rates[best]
+    text = (f"On {_suite_phrase(suite)}, {label}, {best} reaches the goal most often" if lead else
+            f"{label}, {best} does best") + (f": {k} of {n} episodes ({_percent(rate)}, 95% interval "
+                                              f"{_percent(low)}–{_percent(high)})")
+    if suite == "BARN":
+        text += _barn_score_clause({p: by_planner[p] for p in rates})
+    return text
 
 
 def _mean_of(rows: Sequence[dict[str, Any]], column: str) -> float | None:

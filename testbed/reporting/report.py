@@ -19,7 +19,7 @@ import numpy as np
 
 from testbed.evaluation.metrics import METRICS, aggregate, wilson_interval
 from testbed.evaluation.result import OUTCOMES
-from testbed.reporting.answer import BARN_PUBLISHED_DWA, answer_figure, answer_sentences, failure_words, grouped
+from testbed.reporting.answer import BARN_PUBLISHED_DWA, answer_figure, answer_sentences, failure_words, grouped, map_of
 from testbed.results.store import VERSIONED, ResultsDB
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
@@ -106,20 +106,24 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
            f"collision ends the episode. {html.escape(BARN_LIKE_WITH_LIKE)} "
            "Every planner default was tuned only on the tuning worlds (suite <code>barn-tune</code>: BARN indices that "
            "leave 1 or 2 divided by 6) and on generated worlds, never on the test split or the other BARN worlds.</p>",
-           "<table><tr><th class='l'>planner</th><th>episodes</th><th>success</th><th>collision</th><th>timeout</th>"
-           "<th>other failures</th><th>mean time s (successes)</th><th>mean score, 2022 rule (4x)</th>"
-           "<th>mean score, current rule (2x)</th><th>mean SPL</th><th>median length ratio</th></tr>"]
+           "<table><tr><th class='l'>planner</th><th>map</th><th>episodes</th><th>success</th><th>collision</th>"
+           "<th>timeout</th><th>other failures</th><th>mean time s (successes)</th><th>mean score, 2022 rule (4x)</th>"
+           "<th>mean score, current rule (2x)</th><th>mean SPL</th><th>median length ratio</th>"
+           "<th>p95 step ms</th><th>late steps</th></tr>"]
     for p, s in shown.items():
+        p95, late = _timing_cells(by_planner[p])
         out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
-                   f"{html.escape(p)}</td><td>{int(s['episodes'])}</td><td>{s['success']:.3f}</td>"
+                   f"{html.escape(p)}</td><td>{html.escape(map_of(by_planner[p]))}</td><td>{int(s['episodes'])}</td>"
+                   f"<td>{s['success']:.3f}</td>"
                    f"<td>{s['collision']:.3f}</td><td>{s['timeout']:.3f}</td><td>{s['other']:.3f}</td>"
                    f"<td>{_fmt(s['time_s'], 2)}</td><td>{_fmt(s['score_2022'], 4)}</td><td>{s['score']:.4f}</td>"
-                   f"<td>{s['spl']:.3f}</td><td>{_fmt(s['median_length_ratio'], 3)}</td></tr>")
+                   f"<td>{s['spl']:.3f}</td><td>{_fmt(s['median_length_ratio'], 3)}</td><td>{p95}</td>"
+                   f"<td>{late}</td></tr>")
     d = BARN_PUBLISHED_DWA
     out.append(f"<tr class='reference'><td class='l'><i>DWA, published (ROS move_base, Gazebo, 10 runs per world, "
-               f"test split; scored under the 2022 rule)</i></td><td>–</td><td>{d['success']:.3f}</td>"
+               f"test split; scored under the 2022 rule)</i></td><td>sensed</td><td>–</td><td>{d['success']:.3f}</td>"
                f"<td>{d['collision']:.3f}</td><td>{d['timeout']:.3f}</td><td>–</td><td>{d['time_s']:.2f}</td>"
-               f"<td>{d['barn_score_2022']:.4f}</td><td>–</td><td>–</td><td>–</td></tr></table>")
+               f"<td>{d['barn_score_2022']:.4f}</td><td>–</td><td>–</td><td>–</td><td>–</td><td>–</td></tr></table>")
     return out
 
 
@@ -134,27 +138,38 @@ def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> st
         return "no episodes"
     failures = [o for o in OUTCOMES[1:] if any(r["outcome"] == o for r in rows)]
     barn = {p: barn_summary(by_planner[p]) for p in names}
-    header = ["planner", "success", "95% interval", *failures, "mean SPL", "median length ratio"]
+    header = ["planner", "map", "success", "95% interval", *failures, "mean SPL", "median length ratio"]
     if any(b is not None for b in barn.values()):
         header += ["BARN score 2022 rule (4x)", "BARN score (2x)"]
+    header += ["p95 step ms", "late steps"]
     table = [header]
     for p in names:
         s = planner_summary(by_planner[p])
         low, high = s["wilson"]
         spl = [r["spl"] for r in by_planner[p] if r.get("spl") is not None]
         ratio = _median([r.get("length_ratio") for r in by_planner[p] if r["success"]])
-        line = [p, f"{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)", f"{100 * low:.0f}-{100 * high:.0f}%",
-                *(str(s["counts"].get(o, 0)) for o in failures),
+        line = [p, map_of(by_planner[p]), f"{s['successes']}/{s['episodes']} ({100 * s['rate']:.0f}%)",
+                f"{100 * low:.0f}-{100 * high:.0f}%", *(str(s["counts"].get(o, 0)) for o in failures),
                 f"{np.mean(spl):.3f}" if spl else "-", f"{ratio:.3f}" if ratio is not None else "-"]
-        if len(header) > len(line):
+        if len(header) > len(line) + 2:
             b = barn[p]
             line += ["-" if b is None or b["score_2022"] is None else f"{b['score_2022']:.4f}",
                      "-" if b is None else f"{b['score']:.4f}"]
+        line += list(_timing_cells(by_planner[p]))
         table.append(line)
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(row, widths)))
              for row in table]
     return "\n".join([lines[0], "  ".join("-" * w for w in widths), *lines[1:]])
+
+
+def _timing_cells(rows: Sequence[dict[str, Any]]) -> tuple[str, str]:
+    """The planning cost beside success: the median episode's 95th-percentile step, and the steps whose planning
+    took longer than the control period, of all steps."""
+    p95 = _median([r.get("p95_step_ms") for r in rows])
+    late = sum(int(r.get("deadline_misses") or 0) for r in rows)
+    steps = sum(int(r.get("steps") or 0) for r in rows)
+    return ("-" if p95 is None else f"{p95:.1f}", f"{late}/{steps}")
 
 
 def planner_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:

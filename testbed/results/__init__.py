@@ -118,7 +118,7 @@ def experiment_log(world: str, rows: Sequence[dict[str, Any]], planners: Sequenc
              f"{len(planners)} planners"]
     for planner in planners:
         runs = [r for r in rows if r["planner"] == planner]
-        settings = runs[0]["params"] if runs else {}
+        settings = {"map": runs[0].get("map") or "unknown", **runs[0]["params"]} if runs else {}
         lines.append(_one_line(planner))
         lines.append(f"{len(settings)} common properties")
         lines += [f"{name} {_setting_type(value)} = {_one_line(value)}" for name, value in sorted(settings.items())]

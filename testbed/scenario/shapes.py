@@ -19,6 +19,11 @@ def world_shapes(world: World) -> tuple[Shape, ...]:
     return tuple(shapes)
 
 
+def mapped_shapes(world: World) -> tuple[Shape, ...]:
+    """The shapes of the obstacles in the world's map: what a planner with map=known is given."""
+    return tuple(s for i, s in enumerate(world_shapes(world)) if i not in world.unmapped)
+
+
 def grown_shapes(world: World, margin_m: float) -> tuple[GrownShape, ...]:
     return tuple(GrownShape(s, margin_m) for s in world_shapes(world))
 

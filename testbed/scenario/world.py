@@ -47,6 +47,9 @@ class World:
     source: Path
     content_sha256: str  # of the file and every URDF it names: the identity of the scenario
     benchmark: Benchmark | None = None
+    # Obstacles (by index) marked `in_map: false`: in the world, but not in the map a planner is given (a map
+    # out of date, as MRPB's partially unknown maps).
+    unmapped: frozenset[int] = frozenset()
 
     def inside_bounds(self, x: float, y: float) -> bool:
         xmin, ymin, xmax, ymax = self.bounds
@@ -140,7 +143,17 @@ def load_world(path: Path | str) -> World:
     if not isinstance(raw["obstacles"], list):
         c.fail("obstacles", f"must be a list (may be empty: []), got {kind_of(raw['obstacles'])}")
     folder = source.parent
-    obstacles = tuple(parse_obstacle(c, o, f"obstacles[{i}]", folder) for i, o in enumerate(raw["obstacles"]))
+    unmapped = set()
+    parsed = []
+    for i, o in enumerate(raw["obstacles"]):
+        if isinstance(o, dict) and "in_map" in o:
+            if not isinstance(o["in_map"], bool):
+                c.fail(f"obstacles[{i}].in_map", f"must be true or false, got {o['in_map']!r}")
+            if not o["in_map"]:
+                unmapped.add(i)
+            o = {k: v for k, v in o.items() if k != "in_map"}
+        parsed.append(parse_obstacle(c, o, f"obstacles[{i}]", folder))
+    obstacles = tuple(parsed)
 
     benchmark = None
     if "benchmark" in raw:
@@ -161,5 +174,5 @@ def load_world(path: Path | str) -> World:
         name=name, description=description, bounds=bounds,  # type: ignore[arg-type]
         start=start, start_yaw=start_yaw, goal=goal, goal_tolerance=goal_tolerance,  # type: ignore[arg-type]
         time_limit_s=time_limit_s, obstacles=obstacles, source=source, content_sha256=digest.hexdigest(),
-        benchmark=benchmark,
+        benchmark=benchmark, unmapped=frozenset(unmapped),
     )

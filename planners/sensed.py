@@ -1,0 +1,335 @@
+"""Planning on a map the robot discovers: a costmap from the lidar alone, and when to plan on it again.
+
+With `map=sensed` (rrtstar, shortest, apf-guided) a planner is told nothing of the obstacles before
+the episode. Every scan marks its hits in a costmap (planners.costmap) and clears the cells its
+rays crossed; space never seen is free, as move_base's global costmap takes it by default. The
+first plan comes after the first scan. At every control step the planner plans again when
+- the rest of its path passes within the footprint's radius of a cell first marked this step
+  (`blocked`: checked against this step's new cells only, so it costs little),
+- the robot is more than `off_path_m` from the path (`off_path`),
+- it has made no `progress_m` along the path in `replan_after_s` (`no_progress`).
+Each plan is counted, by reason, and timed. What it follows can be wrong, so the path follower
+runs behind the safety layer (`safety=on`, the default) whenever the map is sensed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from planners.base import Command, Observation, PlanningError, Task
+from planners.costmap import Costmap
+from planners.geometry import Circle, GrownSet, GrownShape, Shape
+from planners.pursuit import PathFollower, PathFollowing, PursuitParams
+from planners.safety import SafetyLayer, SafetyParams
+
+PLANNED_MAP_MODES = ("known", "sensed")  # what a planner that uses a map can be given (planners.base.MAP_MODES)
+REPLAN_REASONS = ("blocked", "off_path", "no_progress")
+
+
+@dataclass(frozen=True)
+class MapParams(SafetyParams):
+    """A map-using planner's map: `known` (the world's true obstacles, before the episode) or `sensed`."""
+
+    map: str = "known"
+    map_cell_m: float = 0.05  # the sensed costmap's cell
+    replan_after_s: float = 5.0  # no progress of `progress_m` along the path in this long: plan again
+    progress_m: float = 0.3
+    off_path_m: float = 1.0  # further than this from the path: plan again
+    max_replans: int = 5  # for no progress and leaving the path (a sensed map's blocked path always replans)
+    lookahead_time_s: float = 1.0  # pure pursuit: lookahead = speed x this, within 0.4-2.0 m
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.map not in PLANNED_MAP_MODES:
+            raise ValueError(f"map must be one of {', '.join(PLANNED_MAP_MODES)}")
+        if self.map_cell_m <= 0 or self.replan_after_s <= 0 or self.progress_m <= 0 or self.off_path_m <= 0:
+            raise ValueError("map_cell_m, replan_after_s, progress_m and off_path_m must be positive")
+        if self.max_replans < 0:
+            raise ValueError("max_replans must be non-negative")
+
+
+class SensedMap:
+    """The costmap of what the lidar has shown, and the free space a disc has in it.
+
+    Given a prior map (`known`: shapes), it holds only what the prior leaves out: hits within
+    `on_known_m` of a known shape are its surface, not news."""
+
+    def __init__(self, task: Task, cell_m: float, known: Sequence[Shape] = (), on_known_m: float = 0.05) -> None:
+        radius = task.robot.footprint_radius_m
+        self.costmap = Costmap(task.bounds, cell_m, inscribed_m=radius, inflation_m=radius, near_weight=0.0,
+                               outside_cost=10.0)
+        self.fresh_m = np.zeros((0, 2))  # the points whose cells the last update marked for the first time
+        self._known = GrownSet([GrownShape(s, 0.0) for s in known]) if known else None
+        self._on_known_m = on_known_m
+
+    def update(self, obs: Observation) -> None:
+        """Mark this step's hits, clear the space its rays crossed; keep the hits in cells that were free."""
+        grid = self.costmap
+        if self._known is not None:  # a prior map: only the hits it does not explain
+            points = obs.rays.ends_m[obs.rays.hit] if obs.rays is not None else obs.surface_points_m
+            points = np.asarray(points, dtype=float).reshape(-1, 2)
+            points = points[self._known.point_clearance(points) > self._on_known_m]
+            was = self._occupied_at(points)
+            grid.add_points(points)
+        elif obs.rays is not None:
+            points = obs.rays.ends_m[obs.rays.hit]
+            was = self._occupied_at(points)
+            grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
+        else:  # a model without rays (the point mass): the estimate's samples
+            points = np.asarray(obs.surface_points_m, dtype=float).reshape(-1, 2)
+            was = self._occupied_at(points)
+            grid.add_points(points)
+        self.fresh_m = points[~was]
+
+    def occupied_points(self) -> np.ndarray:
+        """The centres of the cells marked as obstacles, (K, 2)."""
+        return self.costmap.centre_of(np.argwhere(self.costmap.occupied))
+
+    def as_shapes(self) -> tuple[Shape, ...]:
+        """The marked cells as discs covering them: what a prior map gains from the lidar."""
+        return tuple(Circle((float(x), float(y)), self.costmap.res * math.sqrt(0.5)) for x, y in self.occupied_points())
+
+    def _occupied_at(self, points: np.ndarray) -> np.ndarray:
+        grid = self.costmap
+        cells = grid.cell_of(points).reshape(-1, 2)
+        inside = (cells >= 0).all(axis=1) & (cells[:, 0] < grid.shape[0]) & (cells[:, 1] < grid.shape[1])
+        out = np.ones(len(points), dtype=bool)  # off the grid: never marked, never fresh
+        out[inside] = grid.occupied[cells[inside, 0], cells[inside, 1]]
+        return out
+
+    def blocks(self, path: np.ndarray, radius_m: float) -> bool:
+        """Do this update's new obstacle points come within `radius_m` of the path (a polyline's points)?"""
+        if len(self.fresh_m) == 0 or len(path) == 0:
+            return False
+        reach = radius_m - self.costmap.res * math.sqrt(0.5)  # the planner's own slack (Costmap.cell_costs)
+        d = path[:, None, :] - self.fresh_m[None, :, :]
+        return bool(np.any(np.einsum("ijk,ijk->ij", d, d) < reach * reach))
+
+    def free_space(self, radius_m: float, goal_m: np.ndarray) -> GridFreeSpace:
+        """The free space for a disc of `radius_m` (the cost-to-go to `goal_m` computed on it)."""
+        self.costmap.compute(goal_m, radius_m)
+        return GridFreeSpace(self.costmap)
+
+
+class GridFreeSpace:
+    """Free space on the sensed grid: a point is free where its cell is not lethal (and inside the grid);
+    a segment where its samples, half a cell apart, all are. planners.freespace.FreeSpace's queries."""
+
+    def __init__(self, costmap: Costmap) -> None:
+        self.res = costmap.res
+        self._origin = costmap.origin
+        self._free = ~costmap.lethal
+        self._rows = self._free.tolist()  # plain booleans: scalar look-ups without numpy's per-call cost
+        self._x0, self._y0 = float(costmap.origin[0]), float(costmap.origin[1])
+        self._nx, self._ny = costmap.shape
+
+    def point_free(self, p: np.ndarray, tolerance_m: float = 0.0) -> bool:
+        i, j = math.floor((float(p[0]) - self._x0) / self.res), math.floor((float(p[1]) - self._y0) / self.res)
+        return 0 <= i < self._nx and 0 <= j < self._ny and self._rows[i][j]
+
+    def segment_free(self, a: np.ndarray, b: np.ndarray, tolerance_m: float = 0.0) -> bool:
+        """As segments_free for one segment, sample by sample (a sampling planner's many motion checks)."""
+        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+        count = int(math.ceil(math.hypot(bx - ax, by - ay) / (0.5 * self.res))) + 1
+        rows, x0, y0, res, nx, ny = self._rows, self._x0, self._y0, self.res, self._nx, self._ny
+        for k in range(count):
+            t = k / (count - 1) if count > 1 else 0.0
+            i, j = math.floor((ax + t * (bx - ax) - x0) / res), math.floor((ay + t * (by - ay) - y0) / res)
+            if not (0 <= i < nx and 0 <= j < ny and rows[i][j]):
+                return False
+        return True
+
+    def points_free(self, points: np.ndarray, tolerance_m: float = 0.0) -> np.ndarray:
+        cells = np.floor((np.asarray(points, dtype=float).reshape(-1, 2) - self._origin) / self.res).astype(int)
+        inside = (cells >= 0).all(axis=1) & (cells[:, 0] < self._nx) & (cells[:, 1] < self._ny)
+        out = np.zeros(len(cells), dtype=bool)
+        out[inside] = self._free[cells[inside, 0], cells[inside, 1]]
+        return out
+
+    def segments_free(self, a: np.ndarray, b: np.ndarray, tolerance_m: float = 0.0) -> np.ndarray:
+        a, b = np.asarray(a, dtype=float).reshape(-1, 2), np.asarray(b, dtype=float).reshape(-1, 2)
+        length = np.linalg.norm(b - a, axis=1)
+        count = int(math.ceil(float(length.max(initial=0.0)) / (0.5 * self.res))) + 1
+        t = np.linspace(0.0, 1.0, count)
+        samples = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+        return np.asarray(self.points_free(samples.reshape(-1, 2)).reshape(len(a), count).all(axis=1))
+
+
+def grid_path(space: GridFreeSpace, costmap: Costmap, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+    """The cost-to-go's path from start to goal (cell centres), pulled taut where the segments are free;
+    empty where the goal cannot be reached."""
+    cells = costmap.path_from(start_m)
+    if len(cells) == 0:
+        return cells
+    path = np.vstack([np.asarray(start_m, dtype=float)[None], cells, np.asarray(goal_m, dtype=float)[None]])
+    if not space.segment_free(path[-2], path[-1]):
+        path = path[:-1]
+    taut = [0]
+    while taut[-1] < len(path) - 1:  # the farthest point visible from the last kept one, in one pass
+        i, j = taut[-1], taut[-1] + 1
+        while j + 1 < len(path) and space.segment_free(path[i], path[j + 1]):
+            j += 1
+        taut.append(j)
+    return path[taut]
+
+
+def reachable_tier(sensed: SensedMap, tiers: list[Any], start_m: np.ndarray,
+                   goal_m: np.ndarray) -> tuple[Any, GridFreeSpace] | None:
+    """The first footprint tier (planners.shortest.Footprint) whose grid reaches the goal from the start."""
+    for footprint in tiers:
+        space = sensed.free_space(footprint.radius_m, goal_m)
+        if len(sensed.costmap.path_from(start_m, max_cells=1)):
+            return footprint, space
+    return None
+
+
+@dataclass
+class PlanRecord:
+    """Each plan of an episode: how many, why, and how long they took (wall time)."""
+
+    plans: int = 0
+    failures: int = 0
+    by_reason: dict[str, int] | None = None
+    time_s: float = 0.0
+    max_time_s: float = 0.0
+
+    def add(self, reason: str, seconds: float, failed: bool) -> None:
+        self.by_reason = self.by_reason or dict.fromkeys(REPLAN_REASONS, 0)
+        self.plans += 1
+        self.failures += failed
+        if reason in self.by_reason:
+            self.by_reason[reason] += 1
+        self.time_s += seconds
+        self.max_time_s = max(self.max_time_s, seconds)
+
+    def stats(self) -> dict[str, Any]:
+        reasons = self.by_reason or dict.fromkeys(REPLAN_REASONS, 0)
+        return {"plans": self.plans, "replans": max(self.plans - 1, 0), "plan_failures": self.failures,
+                **{f"replans_{k}": v for k, v in reasons.items()},
+                "replan_time_s": self.time_s, "max_plan_time_s": self.max_time_s}
+
+
+class Progress:
+    """Progress along a path (its arc length reached), to tell when the robot has made none for a while."""
+
+    def __init__(self, time_s: float) -> None:
+        self.best_m = 0.0
+        self.since_s = time_s
+
+    def update(self, arc_m: float, time_s: float, step_m: float) -> None:
+        if arc_m >= self.best_m + step_m:
+            self.best_m, self.since_s = arc_m, time_s
+
+    def stalled(self, time_s: float, after_s: float) -> bool:
+        return time_s - self.since_s > after_s
+
+
+class MapPathFollowing(PathFollowing):
+    """A global planner that plans a path, on the known map in `reset` or on the sensed one after the first
+    scan (and again when due), and follows it; behind the safety layer when the map is sensed.
+
+    Subclasses give `plan_known(task)` and `plan_sensed(task, sensed)`, each returning (path, stats), and
+    raising PlanningError where there is none.
+    """
+
+    params: MapParams
+
+    def plan_known(self, task: Task) -> tuple[np.ndarray, dict[str, Any]]:
+        raise NotImplementedError
+
+    def plan_sensed(self, task: Task, sensed: SensedMap) -> tuple[np.ndarray, dict[str, Any]]:
+        raise NotImplementedError
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.sensed: SensedMap | None = None
+        self.safety: SafetyLayer | None = None
+        self.record = PlanRecord()
+        self.progress = Progress(0.0)
+        self._radius_m = task.robot.footprint_radius_m
+        self._replans_left = self.params.max_replans
+        if self.params.map == "known":
+            path, stats = self.plan_known(task)
+            self._stats = dict(stats)
+            self.follow(path, task, self.params.lookahead_time_s)
+            self.record.add("first", float(stats.get("planning_time_s", 0.0)), failed=False)
+            if not task.prior_map:
+                return  # a map known to be complete: plan once, follow, never look
+            self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
+        else:
+            self.sensed = SensedMap(task, self.params.map_cell_m)
+        if self.params.safety == "on":
+            self.safety = SafetyLayer(task.robot, self.params, task.control_period_s)
+
+    def act(self, obs: Observation) -> Command:
+        if self.sensed is None:
+            return super().act(obs)
+        self.sensed.update(obs)
+        reason = self._due(obs)
+        if reason is not None:
+            self._plan_here(obs, reason)
+        if self.follower is None:  # no path on what has been seen yet: stand and look
+            command = Command(np.zeros(2), 0.0, 0.0, {"mode": "no path"})
+        else:
+            command = self.follower.act(obs, self._speed_m_s)
+        if self.safety is not None:
+            command = self.safety.filter(obs, command)
+        self._speed_m_s = command.linear_m_s
+        return command
+
+    def _due(self, obs: Observation) -> str | None:
+        """Why to plan again now (REPLAN_REASONS, or "first"), or None."""
+        if self.follower is None:
+            return "first" if self.record.plans == 0 else "no_progress"
+        follower = self.follower
+        self.progress.update(float(follower.arc[follower.index]), obs.time_s, self.params.progress_m)
+        ahead = follower.path[follower.index:]
+        assert self.sensed is not None
+        if self.sensed.blocks(ahead, self._radius_m):
+            return "blocked"
+        if self._replans_left > 0:
+            nearby = ahead[:80]
+            if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) > self.params.off_path_m:
+                return "off_path"
+            if self.progress.stalled(obs.time_s, self.params.replan_after_s):
+                return "no_progress"
+        return None
+
+    def _plan_here(self, obs: Observation, reason: str) -> None:
+        assert self.task is not None and self.sensed is not None
+        if reason in ("off_path", "no_progress"):
+            self._replans_left -= 1
+        here = replace(self.task, start_m=(float(obs.position_m[0]), float(obs.position_m[1])))
+        prior = None
+        if self.params.map == "known":  # the prior map and what the lidar has added to it
+            prior = (*(here.known_obstacles or ()), *self.sensed.as_shapes())
+        started = time.perf_counter()
+        try:
+            if prior is not None:
+                path, stats = self.plan_known(replace(here, known_obstacles=prior))
+            else:
+                path, stats = self.plan_sensed(here, self.sensed)
+        except PlanningError:
+            self.record.add(reason, time.perf_counter() - started, failed=True)
+            self.progress = Progress(obs.time_s)  # keep what it had; try again after another wait
+            return
+        self.record.add(reason, time.perf_counter() - started, failed=False)
+        self._stats.update({k: v for k, v in stats.items() if k.startswith("footprint")})
+        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
+        self.follower = PathFollower(path, self.task.robot, pursuit, obstacles=prior,
+                                     surface_points=None if prior is not None else self.sensed.occupied_points())
+        self.path = self.follower.path
+        self._radius_m = float(stats.get("footprint_radius_m", self._radius_m))
+        self.progress = Progress(obs.time_s)
+
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        if self.sensed is not None:
+            out.update(self.record.stats())
+        return out

@@ -1,0 +1,213 @@
+"""Planning on a sensed map: the costmap from the lidar, when a planner plans again, and what it was told."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planners.base import Observation, Rays, RobotLimits, Task
+from planners.params import ParamError, parse_params
+from planners.sensed import GridFreeSpace, PlanRecord, SensedMap, grid_path
+from planners.shortest import Shortest, ShortestParams
+from testbed.episode.runner import resolve_planner, run_episode
+from testbed.scenario.library import resolve_world
+from testbed.scenario.world import load_world
+
+LIMITS = RobotLimits(0.3, 1.0, 2.0)
+TASK = Task((0.0, 0.0), (8.0, 0.0), (-2.0, -4.0, 10.0, 4.0), 0.3, LIMITS, seed=0)
+
+
+def _wall_scan(origin, wall_x, half_height, rays=181):
+    """A lidar at `origin` facing +x, 180 deg: rays that meet the wall x = wall_x (|y| <= half_height) hit it."""
+    angles = np.linspace(-math.pi / 2, math.pi / 2, rays)
+    d = np.column_stack([np.cos(angles), np.sin(angles)])
+    with np.errstate(divide="ignore"):
+        t = np.where(d[:, 0] > 1e-9, (wall_x - origin[0]) / d[:, 0], np.inf)
+    hit = np.isfinite(t) & (np.abs(origin[1] + t * d[:, 1]) <= half_height) & (t <= 6.0)
+    reach = np.where(hit, t, 6.0)
+    return Rays(np.asarray(origin, dtype=float), np.asarray(origin) + reach[:, None] * d, hit)
+
+
+def _obs(position, rays, time_s=0.0):
+    return Observation(np.asarray(position, dtype=float), 0.0, time_s, np.zeros((0, 2)), rays.ends_m[rays.hit],
+                       rays)
+
+
+def test_an_empty_sensed_map_gives_the_straight_line():
+    sensed = SensedMap(TASK, 0.05)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 100.0, 0.0)))  # nothing hit
+    space = sensed.free_space(0.3, np.array(TASK.goal_m))
+    path = grid_path(space, sensed.costmap, np.array(TASK.start_m), np.array(TASK.goal_m))
+    assert np.array_equal(path, [[0.0, 0.0], [8.0, 0.0]])
+
+
+def test_a_wall_seen_on_the_path_blocks_it_and_the_new_path_goes_round_with_the_footprints_clearance():
+    sensed = SensedMap(TASK, 0.05)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 100.0, 0.0)))
+    straight = np.column_stack([np.linspace(0, 8, 161), np.zeros(161)])
+    assert not sensed.blocks(straight, 0.3)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))  # a wall 2 m wide across the way, 4 m ahead
+    assert sensed.blocks(straight, 0.3)
+    assert len(sensed.fresh_m) > 10 and np.allclose(sensed.fresh_m[:, 0], 4.0)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))  # seen again: nothing new, nothing blocked
+    assert len(sensed.fresh_m) == 0 and not sensed.blocks(straight, 0.3)
+    space = sensed.free_space(0.3, np.array(TASK.goal_m))
+    path = grid_path(space, sensed.costmap, np.array(TASK.start_m), np.array(TASK.goal_m))
+    assert np.array_equal(path[0], TASK.start_m) and np.array_equal(path[-1], TASK.goal_m)
+    dense = np.vstack([a + np.linspace(0, 1, 50)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])
+    wall = sensed.occupied_points()
+    gap = np.min(np.linalg.norm(dense[:, None] - wall[None], axis=2))
+    assert gap >= 0.3 - 0.05 * math.sqrt(2)  # the grid's slack: half a cell diagonal each side
+    # Round one end of the wall, not far beyond it: within 10% of the shortest way round (by hand: 2 tangents).
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    by_hand = 2 * math.hypot(4.0, 1.0 + 0.3)
+    assert by_hand - 0.1 < length < 1.1 * by_hand
+
+
+def test_free_space_along_rays_clears_an_obstacle_that_is_no_longer_there():
+    sensed = SensedMap(TASK, 0.05)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))
+    assert sensed.costmap.occupied.sum() > 0
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 100.0, 0.0, rays=1801)))  # the rays pass where the wall was
+    assert sensed.costmap.occupied.sum() == 0  # (rays 7 mm apart there: every 5 cm cell of the wall crossed)
+
+
+def test_the_grids_single_segment_check_answers_as_its_batch_check():
+    sensed = SensedMap(TASK, 0.05)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))
+    space = sensed.free_space(0.3, np.array(TASK.goal_m))
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform([-2, -4], [10, 4], (400, 2)), rng.uniform([-2, -4], [10, 4], (400, 2))
+    batch = space.segments_free(a, b)
+    assert 0.2 < batch.mean() < 0.95
+    assert [space.segment_free(p, q) for p, q in zip(a, b)] == batch.tolist()
+    assert isinstance(space, GridFreeSpace)
+
+
+def test_plan_record_counts_plans_by_reason():
+    record = PlanRecord()
+    record.add("first", 0.5, failed=False)
+    record.add("blocked", 0.25, failed=False)
+    record.add("blocked", 1.0, failed=True)
+    record.add("off_path", 0.25, failed=False)
+    assert record.stats() == {"plans": 4, "replans": 3, "plan_failures": 1, "replans_blocked": 2,
+                              "replans_off_path": 1, "replans_no_progress": 0, "replan_time_s": 2.0,
+                              "max_plan_time_s": 1.0}
+
+
+def test_an_unknown_map_mode_is_refused_with_the_modes_listed():
+    with pytest.raises(ParamError, match="map must be one of known, sensed"):
+        parse_params(ShortestParams, ["map=prior"], "shortest")
+
+
+@pytest.mark.parametrize("planner, mode", [("shortest", "known"), ("shortest@map=sensed", "sensed"),
+                                           ("rrtstar@map=sensed", "sensed"), ("apf-guided@map=sensed", "sensed"),
+                                           ("dwa", "sensed"), ("apf-tangential", "none")])
+def test_each_planners_map_mode(planner, mode):
+    from testbed.episode.runner import build_params
+
+    entry = resolve_planner(planner)
+    assert entry.map_mode(build_params(entry, [])) == mode
+
+
+def test_a_sensed_map_planner_is_told_nothing_of_the_obstacles_and_plans_after_the_first_scan(monkeypatch):
+    told = []
+    original = Shortest.reset
+
+    def reset(self, task):
+        told.append(task.known_obstacles)
+        original(self, task)
+        told.append(self.follower)  # no path before the first scan
+
+    monkeypatch.setattr(Shortest, "reset", reset)
+    world = load_world(resolve_world("trap"))
+    result = run_episode(world, "shortest@map=sensed", robot="husky", seed=0)
+    assert told == [None, None]
+    assert result.map == "sensed" and result.to_dict()["map"] == "sensed"
+    assert result.outcome == "goal", result.message
+    stats = result.planner_stats
+    # The trap is seen from the start; its far side and the walls' ends as the robot drives: every replan is a
+    # blocked path, never a lack of progress (no going back and forth between dead ends).
+    assert stats["plans"] >= 2 and stats["replans_no_progress"] == 0 and stats["replans_off_path"] == 0
+    assert stats["replans_blocked"] == stats["replans"]
+    assert result.length_ratio < 1.6  # the known map's shortest is the optimum: round the trap, not into it
+
+    known = run_episode(world, "shortest", robot="husky", seed=0)
+    assert known.map == "known" and known.outcome == "goal"
+    assert known.path_length_m < result.path_length_m  # the price of not knowing the map
+
+
+def test_deadline_misses_count_the_steps_slower_than_the_control_period():
+    from testbed.evaluation.metrics import EpisodeRecord, compute_metrics
+
+    trajectory = np.array([[0.0, 0, 0, 0], [1.0, 1, 0, 0]])
+    record = EpisodeRecord(outcome="goal", trajectory=trajectory, time_s=1.0, collisions=0, min_clearance_m=1.0,
+                           optimal_length_m=1.0, step_ms=[10.0, 60.0, 50.0, 1000.0], control_period_s=0.05,
+                           estimate_ms=[], estimation={}, planning_time_s=0.0, wall_time_s=0.0)
+    metrics = compute_metrics(record)
+    assert metrics["deadline_misses"] == 2  # 60 and 1000 ms; 50 ms is on time
+    assert metrics["p95_step_ms"] == pytest.approx(np.percentile([10.0, 60.0, 50.0, 1000.0], 95))
+
+
+# --- maps out of date: obstacles marked in_map: false -----------------------------------------------------------
+
+TRAP_UNMAPPED_WALL = """name: trap-unmapped
+description: the trap world with a wall across the way round it that the map leaves out
+bounds: [-4, -7, 14, 7]
+start: [0, 0]
+goal: [10, 0]
+obstacles:
+  - {type: box, xy: [5.0, 0.0], size: [0.4, 5.4]}
+  - {type: box, xy: [3.5, 2.5], size: [3.4, 0.4]}
+  - {type: box, xy: [3.5, -2.5], size: [3.4, 0.4]}
+  - {type: box, xy: [5.0, 4.6], size: [0.4, 4.8], in_map: false}
+"""
+
+
+def test_in_map_false_leaves_an_obstacle_out_of_the_map_and_bad_values_name_the_field(tmp_path):
+    from testbed.errors import WorldError
+    from testbed.scenario.shapes import mapped_shapes, world_shapes
+
+    path = tmp_path / "w.yaml"
+    path.write_text(TRAP_UNMAPPED_WALL)
+    world = load_world(path)
+    assert world.unmapped == {3}
+    assert len(world_shapes(world)) == 4 and mapped_shapes(world) == world_shapes(world)[:3]
+    path.write_text(TRAP_UNMAPPED_WALL.replace("in_map: false", "in_map: 'no'"))
+    with pytest.raises(WorldError, match=r"obstacles\[3\]\.in_map.*must be true or false"):
+        load_world(path)
+
+
+def test_a_planner_given_an_out_of_date_map_is_labelled_prior_and_replans_round_what_it_left_out(tmp_path, monkeypatch):
+    path = tmp_path / "trap-unmapped.yaml"
+    path.write_text(TRAP_UNMAPPED_WALL)
+    world = load_world(path)
+    told = []
+    original = Shortest.reset
+
+    def reset(self, task):
+        told.append((len(task.known_obstacles), task.prior_map))
+        original(self, task)
+
+    monkeypatch.setattr(Shortest, "reset", reset)
+    result = run_episode(world, "shortest", robot="husky", seed=0)
+    assert told == [(3, True)]  # the map without the unmapped wall, and word that it may be out of date
+    assert result.map == "prior"
+    assert result.outcome == "goal" and result.collisions == 0, result.message
+    # The map's shortest way round the trap's top is walled off: seen, then planned round (below the trap).
+    assert result.planner_stats["replans_blocked"] >= 1
+    assert float(np.min(result.trajectory[:, 2])) < -2.5
+
+
+def test_generated_worlds_with_unmapped_obstacles_are_the_same_worlds_with_some_marked(tmp_path):
+    from testbed.scenario.generators import generate
+
+    (plain,) = generate("traps", 1, 4, "compact", tmp_path / "plain")
+    (marked,) = generate("traps", 1, 4, "compact", tmp_path / "marked", unmapped=0.3)
+    (again,) = generate("traps", 1, 4, "compact", tmp_path / "again", unmapped=0.3)
+    assert marked.name == "traps-4-000-u30.yaml" and marked.read_bytes() == again.read_bytes()
+    a, b = load_world(plain), load_world(marked)
+    assert a.obstacles == b.obstacles and not a.unmapped
+    assert len(b.unmapped) == round(0.3 * len(b.obstacles)) == 3
