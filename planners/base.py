@@ -82,6 +82,8 @@ class Command:
     direction: np.ndarray  # (2,), unit length, or zero where the planner has no direction
     linear_m_s: float
     angular_rad_s: float
+    # Figures for the overlays and the record; two the episode acts on: "waiting" (standing still on purpose, not
+    # a vanishing force) and "hold_s" (planning charged to simulated time: the last command holds this long first).
     info: Mapping[str, Any] = field(default_factory=dict)
 
 

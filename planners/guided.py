@@ -25,7 +25,7 @@ from planners.base import Command, Observation, PlannerEntry, Task
 from planners.field import FieldTerms, field_terms
 from planners.pursuit import PathFollower, PursuitParams, densify
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar, plan_rrtstar_sensed
-from planners.sensed import MapParams, PlanRecord, SensedMap
+from planners.sensed import MapParams, PlanRecord, SensedMap, planning_charge_s
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,7 @@ class GuidedApf(TangentialApf):
         self._stats: dict[str, Any] = {}
         self.follower: PathFollower | None = None
         self._speed_m_s = 0.0
+        self._hold_s = 0.0  # the simulated time this step's planning is charged (MapParams.charge_*)
 
     def reset(self, task: Task) -> None:
         super().reset(task)
@@ -99,9 +100,13 @@ class GuidedApf(TangentialApf):
         self._index = 0
         self._best_arc_m = 0.0
         self._best_time_s = time_s
+        if self.sensed is not None:
+            radius = float(result.stats.get("footprint_radius_m") or task.robot.footprint_radius_m)
+            self.sensed.watch(self.path, self._arc, radius)
 
     def _replan(self, obs: Observation, reason: str = "no_progress") -> None:
-        """Plan from where the robot stands (the first plan too, on a sensed map)."""
+        """Plan from where the robot stands (the first plan too, on a sensed map); the simulated time it is
+        charged is held for the command of this step."""
         assert self.task is not None
         first = self.follower is None
         self._stats["replans"] += not first
@@ -109,10 +114,12 @@ class GuidedApf(TangentialApf):
         try:
             self._plan(replace(self.task, start_m=(float(obs.position_m[0]), float(obs.position_m[1]))), obs.time_s)
             failed = False
+            self._hold_s += planning_charge_s(self.params, self._last_plan_stats)
         except PlanningError:
             self._stats["replan_failures"] += 1  # e.g. the robot stands closer to a wall than the plan's margin
             self._best_time_s = obs.time_s  # keep the old path; try again after another wait
             failed = True
+            self._hold_s += self.params.charge_per_plan_s
         self.record.add("first" if first else reason, time.perf_counter() - started, failed)
         if first and not failed:
             self._stats.update(first_plan=dict(self._last_plan_stats))
@@ -130,6 +137,13 @@ class GuidedApf(TangentialApf):
         return float(np.min(d))
 
     def act(self, obs: Observation) -> Command:
+        self._hold_s = 0.0
+        command = self._act(obs)
+        if self._hold_s > 0:
+            command = replace(command, info={**command.info, "hold_s": self._hold_s})
+        return command
+
+    def _act(self, obs: Observation) -> Command:
         p = self.params
         if self.sensed is not None:
             assert self.task is not None
@@ -137,8 +151,8 @@ class GuidedApf(TangentialApf):
             if self.follower is None:
                 self._replan(obs, "first")
                 if self.follower is None:  # nothing to follow on what has been seen yet: stand and look
-                    return Command(np.zeros(2), 0.0, 0.0, {"mode": "no path"})
-            elif self.sensed.blocks(self.path[self._index:], self.task.robot.footprint_radius_m):
+                    return Command(np.zeros(2), 0.0, 0.0, {"mode": "no path", "waiting": True})
+            elif self.sensed.blocked(float(self._arc[self._index])):
                 self._replan(obs, "blocked")
         off_path = self._follow(obs)
         near_end = self._arc[-1] - self._arc[self._index] < p.carrot_m
@@ -152,6 +166,8 @@ class GuidedApf(TangentialApf):
         ahead = clearance[self.follower.index:self.follower.index + 20] if clearance is not None else None
         if ahead is not None and len(ahead) and float(ahead.min()) < p.tight_m:
             command, mode = on_path, "path"
+            if self.sensed is not None and self._safety is not None:  # a path on a map that can be wrong
+                command = self._safety.filter(obs, command)
             self._stats["path_following_steps"] += 1
             self._last_field = None  # no field drives this step: none is drawn
         else:

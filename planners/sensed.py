@@ -43,6 +43,11 @@ class MapParams(SafetyParams):
     off_path_m: float = 1.0  # further than this from the path: plan again
     max_replans: int = 5  # for no progress and leaving the path (a sensed map's blocked path always replans)
     lookahead_time_s: float = 1.0  # pure pursuit: lookahead = speed x this, within 0.4-2.0 m
+    # Planning charged to simulated time (0: off, the default; simulated time then stands still while a planner
+    # thinks): after each plan during the episode the robot goes on with its last command for this long, plus
+    # this much per RRT* iteration the plan ran, before the new plan's command. Deterministic, unlike wall time.
+    charge_per_plan_s: float = 0.0
+    charge_per_iteration_s: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -52,6 +57,8 @@ class MapParams(SafetyParams):
             raise ValueError("map_cell_m, replan_after_s, progress_m and off_path_m must be positive")
         if self.max_replans < 0:
             raise ValueError("max_replans must be non-negative")
+        if self.charge_per_plan_s < 0 or self.charge_per_iteration_s < 0:
+            raise ValueError("charge_per_plan_s and charge_per_iteration_s must be non-negative")
 
 
 class SensedMap:
@@ -67,6 +74,7 @@ class SensedMap:
         self.fresh_m = np.zeros((0, 2))  # the points whose cells the last update marked for the first time
         self._known = GrownSet([GrownShape(s, 0.0) for s in known]) if known else None
         self._on_known_m = on_known_m
+        self._watched, self._watched_arc_m, self._watched_radius_m = np.zeros((0, 2)), np.zeros(0), radius
 
     def update(self, obs: Observation) -> None:
         """Mark this step's hits, clear the space its rays crossed; keep the hits in cells that were free."""
@@ -103,13 +111,30 @@ class SensedMap:
         out[inside] = grid.occupied[cells[inside, 0], cells[inside, 1]]
         return out
 
-    def blocks(self, path: np.ndarray, radius_m: float) -> bool:
-        """Do this update's new obstacle points come within `radius_m` of the path (a polyline's points)?"""
-        if len(self.fresh_m) == 0 or len(path) == 0:
+    def watch(self, path: np.ndarray, arc_m: np.ndarray, radius_m: float) -> None:
+        """Remember the points of a path just planned (its arc length at each) that are free for `radius_m` now,
+        in the planner's own terms (the grid's lethal cells): `blocked` tells when one no longer is."""
+        lethal, _ = self.costmap.cell_costs(radius_m)
+        free = ~self._lethal_at(lethal, path)
+        self._watched, self._watched_arc_m, self._watched_radius_m = path[free], arc_m[free], radius_m
+
+    def blocked(self, from_arc_m: float) -> bool:
+        """Has this update made a watched point ahead (arc >= from_arc_m) lethal? Checked only where one of the
+        update's new cells comes within the radius (plus a cell) of such a point."""
+        ahead = self._watched[self._watched_arc_m >= from_arc_m]
+        if len(self.fresh_m) == 0 or len(ahead) == 0:
             return False
-        reach = radius_m - self.costmap.res * math.sqrt(0.5)  # the planner's own slack (Costmap.cell_costs)
-        d = path[:, None, :] - self.fresh_m[None, :, :]
-        return bool(np.any(np.einsum("ijk,ijk->ij", d, d) < reach * reach))
+        reach = self._watched_radius_m + self.costmap.res
+        d = ahead[:, None, :] - self.fresh_m[None, :, :]
+        near = np.any(np.einsum("ijk,ijk->ij", d, d) < reach * reach, axis=1)
+        if not near.any():
+            return False
+        lethal, _ = self.costmap.cell_costs(self._watched_radius_m)
+        return bool(self._lethal_at(lethal, ahead[near]).any())
+
+    def _lethal_at(self, lethal: np.ndarray, points: np.ndarray) -> np.ndarray:
+        cells = np.clip(self.costmap.cell_of(points).reshape(-1, 2), 0, np.array(self.costmap.shape) - 1)
+        return lethal[cells[:, 0], cells[:, 1]]
 
     def free_space(self, radius_m: float, goal_m: np.ndarray) -> GridFreeSpace:
         """The free space for a disc of `radius_m` (the cost-to-go to `goal_m` computed on it)."""
@@ -189,6 +214,11 @@ def reachable_tier(sensed: SensedMap, tiers: list[Any], start_m: np.ndarray,
     return None
 
 
+def planning_charge_s(params: MapParams, stats: dict[str, Any]) -> float:
+    """The simulated time a plan is charged (MapParams.charge_per_plan_s, charge_per_iteration_s)."""
+    return params.charge_per_plan_s + params.charge_per_iteration_s * float(stats.get("iterations") or 0)
+
+
 @dataclass
 class PlanRecord:
     """Each plan of an episode: how many, why, and how long they took (wall time)."""
@@ -262,6 +292,9 @@ class MapPathFollowing(PathFollowing):
             if not task.prior_map:
                 return  # a map known to be complete: plan once, follow, never look
             self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
+            assert self.follower is not None
+            self._radius_m = float(stats.get("footprint_radius_m", self._radius_m))
+            self.sensed.watch(self.follower.path, self.follower.arc, self._radius_m)
         else:
             self.sensed = SensedMap(task, self.params.map_cell_m)
         if self.params.safety == "on":
@@ -272,15 +305,16 @@ class MapPathFollowing(PathFollowing):
             return super().act(obs)
         self.sensed.update(obs)
         reason = self._due(obs)
-        if reason is not None:
-            self._plan_here(obs, reason)
+        hold_s = self._plan_here(obs, reason) if reason is not None else 0.0
         if self.follower is None:  # no path on what has been seen yet: stand and look
-            command = Command(np.zeros(2), 0.0, 0.0, {"mode": "no path"})
+            command = Command(np.zeros(2), 0.0, 0.0, {"mode": "no path", "waiting": True})
         else:
             command = self.follower.act(obs, self._speed_m_s)
         if self.safety is not None:
             command = self.safety.filter(obs, command)
         self._speed_m_s = command.linear_m_s
+        if hold_s > 0:
+            command = replace(command, info={**command.info, "hold_s": hold_s})
         return command
 
     def _due(self, obs: Observation) -> str | None:
@@ -289,19 +323,19 @@ class MapPathFollowing(PathFollowing):
             return "first" if self.record.plans == 0 else "no_progress"
         follower = self.follower
         self.progress.update(float(follower.arc[follower.index]), obs.time_s, self.params.progress_m)
-        ahead = follower.path[follower.index:]
         assert self.sensed is not None
-        if self.sensed.blocks(ahead, self._radius_m):
+        if self.sensed.blocked(float(follower.arc[follower.index])):
             return "blocked"
         if self._replans_left > 0:
-            nearby = ahead[:80]
+            nearby = follower.path[follower.index:][:80]
             if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) > self.params.off_path_m:
                 return "off_path"
             if self.progress.stalled(obs.time_s, self.params.replan_after_s):
                 return "no_progress"
         return None
 
-    def _plan_here(self, obs: Observation, reason: str) -> None:
+    def _plan_here(self, obs: Observation, reason: str) -> float:
+        """Plan from here; the simulated time the plan is charged."""
         assert self.task is not None and self.sensed is not None
         if reason in ("off_path", "no_progress"):
             self._replans_left -= 1
@@ -318,7 +352,7 @@ class MapPathFollowing(PathFollowing):
         except PlanningError:
             self.record.add(reason, time.perf_counter() - started, failed=True)
             self.progress = Progress(obs.time_s)  # keep what it had; try again after another wait
-            return
+            return self.params.charge_per_plan_s
         self.record.add(reason, time.perf_counter() - started, failed=False)
         self._stats.update({k: v for k, v in stats.items() if k.startswith("footprint")})
         pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
@@ -326,7 +360,9 @@ class MapPathFollowing(PathFollowing):
                                      surface_points=None if prior is not None else self.sensed.occupied_points())
         self.path = self.follower.path
         self._radius_m = float(stats.get("footprint_radius_m", self._radius_m))
+        self.sensed.watch(self.follower.path, self.follower.arc, self._radius_m)
         self.progress = Progress(obs.time_s)
+        return planning_charge_s(self.params, stats)
 
     def stats(self) -> dict[str, Any]:
         out = super().stats()

@@ -47,12 +47,14 @@ def test_a_wall_seen_on_the_path_blocks_it_and_the_new_path_goes_round_with_the_
     sensed = SensedMap(TASK, 0.05)
     sensed.update(_obs((0, 0), _wall_scan((0, 0), 100.0, 0.0)))
     straight = np.column_stack([np.linspace(0, 8, 161), np.zeros(161)])
-    assert not sensed.blocks(straight, 0.3)
+    sensed.watch(straight, straight[:, 0], 0.3)
+    assert not sensed.blocked(0.0)
     sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))  # a wall 2 m wide across the way, 4 m ahead
-    assert sensed.blocks(straight, 0.3)
     assert len(sensed.fresh_m) > 10 and np.allclose(sensed.fresh_m[:, 0], 4.0)
+    assert sensed.blocked(0.0) and sensed.blocked(3.5)
+    assert not sensed.blocked(4.5)  # the part of the path beyond the wall is not in its way
     sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.0)))  # seen again: nothing new, nothing blocked
-    assert len(sensed.fresh_m) == 0 and not sensed.blocks(straight, 0.3)
+    assert len(sensed.fresh_m) == 0 and not sensed.blocked(0.0)
     space = sensed.free_space(0.3, np.array(TASK.goal_m))
     path = grid_path(space, sensed.costmap, np.array(TASK.start_m), np.array(TASK.goal_m))
     assert np.array_equal(path[0], TASK.start_m) and np.array_equal(path[-1], TASK.goal_m)
@@ -211,3 +213,52 @@ def test_generated_worlds_with_unmapped_obstacles_are_the_same_worlds_with_some_
     a, b = load_world(plain), load_world(marked)
     assert a.obstacles == b.obstacles and not a.unmapped
     assert len(b.unmapped) == round(0.3 * len(b.obstacles)) == 3
+
+
+def test_planning_charged_to_simulated_time_holds_the_last_command_and_is_reproducible():
+    world = load_world(resolve_world("fig5a"))
+    free = run_episode(world, "shortest@map=sensed", robot="husky", seed=0)
+    params = ["charge_per_plan_s=0.5"]
+    charged = run_episode(world, "shortest@map=sensed", robot="husky", seed=0, params=params)
+    again = run_episode(world, "shortest@map=sensed", robot="husky", seed=0, params=params)
+    assert np.array_equal(charged.trajectory, again.trajectory)
+    # The first plan comes after the first scan and costs 0.5 s: the robot stands still (no command before it)
+    # for the ten control steps up to t = 0.5 s, where without the charge it is already on its way.
+    start = charged.trajectory[0, 1:3]
+    rows = charged.trajectory[:, 0] <= 0.5 + 1e-9
+    assert rows.sum() == 11 and np.allclose(charged.trajectory[rows, 1:3], start, atol=1e-3)
+    assert np.linalg.norm(free.trajectory[10, 1:3] - start) > 0.05
+    assert charged.outcome == free.outcome == "goal"
+    assert charged.time_s >= free.time_s + 0.5 - 1e-9
+
+
+def _segment_points(a, b, spacing=0.02):
+    n = int(math.ceil(np.linalg.norm(np.subtract(b, a)) / spacing)) + 1
+    return np.linspace(a, b, n)
+
+
+def test_a_sensed_map_planner_does_not_go_back_and_forth_between_two_dead_ends():
+    """Two pockets side by side, open towards the start, their ends not seen yet. The plan goes into one; once its
+    end is seen, into the other; once that end is seen too, round the outside, never back into the first."""
+    task = Task((0.0, 0.0), (17.0, 0.0), (-3.0, -9.0, 20.0, 9.0), 0.3, RobotLimits(0.67, 1.0, 2.0), seed=0)
+    sensed = SensedMap(task, 0.05)
+    arms = [_segment_points((3.0, y), (13.5, y)) for y in (3.0, 0.0, -3.0)]
+    ends = {+1: _segment_points((13.5, 0.0), (13.5, 3.0)), -1: _segment_points((13.5, 0.0), (13.5, -3.0))}
+
+    def plan_after_seeing(*points):
+        for p in points:
+            sensed.costmap.add_points(p)
+        space = sensed.free_space(0.72, np.array(task.goal_m))
+        return grid_path(space, sensed.costmap, np.array(task.start_m), np.array(task.goal_m))
+
+    def pocket_of(path):
+        dense = np.vstack([a + np.linspace(0, 1, 40)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])
+        inside = (dense[:, 0] > 4.0) & (dense[:, 0] < 13.0) & (np.abs(dense[:, 1]) < 3.0)
+        return int(np.sign(np.median(dense[inside, 1]))) if inside.any() else 0, float(np.abs(dense[:, 1]).max())
+
+    first, _ = pocket_of(plan_after_seeing(*arms))
+    assert first in (1, -1)  # straight through a pocket that looks open
+    second, _ = pocket_of(plan_after_seeing(ends[first]))
+    assert second == -first  # its end seen: the other pocket, not the first again
+    third, widest = pocket_of(plan_after_seeing(ends[second]))
+    assert third == 0 and widest > 3.0 + 0.67  # both ends seen: round the outside

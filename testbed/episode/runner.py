@@ -120,17 +120,24 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
         obs, _ = env.reset(seed)
         for observer in observers:
             observer.on_step(inner, controller)
+        previous = Command(np.zeros(2), 0.0, 0.0, {"waiting": True})  # until the planner's first answer: stand
         while True:
             t0 = time.perf_counter()
             command = controller.act(obs)
             step_ms.append((time.perf_counter() - t0) * 1e3)
             check_command(command, inner.time_s)
-            obs, terminated, truncated, info = env.step(command)
+            # Planning charged to simulated time (a planner's charge_* parameters): the last command holds meanwhile.
+            held = [previous] * int(math.ceil(float(command.info.get("hold_s", 0.0)) / inner.control_period_s - 1e-9))
+            for applied in (*held, command):
+                obs, terminated, truncated, info = env.step(applied)
+                if terminated or truncated:
+                    break
+                for observer in observers:
+                    observer.on_step(inner, controller)
             if terminated or truncated:
                 outcome, message = info["outcome"], info.get("message", "")
                 break
-            for observer in observers:
-                observer.on_step(inner, controller)
+            previous = command
     except Exception as exc:  # a planner's failure is a result, not a crash
         outcome, message = "error", f"{type(exc).__name__}: {exc}"
     finally:

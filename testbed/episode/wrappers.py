@@ -68,7 +68,8 @@ class StuckLimit(Wrapper):
 
     def step(self, command: Command) -> Transition:
         assert self._last is not None, "reset() first"
-        if not np.any(command.direction) and command.linear_m_s == 0 and command.angular_rad_s == 0:
+        waiting = bool(command.info.get("waiting"))  # standing still on purpose: planning, or looking for a path
+        if not np.any(command.direction) and command.linear_m_s == 0 and command.angular_rad_s == 0 and not waiting:
             return _ended(Transition(self._last, False, False, {}), "stuck",
                           "the planner gave no direction (vanishing force)")
         transition = self.env.step(command)
