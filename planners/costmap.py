@@ -62,8 +62,18 @@ class Costmap:
     def _cells_inside(self, points: np.ndarray) -> np.ndarray:
         """The cells (K, 2) holding those of the points (N, 2) that lie on the grid."""
         cells = self.cell_of(points)
-        inside = (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] < self.shape[1])
-        return cells[inside]
+        return cells[self._on_grid(cells)]
+
+    def _on_grid(self, cells: np.ndarray) -> np.ndarray:
+        return (cells[:, 0] >= 0) & (cells[:, 1] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] < self.shape[1])
+
+    def occupied_at(self, points: np.ndarray) -> np.ndarray:
+        """Is the cell holding each point (N, 2) occupied? Points off the grid count as occupied (never news)."""
+        cells = self.cell_of(np.asarray(points, dtype=float).reshape(-1, 2))
+        inside = self._on_grid(cells)
+        out = np.ones(len(cells), dtype=bool)
+        out[inside] = self.occupied[cells[inside, 0], cells[inside, 1]]
+        return out
 
     def add_points(self, points: np.ndarray) -> int:
         """Mark the cells holding these points occupied; how many cells were newly marked."""

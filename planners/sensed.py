@@ -83,15 +83,15 @@ class SensedMap:
             points = obs.rays.ends_m[obs.rays.hit] if obs.rays is not None else obs.surface_points_m
             points = np.asarray(points, dtype=float).reshape(-1, 2)
             points = points[self._known.point_clearance(points) > self._on_known_m]
-            was = self._occupied_at(points)
+            was = grid.occupied_at(points)
             grid.add_points(points)
         elif obs.rays is not None:
             points = obs.rays.ends_m[obs.rays.hit]
-            was = self._occupied_at(points)
+            was = grid.occupied_at(points)
             grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
         else:  # a model without rays (the point mass): the estimate's samples
             points = np.asarray(obs.surface_points_m, dtype=float).reshape(-1, 2)
-            was = self._occupied_at(points)
+            was = grid.occupied_at(points)
             grid.add_points(points)
         self.fresh_m = points[~was]
 
@@ -102,14 +102,6 @@ class SensedMap:
     def as_shapes(self) -> tuple[Shape, ...]:
         """The marked cells as discs covering them: what a prior map gains from the lidar."""
         return tuple(Circle((float(x), float(y)), self.costmap.res * math.sqrt(0.5)) for x, y in self.occupied_points())
-
-    def _occupied_at(self, points: np.ndarray) -> np.ndarray:
-        grid = self.costmap
-        cells = grid.cell_of(points).reshape(-1, 2)
-        inside = (cells >= 0).all(axis=1) & (cells[:, 0] < grid.shape[0]) & (cells[:, 1] < grid.shape[1])
-        out = np.ones(len(points), dtype=bool)  # off the grid: never marked, never fresh
-        out[inside] = grid.occupied[cells[inside, 0], cells[inside, 1]]
-        return out
 
     def watch(self, path: np.ndarray, arc_m: np.ndarray, radius_m: float) -> None:
         """Remember the points of a path just planned (its arc length at each) that are free for `radius_m` now,
