@@ -94,7 +94,7 @@ class GuidedApf(TangentialApf):
         pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
         surface = self.sensed.occupied_points() if self.params.map == "sensed" and self.sensed is not None else None
         self.follower = PathFollower(result.path, task.robot, pursuit, obstacles=task.known_obstacles,
-                                     surface_points=surface)
+                                     surface_points=surface, under_way=self.follower is not None)
         self._speed_m_s = task.robot.max_speed_m_s
         self._arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.path, axis=0), axis=1))])
         self._index = 0

@@ -73,7 +73,8 @@ class PathFollower:
     """
 
     def __init__(self, path: np.ndarray, limits: RobotLimits, params: PursuitParams = PursuitParams(),
-                 obstacles: Sequence[Shape] | None = None, surface_points: np.ndarray | None = None) -> None:
+                 obstacles: Sequence[Shape] | None = None, surface_points: np.ndarray | None = None,
+                 under_way: bool = False) -> None:
         if len(path) < 2:
             raise ValueError("a path needs at least two points")
         self.path = densify(np.asarray(path, dtype=float))
@@ -82,7 +83,9 @@ class PathFollower:
         self.params = params
         self.index = 0  # nearest path point so far: progress only goes forward
         self.max_error_m = 0.0  # the largest cross-track error seen at a call of act()
-        self._aligned = False  # set once the robot first faces its lookahead point (the start turn is done)
+        # Set once the robot first faces its lookahead point (the start turn is done); a path planned again while
+        # the robot drives (`under_way`) has no start turn: the follower's other rules still turn it where needed.
+        self._aligned = under_way
         self.clearance_m: np.ndarray | None = None
         self.lookahead_cap_m = np.full(len(self.path), params.max_lookahead_m)
         self.allowance_m = np.full(len(self.path), np.inf)  # how far the robot may stray near each point

@@ -111,17 +111,21 @@ class SensedMap:
         self._watched, self._watched_arc_m, self._watched_radius_m = path[free], arc_m[free], radius_m
 
     def blocked(self, from_arc_m: float) -> bool:
-        """Has this update made a watched point ahead (arc >= from_arc_m) lethal? Checked only where one of the
-        update's new cells comes within the radius (plus a cell) of such a point."""
+        """Has this update made a watched point ahead (arc >= from_arc_m) lethal, by more than a cell's slack?
+        Checked only where one of the update's new cells comes within the radius of such a point.
+
+        The slack: a path planned at the lethal boundary would otherwise be blocked by every cell of a wall
+        seen a little better (measured on barn-tune: a replan at every other step, each a new path to settle
+        on); the safety layer keeps the footprint's margin meanwhile."""
         ahead = self._watched[self._watched_arc_m >= from_arc_m]
         if len(self.fresh_m) == 0 or len(ahead) == 0:
             return False
-        reach = self._watched_radius_m + self.costmap.res
+        radius = self._watched_radius_m - self.costmap.res
         d = ahead[:, None, :] - self.fresh_m[None, :, :]
-        near = np.any(np.einsum("ijk,ijk->ij", d, d) < reach * reach, axis=1)
+        near = np.any(np.einsum("ijk,ijk->ij", d, d) < radius * radius, axis=1)
         if not near.any():
             return False
-        lethal, _ = self.costmap.cell_costs(self._watched_radius_m)
+        lethal, _ = self.costmap.cell_costs(radius)
         return bool(self._lethal_at(lethal, ahead[near]).any())
 
     def _lethal_at(self, lethal: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -349,7 +353,8 @@ class MapPathFollowing(PathFollowing):
         self._stats.update({k: v for k, v in stats.items() if k.startswith("footprint")})
         pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
         self.follower = PathFollower(path, self.task.robot, pursuit, obstacles=prior,
-                                     surface_points=None if prior is not None else self.sensed.occupied_points())
+                                     surface_points=None if prior is not None else self.sensed.occupied_points(),
+                                     under_way=reason != "first")
         self.path = self.follower.path
         self._radius_m = float(stats.get("footprint_radius_m", self._radius_m))
         self.sensed.watch(self.follower.path, self.follower.arc, self._radius_m)
