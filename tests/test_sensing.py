@@ -268,22 +268,25 @@ class _Reference:
         self.events = dict(joined_near=0, joined_on_circle=0, merged=0, joined_same_scan=0, started=0)
 
     def segment(self, scan):
-        hit = np.isfinite(scan.ranges_m)
-        if not hit.any():
-            return []
+        """Ray by ray: a hit starts a new group after a missed ray or a jump beyond the breakpoint."""
         points = scan.hit_points()
-        ranges = scan.ranges_m[hit]
-        index = np.flatnonzero(hit)
+        rays = np.flatnonzero(np.isfinite(scan.ranges_m))
         spacing = float(np.mean(np.diff(scan.angles_rad))) if len(scan.angles_rad) > 1 else 0.0
-        gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
-        limit = self._breakpoint(ranges[:-1], spacing)
-        breaks = np.flatnonzero((np.diff(index) != 1) | (gap > limit)) + 1
-        groups = np.split(points, breaks)
+        groups = []
+        for k, ray in enumerate(rays):
+            if k == 0 or ray != rays[k - 1] + 1 or math.dist(points[k], points[k - 1]) > self._limit(
+                    scan.ranges_m[rays[k - 1]], spacing):
+                groups.append([])
+            groups[-1].append(points[k])
+        groups = [np.array(g) for g in groups]
         full_circle = abs(scan.angles_rad[-1] - scan.angles_rad[0] + spacing - 2 * np.pi) < 1e-6
-        if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
-            if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
-                groups[0] = np.concatenate([groups.pop(), groups[0]])
+        wraps = len(groups) > 1 and rays[0] == 0 and rays[-1] == len(scan.ranges_m) - 1
+        if full_circle and wraps and math.dist(points[0], points[-1]) <= self._limit(scan.ranges_m[rays[-1]], spacing):
+            groups[0] = np.concatenate([groups.pop(), groups[0]])
         return groups
+
+    def _limit(self, range_m, spacing_rad):
+        return float(self._breakpoint(np.array([range_m]), spacing_rad)[0])
 
     def _breakpoint(self, ranges, spacing_rad):
         p = self.params
