@@ -65,7 +65,7 @@ class GuidedApf(TangentialApf):
 
     def reset(self, task: Task) -> None:
         super().reset(task)
-        self._stats = {"replans": 0, "replan_failures": 0, "planning_time_s": 0.0, "path_following_steps": 0}
+        self._stats = {"planning_time_s": 0.0, "path_following_steps": 0}
         self.sensed = None
         if self.params.map == "sensed":
             self.sensed = SensedMap(task, self.params.map_cell_m)
@@ -109,14 +109,13 @@ class GuidedApf(TangentialApf):
         charged is held for the command of this step."""
         assert self.task is not None
         first = self.follower is None
-        self._stats["replans"] += not first
         started = time.perf_counter()
         try:
             self._plan(replace(self.task, start_m=(float(obs.position_m[0]), float(obs.position_m[1]))), obs.time_s)
             failed = False
             self._hold_s += planning_charge_s(self.params, self._last_plan_stats)
         except PlanningError:
-            self._stats["replan_failures"] += 1  # e.g. the robot stands closer to a wall than the plan's margin
+            # e.g. the robot stands closer to a wall than the plan's margin (counted by the record)
             self._best_time_s = obs.time_s  # keep the old path; try again after another wait
             failed = True
             self._hold_s += self.params.charge_per_plan_s
@@ -156,7 +155,7 @@ class GuidedApf(TangentialApf):
                 self._replan(obs, "blocked")
         off_path = self._follow(obs)
         near_end = self._arc[-1] - self._arc[self._index] < p.carrot_m
-        if self._stats["replans"] - self.record.stats()["replans_blocked"] < p.max_replans and not near_end and (
+        if self.record.budgeted() < p.max_replans and not near_end and (
                 off_path > p.off_path_m or obs.time_s - self._best_time_s > p.replan_after_s):
             self._replan(obs, "off_path" if off_path > p.off_path_m else "no_progress")
             self._follow(obs)
@@ -190,7 +189,8 @@ class GuidedApf(TangentialApf):
         return drawn
 
     def stats(self) -> dict[str, Any]:
-        out = dict(self._stats)
+        out: dict[str, Any] = {"replans": max(self.record.plans - 1, 0), "replan_failures": self.record.failures,
+                               **self._stats}
         first = out.pop("first_plan", {})
         out.update({k: v for k, v in first.items() if k in ("footprint", "iterations", "path_cost_m")})
         if self.sensed is not None:

@@ -234,6 +234,12 @@ class PlanRecord:
         self.time_s += seconds
         self.max_time_s = max(self.max_time_s, seconds)
 
+    def budgeted(self) -> int:
+        """The replans that `max_replans` limits: for leaving the path and for no progress (a blocked path's
+        replans are not limited)."""
+        reasons = self.by_reason or {}
+        return reasons.get("off_path", 0) + reasons.get("no_progress", 0)
+
     def stats(self) -> dict[str, Any]:
         reasons = self.by_reason or dict.fromkeys(REPLAN_REASONS, 0)
         return {"plans": self.plans, "replans": max(self.plans - 1, 0), "plan_failures": self.failures,
@@ -279,7 +285,6 @@ class MapPathFollowing(PathFollowing):
         self.record = PlanRecord()
         self.progress = Progress(0.0)
         self._radius_m = task.robot.footprint_radius_m
-        self._replans_left = self.params.max_replans
         if self.params.map == "known":
             path, stats = self.plan_known(task)
             self._stats = dict(stats)
@@ -322,7 +327,7 @@ class MapPathFollowing(PathFollowing):
         assert self.sensed is not None
         if self.sensed.blocked(float(follower.arc[follower.index])):
             return "blocked"
-        if self._replans_left > 0:
+        if self.record.budgeted() < self.params.max_replans:
             nearby = follower.path[follower.index:][:80]
             if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) > self.params.off_path_m:
                 return "off_path"
@@ -333,8 +338,6 @@ class MapPathFollowing(PathFollowing):
     def _plan_here(self, obs: Observation, reason: str) -> float:
         """Plan from here; the simulated time the plan is charged."""
         assert self.task is not None and self.sensed is not None
-        if reason in ("off_path", "no_progress"):
-            self._replans_left -= 1
         here = replace(self.task, start_m=(float(obs.position_m[0]), float(obs.position_m[1])))
         prior = None
         if self.params.map == "known":  # the prior map and what the lidar has added to it
