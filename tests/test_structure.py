@@ -191,6 +191,17 @@ def test_metrics_from_a_hand_made_record():
     failed = compute_metrics(_record(outcome="collision", optimal_length_m=float("inf")))
     assert failed["length_ratio"] is None and failed["optimal_length_m"] is None and failed["spl"] is None
     assert compute_metrics(_record(outcome="timeout", benchmark_optimal_time_s=1.0))["barn_score"] == 0.0
+    assert m["time_ratio"] is None and m["time_in_danger"] is None and m["min_mover_clearance_m"] is None
+    assert m["collision_by"] is None
+
+
+def test_motion_metrics_from_a_hand_made_record():
+    # 2 s for a 5 m optimum at 5 m/s (1 s): twice its time. Two of four steps nearer a mover than 0.2 m.
+    m = compute_metrics(_record(top_speed_m_s=5.0, mover_clearances_m=[1.0, 0.15, 0.1, 0.5]))
+    assert m["time_ratio"] == pytest.approx(2.0)
+    assert m["time_in_danger"] == 0.5 and m["min_mover_clearance_m"] == 0.1
+    hit = compute_metrics(_record(outcome="collision", collision_by="obstacle", mover_clearances_m=[0.3, -0.01]))
+    assert hit["collision_by"] == "obstacle" and hit["time_ratio"] is None and hit["time_in_danger"] == 0.5
 
 
 # Both BARN rules by hand, the episode taking 2.0 s on BARN's clock (moved 0.1 m at t = 0.5 s, done at 2.5 s):
@@ -269,11 +280,13 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        # Since then: two version columns, what the planner knew of the map, and nine metrics (SPL, BARN's clock and
-        # two scores, surface error, coverage, the 95th-percentile step and the late steps).
+        # Since then: two version columns, what the planner knew of the map, and thirteen metrics (SPL, BARN's clock
+        # and two scores, surface error, coverage, the 95th-percentile step, the late steps, who moved into whom,
+        # the time ratio, the clearance to movers and the time in danger).
         assert set(db.added_columns) == {"numpy_version", "opencv_version", "map", "spl", "barn_time_s", "barn_score",
                                          "barn_score_2022", "surface_error_mean_m", "surface_error_p95_m",
-                                         "estimate_coverage", "p95_step_ms", "deadline_misses"}
+                                         "estimate_coverage", "p95_step_ms", "deadline_misses", "collision_by",
+                                         "time_ratio", "min_mover_clearance_m", "time_in_danger"}
         assert db.keys() == {"k-old"}
         assert next(db.rows())["time_s"] == 13.6
         db.insert("k-new", {"world": "fig5a", "outcome": "goal", "success": True, "time_s": 1.0, "params": {},

@@ -23,11 +23,11 @@ from planners.base import LOCAL_RADIUS_M, Command, Observation, Rays
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
-from testbed.scenario.shapes import world_shapes
+from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap
 from testbed.sensing.quality import estimate_quality
-from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, LidarScan, Simulation
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
@@ -66,6 +66,7 @@ class Env(Protocol):
     world: World
     time_s: float
     collisions: int
+    collision_by: str | None  # at the first collision, who moved into whom: "robot" or "obstacle" (Contact.by)
     stuck_window_s: float  # the no-progress rule's window and distance, in this model's terms
     stuck_progress_m: float
     goal_radius_m: float  # the goal is reached within this distance of it
@@ -75,22 +76,28 @@ class Env(Protocol):
     def step(self, command: Command) -> Transition: ...
     def trajectory(self) -> np.ndarray: ...  # (T, 4): time_s, x, y, yaw
     def min_clearance_m(self) -> float: ...
+    def mover_clearances_m(self) -> np.ndarray: ...  # per trajectory row, true clearance to the nearest mover
     def estimation_figures(self) -> dict[str, Any]: ...  # see PhysicsEnv.estimation_figures
     def estimate_ms(self) -> list[float]: ...
     def close(self) -> None: ...
 
 
 class _Recording:
-    """The trajectory rows (time_s, x, y, yaw) and the smallest clearance seen so far."""
+    """The trajectory rows (time_s, x, y, yaw), the smallest clearance seen so far and, where obstacles move,
+    the clearance to the nearest mover at each row."""
 
     _rows: list[tuple[float, float, float, float]]
     _clearance: float
+    _mover_clearances: list[float]
 
     def trajectory(self) -> np.ndarray:
         return np.array(self._rows)
 
     def min_clearance_m(self) -> float:
         return self._clearance
+
+    def mover_clearances_m(self) -> np.ndarray:
+        return np.array(self._mover_clearances, dtype=float)
 
 
 class PhysicsEnv(_Recording):
@@ -118,8 +125,10 @@ class PhysicsEnv(_Recording):
         self.map = ObstacleMap()
         self.time_s = 0.0
         self.collisions = 0
+        self.collision_by: str | None = None
         self._in_contact = False
         self._rows = []
+        self._mover_clearances = []
         self._clearance = math.inf
         self._last_clearance = -math.inf  # unknown: contacts are checked
         self._seen = np.zeros(len(self._circle_radii), dtype=bool)
@@ -155,6 +164,8 @@ class PhysicsEnv(_Recording):
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
         self._last_clearance = self.sim.clearance_m()
         self._clearance = min(self._clearance, self._last_clearance)
+        if self.world.movers:
+            self._mover_clearances.append(self.sim.mover_clearance_m())
         t3 = time.perf_counter()
         self.cost_s["scan"] += t1 - t0
         self.cost_s["estimate"] += t2 - t1
@@ -175,12 +186,16 @@ class PhysicsEnv(_Recording):
         started = time.perf_counter()
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
         # Far from everything (the clearance measured at this control step), no contact can happen before the next.
-        near = self._last_clearance <= self.sim.contact_free_m(self.substeps * self.sim.physics_dt_s)
-        touched = self.sim.step(self.substeps, check_contacts=near)
+        duration_s = self.substeps * self.sim.physics_dt_s
+        near = self._last_clearance <= self.sim.contact_free_m(duration_s) or self.sim.mover_jumps(duration_s)
+        contact = self.sim.step(self.substeps, check_contacts=near)
+        touched = contact is not None
         self.cost_s["physics"] += time.perf_counter() - started
-        self.time_s = round(self.time_s + self.substeps * self.sim.physics_dt_s, 9)
-        if touched and not self._in_contact:
+        self.time_s = round(self.time_s + duration_s, 9)
+        if contact is not None and not self._in_contact:
             self.collisions += 1
+            if self.collision_by is None:
+                self.collision_by = contact.by
         self._in_contact = touched
         obs, info = self._observe()
         terminated, truncated, outcome = judge(
@@ -260,19 +275,28 @@ class PointMassEnv(_Recording):
         self.control_period_s = self.dt_s
         self.stuck_window_s = stuck_window_steps * self.dt_s
         self.stuck_progress_m = step_m
-        self.shapes = world_shapes(world)
-        self.grown = GrownSet([GrownShape(s, robot.footprint_radius_m) for s in self.shapes])
+        self._shapes_at_0 = world_shapes(world)
+        self._place(0.0)
+        self.reset()
+
+    def _place(self, time_s: float) -> None:
+        """The true obstacles where they are at `time_s` (once, where nothing moves)."""
+        self.shapes = shapes_at(self.world, time_s, self._shapes_at_0)
+        self.grown = GrownSet([GrownShape(s, self.robot.footprint_radius_m) for s in self.shapes])
         circles = [s for s in self.shapes if isinstance(s, Circle)]
         self._centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._radii = np.array([c.radius for c in circles], dtype=float)
         self._others = [s for s in self.shapes if not isinstance(s, Circle)]
         outlines = [s.outline(0.05) for s in self.shapes]
         self._outlines = np.vstack(outlines) if outlines else np.zeros((0, 2))  # the true surfaces, 5 cm apart
-        self.reset()
 
     def _clearance_at(self, x: np.ndarray) -> float:
         """Distance from the footprint circle at x to the nearest true obstacle."""
         return float(self.grown.point_clearance(x[None])[0])
+
+    def _mover_clearance_at(self, x: np.ndarray) -> float:
+        radius = self.robot.footprint_radius_m
+        return min(float(GrownShape(self.shapes[i], radius).signed_distance(x)) for i in self.world.movers)
 
     def _observe(self) -> Observation:
         """The true obstacles' nearest points (the paper's known obstacles), circles first."""
@@ -291,8 +315,12 @@ class PointMassEnv(_Recording):
         self.iterations = 0
         self.time_s = 0.0
         self.collisions = 0
+        self.collision_by: str | None = None
+        if self.world.movers:
+            self._place(0.0)
         self._rows = [(0.0, *self.position, self.yaw)]
         self._clearance = self._clearance_at(self.position)
+        self._mover_clearances = [self._mover_clearance_at(self.position)] if self.world.movers else []
         return self._observe(), {}
 
     def _move(self, command: Command) -> None:
@@ -312,16 +340,42 @@ class PointMassEnv(_Recording):
         self._move(command)
         self.iterations += 1
         self.time_s = self.iterations * self.dt_s
+        if self.world.movers:
+            self._place(self.time_s)
         self._rows.append((self.time_s, *self.position, self.yaw))
         self._clearance = min(self._clearance, self._clearance_at(self.position))
+        if self.world.movers:
+            self._mover_clearances.append(self._mover_clearance_at(self.position))
         obs = self._observe()
         collided = float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0
         self.collisions += int(collided)
+        if collided and self.collision_by is None:
+            self.collision_by = self._collision_by(previous)
         out_of_time = self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9
         terminated, truncated, outcome = judge(obs, self.world, collided=collided,
                                                goal_radius_m=self.goal_radius_m,
                                                out_of_time=out_of_time)
         return Transition(obs, terminated, truncated, {"outcome": outcome, "touched": collided})
+
+    def _collision_by(self, previous: np.ndarray) -> str:
+        """Contact.by for the particle's step: a static obstacle it met, else the first mover it met."""
+        movers = set(self.world.movers)
+        radius = self.robot.footprint_radius_m
+        met = [i for i, shape in enumerate(self.shapes)
+               if GrownShape(shape, radius).segment_distance(previous, self.position)[0] < 0]
+        if not movers or not met or any(i not in movers for i in met):
+            return "robot"
+        index = met[0]
+        motion = self.world.motions[index]
+        shape = self.shapes[index]
+        normal = nearest_point(shape, self.position) - self.position
+        norm = float(np.linalg.norm(normal))
+        contact = Contact(obstacle=index, time_s=self.time_s,
+                          robot_velocity_m_s=tuple((self.position - previous) / self.dt_s),
+                          obstacle_velocity_m_s=motion.velocity(self.time_s) if motion else (0.0, 0.0),
+                          normal=tuple(normal / norm) if norm > 1e-12 else (0.0, 0.0),
+                          moving_obstacle=motion is not None)
+        return contact.by
 
     def estimate_ms(self) -> list[float]:
         return []

@@ -87,6 +87,9 @@ class EpisodeRecord:
     video_frames: int = 0
     render_s: float = 0.0
     benchmark_optimal_time_s: float | None = None  # a benchmark world's reference time (BARN's score)
+    collision_by: str | None = None  # at the first collision: "robot" or "obstacle" (who moved into whom)
+    mover_clearances_m: Sequence[float] | np.ndarray = ()  # per trajectory row, true clearance to the nearest mover (none: static)
+    top_speed_m_s: float = math.nan  # the robot's top speed: the optimum's time is its length at this speed
 
     @property
     def success(self) -> bool:
@@ -105,15 +108,20 @@ class Metric:
     name: str
     unit: str
     description: str
-    compute: Callable[[EpisodeRecord], float | int | None]
+    compute: Callable[[EpisodeRecord], float | int | str | None]
     aggregate: str = "median"  # per planner: median over successful episodes, over all, max, or sum
     report: str = ""  # column heading in the report's summary; empty: not in the summary
     timing: bool = False  # wall-clock: varies from run to run, never compared for reproducibility
-    kind: type = float  # float or int: the store's column type
+    kind: type = float  # float, int or str: the store's column type (a str is never aggregated)
     # For rows stored before this metric existed: its value from the row's other columns, exactly (None: unknown).
-    derive: Callable[[Mapping[str, Any]], float | int | None] | None = None
+    derive: Callable[[Mapping[str, Any]], float | int | str | None] | None = None
+    choices: tuple[str, ...] = ()  # a str metric's values (None aside): OMPL's log writes it as an enum
 
     def __post_init__(self) -> None:
+        if self.kind not in (int, float, str):
+            raise ValueError(f"metric {self.name}: kind must be int, float or str")
+        if (self.kind is str) != bool(self.choices):
+            raise ValueError(f"metric {self.name}: a str metric, and only one, lists its choices")
         if self.aggregate not in AGGREGATES:
             raise ValueError(f"metric {self.name}: aggregate must be one of {AGGREGATES}")
 
@@ -182,6 +190,21 @@ def barn_score_2022_from_current(score: float | None) -> float | None:
     return None if score is None else min(score, 1.0 / BARN_LOWER_CLIP["barn_score_2022"])
 
 
+DANGER_M = 0.2  # CrowdNav's discomfort distance: closer than this to a mover is time in danger
+
+
+def _time_ratio(r: EpisodeRecord) -> float | None:
+    optimal = r.optimal_length_m
+    if not r.success or not math.isfinite(optimal) or optimal <= 0 or not r.top_speed_m_s > 0:
+        return None
+    return r.time_s / (optimal / r.top_speed_m_s)
+
+
+def _time_in_danger(r: EpisodeRecord) -> float | None:
+    clearances = np.asarray(r.mover_clearances_m, dtype=float)
+    return float(np.mean(clearances < DANGER_M)) if len(clearances) else None
+
+
 def _centre_errors(r: EpisodeRecord) -> Sequence[float]:
     return r.estimation.get("centre_errors_m", ())
 
@@ -205,6 +228,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("length_ratio", "", "path_length_m / optimal_length_m, for successful episodes", _length_ratio,
            "median_success", "median length ratio"),
     Metric("spl", "", "success x optimal / max(path length, optimal)", _spl, "mean", "mean SPL"),
+    Metric("time_ratio", "", "time_s / the optimum's time at the robot's top speed, for successful episodes",
+           _time_ratio, "median_success"),
     Metric("barn_time_s", "s", "on a BARN world, the time by the benchmark's clock: from when the base has first "
            "moved 0.1 m from its start to the end", barn_clock_s, "median_success"),
     Metric("barn_score", "", "BARN's score, the challenge's rule since 2024: success x optimal time / "
@@ -217,6 +242,15 @@ METRICS: tuple[Metric, ...] = (
     Metric("min_clearance_m", "m", "smallest true distance from the robot to an obstacle",
            lambda r: _finite_or_none(r.min_clearance_m), "median", "median min clearance m"),
     Metric("collisions", "", "contact events with obstacles", lambda r: r.collisions, "sum", kind=int),
+    Metric("collision_by", "", "at the first collision, who moved into whom: robot or obstacle (a static obstacle "
+           "never; a robot standing still, under 0.05 m/s, never; otherwise the one closing the gap faster along the "
+           "contact normal)", lambda r: r.collision_by, kind=str,
+           choices=("robot", "obstacle"),  # rows from before movers: every obstacle stood still
+           derive=lambda row: "robot" if row.get("outcome") == "collision" else None),
+    Metric("min_mover_clearance_m", "m", "where obstacles move: smallest true distance from the robot to a mover",
+           lambda r: float(np.min(r.mover_clearances_m)) if len(r.mover_clearances_m) else None, "median"),
+    Metric("time_in_danger", "", f"where obstacles move: the fraction of control steps with the robot closer than "
+           f"{DANGER_M} m to a mover (CrowdNav's discomfort distance)", _time_in_danger, "mean"),
     Metric("mean_speed_m_s", "m/s", "path length / time",
            lambda r: path_length_m(r.xy) / r.time_s if r.time_s > 0 else 0.0),
     Metric("mean_abs_curvature_per_m", "1/m", "mean turning angle / spacing on the path resampled every 0.1 m",
@@ -254,6 +288,13 @@ METRICS: tuple[Metric, ...] = (
 )
 
 
+SQL_TYPES = {int: "INTEGER", float: "REAL", str: "TEXT"}
+
+
+def sql_type(metric: Metric) -> str:
+    return SQL_TYPES[metric.kind]
+
+
 def metric_names() -> list[str]:
     return [m.name for m in METRICS]
 
@@ -262,8 +303,8 @@ def timing_metrics() -> list[str]:
     return [m.name for m in METRICS if m.timing]
 
 
-def compute_metrics(record: EpisodeRecord) -> dict[str, float | int | None]:
-    out: dict[str, float | int | None] = {}
+def compute_metrics(record: EpisodeRecord) -> dict[str, float | int | str | None]:
+    out: dict[str, float | int | str | None] = {}
     for metric in METRICS:
         value = metric.compute(record)
         out[metric.name] = None if value is None else metric.kind(value)
@@ -272,6 +313,8 @@ def compute_metrics(record: EpisodeRecord) -> dict[str, float | int | None]:
 
 def aggregate(metric: Metric, rows: Sequence[Mapping[str, Any]]) -> float | None:
     """One planner's figure for `metric` over its episodes (rows carry `success` and the metric)."""
+    if metric.kind is str:
+        return None  # a label, not a number
     pool = [r for r in rows if r.get("success")] if metric.aggregate == "median_success" else rows
     values = [float(r[metric.name]) for r in pool if r.get(metric.name) is not None and math.isfinite(r[metric.name])]
     if not values:

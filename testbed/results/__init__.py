@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.errors import UsageError
-from testbed.evaluation.metrics import METRICS
+from testbed.evaluation.metrics import METRICS, sql_type
 from testbed.evaluation.result import OUTCOMES
 from testbed.results.store import ResultsDB, stored_columns
 
@@ -96,10 +96,10 @@ def experiment_log(world: str, rows: Sequence[dict[str, Any]], planners: Sequenc
     """One world's episodes as one experiment of OMPL's benchmark log format."""
     from testbed import __version__
 
-    metric_names = [m.name for m in METRICS]
     properties = [("time", "REAL"), ("solved", "BOOLEAN"), ("status", "ENUM"), ("outcome", "ENUM"),
                   ("solution length", "REAL"), ("solution clearance", "REAL"), ("seed", "INTEGER"),
-                  *((m.name, "INTEGER" if m.kind is int else "REAL") for m in METRICS)]
+                  *((m.name, "ENUM" if m.kind is str else sql_type(m)) for m in METRICS)]
+    labels = [m for m in METRICS if m.kind is str]  # enums: 0 for none, then the metric's choices
     first = rows[0]
     lines = [f"testbed version {__version__}", f"Experiment {_one_line(world)}",
              "2 experiment properties",
@@ -112,9 +112,10 @@ def experiment_log(world: str, rows: Sequence[dict[str, Any]], planners: Sequenc
              f"{_number(_time_limit_s(first))} seconds per run",
              "0 MB per run",
              f"{_number(sum((r.get('wall_time_s') or 0.0) for r in rows))} seconds spent to collect the data",
-             "2 enum types",
+             f"{2 + len(labels)} enum types",
              "|".join(["status", *OMPL_STATUS]),
              "|".join(["outcome", *OUTCOMES]),
+             *("|".join([m.name, "none", *m.choices]) for m in labels),
              f"{len(planners)} planners"]
     for planner in planners:
         runs = [r for r in rows if r["planner"] == planner]
@@ -128,10 +129,14 @@ def experiment_log(world: str, rows: Sequence[dict[str, Any]], planners: Sequenc
         for r in runs:
             values = [r["time_s"], bool(r["success"]), OMPL_STATUS.index(STATUS_OF_OUTCOME[r["outcome"]]),
                       OUTCOMES.index(r["outcome"]), r["path_length_m"], r["min_clearance_m"], r["seed"],
-                      *(r.get(name) for name in metric_names)]
+                      *(_enum_value(m, r.get(m.name)) if m.kind is str else r.get(m.name) for m in METRICS)]
             lines.append("".join(f"{_number(v)}; " for v in values))
         lines.append(".")
     return "\n".join(lines) + "\n"
+
+
+def _enum_value(metric: Any, value: str | None) -> int:
+    return 0 if value is None else 1 + metric.choices.index(value)
 
 
 def write_ompl_logs(folder: str | Path, log: str | Path) -> list[Path]:

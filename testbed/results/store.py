@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from testbed.errors import TestbedError
-from testbed.evaluation.metrics import METRICS
+from testbed.evaluation.metrics import METRICS, sql_type
 from testbed.evaluation.result import IDENTITY_FIELDS
 
 # Libraries whose versions every stored result records: (column prefix, distribution name).
@@ -43,7 +43,7 @@ def _column_types() -> dict[str, str]:
     types = {c: "TEXT" for c in _KEY_COLUMNS}
     types.update({"seed": "INTEGER", "success": "INTEGER", **{c: "TEXT" for c in _JSON_COLUMNS},
                   **{c: "BLOB" for c in _ARRAY_COLUMNS}})
-    types.update({m.name: "INTEGER" if m.kind is int else "REAL" for m in METRICS})
+    types.update({m.name: sql_type(m) for m in METRICS})
     return types
 
 

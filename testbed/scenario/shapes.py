@@ -1,4 +1,8 @@
-"""A world's obstacles as planar shapes: for placement checks, the optimum and the point-mass model."""
+"""A world's obstacles as planar shapes: for placement checks, the optimum and the point-mass model.
+
+Where obstacles move, `world_shapes` is every obstacle where it is at t = 0 and `shapes_at` where it is at
+any time; the optimum, the map a planner is given and a world's solvability are the static part's.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import numpy as np
 
 from planners.geometry import GrownShape, Shape
 from testbed.errors import WorldError
+from testbed.scenario.motion import moved
 from testbed.scenario.world import World
 
 
@@ -19,24 +24,64 @@ def world_shapes(world: World) -> tuple[Shape, ...]:
     return tuple(shapes)
 
 
+def shapes_at(world: World, time_s: float, shapes: tuple[Shape, ...] | None = None) -> tuple[Shape, ...]:
+    """Every obstacle's shape where it is at `time_s` (`shapes`: `world_shapes(world)`, when the caller has them)."""
+    shapes = world_shapes(world) if shapes is None else shapes
+    if not world.motions:
+        return shapes
+    placed = list(shapes)
+    for i in world.movers:
+        (x0, y0), (x, y) = world.obstacles[i].xy, world.obstacle_xy(i, time_s)
+        placed[i] = moved(shapes[i], x - x0, y - y0)
+    return tuple(placed)
+
+
+def static_shapes(world: World) -> tuple[Shape, ...]:
+    """The shapes of the obstacles that stand still."""
+    moving = set(world.movers)
+    return tuple(s for i, s in enumerate(world_shapes(world)) if i not in moving)
+
+
 def mapped_shapes(world: World) -> tuple[Shape, ...]:
-    """The shapes of the obstacles in the world's map: what a planner with map=known is given."""
-    return tuple(s for i, s in enumerate(world_shapes(world)) if i not in world.unmapped)
+    """The shapes of the obstacles in the world's map: what a planner with map=known is given (never a mover)."""
+    moving = set(world.movers)
+    return tuple(s for i, s in enumerate(world_shapes(world)) if i not in world.unmapped and i not in moving)
 
 
 def grown_shapes(world: World, margin_m: float) -> tuple[GrownShape, ...]:
-    return tuple(GrownShape(s, margin_m) for s in world_shapes(world))
+    """The static obstacles grown by a margin: what the optimum and a world's solvability are computed on."""
+    return tuple(GrownShape(s, margin_m) for s in static_shapes(world))
+
+
+PLACEMENT_WINDOW_S = 3.0  # a mover must keep off the start this long: the robot is still there
+PLACEMENT_STEP_S = 0.05
 
 
 def check_placement(world: World, footprint_radius_m: float, robot_name: str) -> None:
-    """Start and goal must lie outside every obstacle grown by the robot's footprint radius."""
+    """Start and goal must lie outside every static obstacle grown by the robot's footprint radius, and the
+    start outside every mover so grown for the first PLACEMENT_WINDOW_S of the episode."""
     shapes = world_shapes(world)
+    moving = set(world.movers)
     for field, point in (("start", world.start), ("goal", world.goal)):
         for i, shape in enumerate(shapes):
+            if i in moving:
+                continue
             distance = float(GrownShape(shape, footprint_radius_m).signed_distance(np.array(point)))
             if distance < 0:
                 raise WorldError(
                     world.source, field,
                     f"{list(point)} is inside obstacles[{i}] grown by the {robot_name} robot's footprint "
                     f"radius {footprint_radius_m} m (by {-distance:.3f} m)",
+                )
+    for step in range(round(PLACEMENT_WINDOW_S / PLACEMENT_STEP_S) + 1):
+        time_s = step * PLACEMENT_STEP_S
+        placed = shapes_at(world, time_s, shapes)
+        for i in sorted(moving):
+            distance = float(GrownShape(placed[i], footprint_radius_m).signed_distance(np.array(world.start)))
+            if distance < 0:
+                raise WorldError(
+                    world.source, f"obstacles[{i}].motion",
+                    f"comes onto the start {list(world.start)} at t = {time_s:.2f} s (within {robot_name}'s "
+                    f"footprint radius {footprint_radius_m} m, by {-distance:.3f} m): a mover must keep off the "
+                    f"start for the first {PLACEMENT_WINDOW_S:g} s",
                 )

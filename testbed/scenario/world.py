@@ -13,10 +13,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
+from planners.geometry import signed_distance
 from testbed.errors import WorldError
 from testbed.scenario.checks import Checker, kind_of, read_source, short
+from testbed.scenario.motion import AnyMotion, MotionContext, place_motion, read_motion, start_point
 from testbed.scenario.obstacles import Obstacle, parse_obstacle
 
 DEFAULT_GOAL_TOLERANCE_M = 0.3
@@ -50,6 +53,18 @@ class World:
     # Obstacles (by index) marked `in_map: false`: in the world, but not in the map a planner is given (a map
     # out of date, as MRPB's partially unknown maps).
     unmapped: frozenset[int] = frozenset()
+    # Per obstacle, how it moves (None: it stands still); empty where nothing moves. Movers are never in a map.
+    motions: tuple[AnyMotion | None, ...] = ()
+
+    @property
+    def movers(self) -> tuple[int, ...]:
+        """Indices of the obstacles that move."""
+        return tuple(i for i, m in enumerate(self.motions) if m is not None)
+
+    def obstacle_xy(self, index: int, time_s: float) -> tuple[float, float]:
+        """Where obstacle `index`'s xy is at `time_s` (its own xy when it stands still)."""
+        motion = self.motions[index] if self.motions else None
+        return self.obstacles[index].xy if motion is None else motion.position(time_s)
 
     def inside_bounds(self, x: float, y: float) -> bool:
         xmin, ymin, xmax, ymax = self.bounds
@@ -145,6 +160,7 @@ def load_world(path: Path | str) -> World:
     folder = source.parent
     unmapped = set()
     parsed = []
+    motions: list[AnyMotion | None] = []
     for i, o in enumerate(raw["obstacles"]):
         if isinstance(o, dict) and "in_map" in o:
             if not isinstance(o["in_map"], bool):
@@ -152,7 +168,24 @@ def load_world(path: Path | str) -> World:
             if not o["in_map"]:
                 unmapped.add(i)
             o = {k: v for k, v in o.items() if k != "in_map"}
+        motion = None
+        if isinstance(o, dict) and "motion" in o:
+            motion = read_motion(c, o["motion"], f"obstacles[{i}].motion")
+            xy_given = "xy" in o
+            o = {k: v for k, v in o.items() if k != "motion"}
+            begin = start_point(motion)
+            if not xy_given and begin is not None:
+                o["xy"] = list(begin)  # a path's obstacle is where its path starts
         parsed.append(parse_obstacle(c, o, f"obstacles[{i}]", folder))
+        if motion is not None:
+            obstacle = parsed[-1]
+            context = MotionContext(bounds=bounds, time_limit_s=time_limit_s,  # type: ignore[arg-type]
+                                    xy=obstacle.xy, xy_given=xy_given, shape=_shape_of(c, obstacle, i))
+            motion = place_motion(c, motion, f"obstacles[{i}].motion", context)
+            covering = _signed_distance(context.shape, start)
+            if covering < 0:
+                c.fail(f"obstacles[{i}].motion", f"puts the obstacle on the start {list(start)} at t = 0 s")
+        motions.append(motion)
     obstacles = tuple(parsed)
 
     benchmark = None
@@ -175,4 +208,17 @@ def load_world(path: Path | str) -> World:
         start=start, start_yaw=start_yaw, goal=goal, goal_tolerance=goal_tolerance,  # type: ignore[arg-type]
         time_limit_s=time_limit_s, obstacles=obstacles, source=source, content_sha256=digest.hexdigest(),
         benchmark=benchmark, unmapped=frozenset(unmapped),
+        motions=tuple(motions) if any(m is not None for m in motions) else (),
     )
+
+
+def _shape_of(c: Checker, obstacle: Obstacle, index: int) -> Any:
+    try:
+        return obstacle.shape()
+    except WorldError as exc:  # a URDF's own problem, told as the world file's field
+        c.fail(f"obstacles[{index}].path", f"{exc.source}: {exc.problem}")
+
+
+def _signed_distance(shape: Any, point: tuple[float, ...]) -> float:
+    return float(signed_distance(shape, np.array([point], dtype=float))[0])
+

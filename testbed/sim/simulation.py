@@ -3,6 +3,11 @@
 The robot is placed once, by `loadURDF` at the start pose, and from then on moves only
 because its wheel-joint motors (velocity control, torque-limited) push it over the ground.
 Physics step: 1/240 s. Control (sensing + planner) runs at 20 Hz, every 12 physics steps.
+
+Obstacles with a `motion` are kinematic: before every physics step each is put where its motion says it
+is at that step's end (`resetBasePositionAndOrientation`; nothing pushes them), so the lidar, the contact
+checks and the camera see them where they are at that instant. The episode's clock (`time_s`) starts at 0
+when the simulation is built (the robot's settling onto its suspension happens before, movers at t = 0).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from testbed.errors import WorldError
+from testbed.scenario.motion import moved
 from testbed.scenario.obstacles import Obstacle
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
@@ -25,6 +31,33 @@ PHYSICS_DT_S = 1.0 / 240.0
 CONTROL_DT_S = 1.0 / 20.0
 GRAVITY_M_S2 = 9.81
 CLEARANCE_QUERY_M = 2.0  # closest-point queries are exact up to this distance
+STANDING_STILL_M_S = 0.05  # a robot slower than this at a contact is standing still: never at fault
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The first touch of robot and obstacle in a step, with what each was doing (planar, world frame)."""
+
+    obstacle: int  # index in the world's obstacles
+    time_s: float
+    robot_velocity_m_s: tuple[float, float]
+    obstacle_velocity_m_s: tuple[float, float]  # (0, 0) for an obstacle that stands still
+    normal: tuple[float, float]  # unit, from the robot towards the obstacle
+    moving_obstacle: bool
+
+    @property
+    def by(self) -> str:
+        """Who moved into whom: "robot" or "obstacle". A static obstacle never moves into anything; a robot
+        standing still (under STANDING_STILL_M_S) never does; otherwise the one closing the gap faster along
+        the contact normal (the robot on a tie), so a robot backing away from a mover is not at fault."""
+        if not self.moving_obstacle:
+            return "robot"
+        if math.hypot(*self.robot_velocity_m_s) < STANDING_STILL_M_S:
+            return "obstacle"
+        nx, ny = self.normal
+        robot_closing = self.robot_velocity_m_s[0] * nx + self.robot_velocity_m_s[1] * ny
+        obstacle_closing = -(self.obstacle_velocity_m_s[0] * nx + self.obstacle_velocity_m_s[1] * ny)
+        return "robot" if robot_closing >= obstacle_closing else "obstacle"
 
 
 @dataclass(frozen=True)
@@ -92,14 +125,27 @@ class Simulation:
             self._obstacle_centres.append(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2))
             self._obstacle_radii.append(math.hypot(hi[0] - lo[0], hi[1] - lo[1]) / 2)
         self._obstacle_set = frozenset(self._obstacle_ids)
+        self._obstacle_index = {body: i for i, body in enumerate(self._obstacle_ids)}
+        self._centres = np.array(self._obstacle_centres).reshape(-1, 2)
+        self._radii = np.array(self._obstacle_radii)
         # Vertical prisms taller than the lidar are cast in closed form; the engine casts only if something else is.
         mount = self.robot.lidar.mount_height_m
         heights = [o.prism_height_m() for o in self.world.obstacles]
-        prisms = [o.shape() for o, h in zip(self.world.obstacles, heights) if h is not None and h > mount]
-        self._planar_rays = PlanarRayCaster([] if self.engine_rays_only else prisms)
+        planar = [not self.engine_rays_only and h is not None and h > mount for h in heights]
+        moving = set(self.world.movers)
+        self._planar_rays = PlanarRayCaster([o.shape() for i, o in enumerate(self.world.obstacles)
+                                             if planar[i] and i not in moving])
         self._engine_rays = self.engine_rays_only or any(h is None for h in heights)
-        self._centres = np.array(self._obstacle_centres).reshape(-1, 2)
-        self._radii = np.array(self._obstacle_radii)
+        # Movers: their bodies, their shapes at t = 0 (for the closed-form rays) and their AABB centres' offsets.
+        self._movers = tuple(self.world.movers)
+        self._mover_prisms = tuple(i for i in self._movers if planar[i])
+        self._mover_shapes = {i: self.world.obstacles[i].shape() for i in self._mover_prisms}
+        self._mover_offsets = {i: (self._obstacle_centres[i][0] - self.world.obstacles[i].xy[0],
+                                   self._obstacle_centres[i][1] - self.world.obstacles[i].xy[1]) for i in self._movers}
+        self._mover_orientations = {i: c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw])
+                                    for i in self._movers}
+        self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
+        self._physics_steps = 0  # since the episode's clock started
 
         r = self.robot
         start = [self.world.start[0], self.world.start[1], r.spawn_height_m]
@@ -118,6 +164,7 @@ class Simulation:
         self.set_wheel_speeds(0.0, 0.0)
         for _ in range(int(0.25 / self.physics_dt_s)):  # settle onto the suspension, wheels held still
             c.stepSimulation()
+
 
     def _load_obstacle(self, index: int, obstacle: Obstacle) -> int:
         c = self._client
@@ -172,27 +219,66 @@ class Simulation:
             v = math.copysign(max(0.0, rim_limit - abs(w) * half_track), v)
         self.set_wheel_speeds((v - w * half_track) / r.wheel_radius_m, (v + w * half_track) / r.wheel_radius_m)
 
-    def step(self, n_steps: int, check_contacts: bool = True) -> bool:
-        """Advance the physics; True if the robot touched an obstacle during any step.
+    @property
+    def time_s(self) -> float:
+        """The episode's clock: physics steps since the simulation was built (movers' time)."""
+        return self._physics_steps * self.physics_dt_s
+
+    def _place_movers(self, time_s: float) -> None:
+        c = self._client
+        for i in self._movers:
+            x, y = self.world.obstacle_xy(i, time_s)
+            c.resetBasePositionAndOrientation(self._obstacle_ids[i], [x, y, 0.0], self._mover_orientations[i])
+            dx, dy = self._mover_offsets[i]
+            self._centres[i] = (x + dx, y + dy)
+
+    def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
+        """Advance the physics (movers first, to where they are at each step's end); the first contact
+        between robot and an obstacle in these steps, or None.
 
         `check_contacts=False` skips the contact queries: for a caller that knows the robot cannot reach
-        an obstacle within these steps (see `contact_free_m`).
+        an obstacle within these steps (see `contact_free_m`, which counts the movers' speed, and
+        `mover_jumps`, a looping mover's restart).
         """
         c = self._client
-        touched = False
+        contact = None
         obstacles = self._obstacle_set if check_contacts else frozenset()
         for _ in range(n_steps):
+            self._physics_steps += 1
+            if self._movers:
+                self._place_movers(self.time_s)
             c.stepSimulation()
-            if not touched and obstacles:
+            if contact is None and obstacles:
                 # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
-                touched = any(p[2] in obstacles and p[8] <= 0.0 for p in c.getContactPoints(bodyA=self._robot_id))
-        return touched
+                for p in c.getContactPoints(bodyA=self._robot_id):
+                    if p[2] in obstacles and p[8] <= 0.0:
+                        contact = self._contact(self._obstacle_index[p[2]], p[7])
+                        break
+        return contact
+
+    def _contact(self, index: int, normal_on_obstacle: Any) -> Contact:
+        motion = self.world.motions[index] if self.world.motions else None
+        linear, _ = self._client.getBaseVelocity(self._robot_id)
+        nx, ny = -float(normal_on_obstacle[0]), -float(normal_on_obstacle[1])  # Bullet's normal points at the robot
+        norm = math.hypot(nx, ny)
+        return Contact(obstacle=index, time_s=self.time_s, robot_velocity_m_s=(float(linear[0]), float(linear[1])),
+                       obstacle_velocity_m_s=motion.velocity(self.time_s) if motion else (0.0, 0.0),
+                       normal=(nx / norm, ny / norm) if norm > 1e-12 else (0.0, 0.0),
+                       moving_obstacle=motion is not None)
 
     def contact_free_m(self, duration_s: float) -> float:
         """A clearance beyond which the robot cannot touch anything within `duration_s`: twice the farthest
-        any point of it can travel at top speed and yaw rate, plus 5 cm."""
+        any point of it can travel at top speed and yaw rate, plus the farthest the fastest mover can, plus
+        5 cm (a bound on the relative speed: a fast mover meets a robot that stands still)."""
         r = self.robot
-        return 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
+        robot_reach = 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s
+        return robot_reach + 2.0 * self._mover_speed_m_s * duration_s + 0.05
+
+    def mover_jumps(self, duration_s: float) -> bool:
+        """Whether a mover's position jumps in the next `duration_s` (a looping path restarting): no speed
+        bounds where it lands."""
+        t0, t1 = self.time_s, self.time_s + duration_s
+        return any(m.jumps_between(t0, t1) for m in (self.world.motions[i] for i in self._movers) if m is not None)
 
     # --- queries ------------------------------------------------------------------------
 
@@ -229,28 +315,43 @@ class Simulation:
             ranges[valid] = fraction[valid] * lidar.range_m
         if len(self._planar_rays):
             ranges = np.minimum(ranges, self._planar_rays.ranges(pose.xy, world_angles, lidar.range_m))
+        if self._mover_prisms:  # where each is at this instant
+            movers = PlanarRayCaster([self._mover_shape(i) for i in self._mover_prisms])
+            ranges = np.minimum(ranges, movers.ranges(pose.xy, world_angles, lidar.range_m))
         if lidar.noise_std_m > 0:
             hit = np.isfinite(ranges)
             noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
             ranges[hit] = np.clip(noisy, 0.0, lidar.range_m)
         return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m)
 
+    def _mover_shape(self, index: int) -> Any:
+        (x0, y0), (x, y) = self.world.obstacles[index].xy, self.world.obstacle_xy(index, self.time_s)
+        return moved(self._mover_shapes[index], x - x0, y - y0)
+
     def clearance_m(self) -> float:
         """True distance from the robot's collision shapes to the nearest obstacle.
 
         Exact below CLEARANCE_QUERY_M; beyond that a lower bound from bounding circles.
         """
-        if not self._obstacle_ids:
+        return self._clearance_to(np.arange(len(self._obstacle_ids)))
+
+    def mover_clearance_m(self) -> float:
+        """As `clearance_m`, to the nearest mover only (inf where nothing moves)."""
+        return self._clearance_to(np.array(self._movers, dtype=np.int64))
+
+    def _clearance_to(self, among: np.ndarray) -> float:
+        if not len(among):
             return math.inf
         pose = self.pose()
-        gaps = np.linalg.norm(self._centres - pose.xy, axis=1) - self._radii - self.robot.footprint_radius_m
+        distances = np.linalg.norm(self._centres[among] - pose.xy, axis=1)
+        gaps = distances - self._radii[among] - self.robot.footprint_radius_m
         near = gaps < CLEARANCE_QUERY_M
         best = float(np.min(gaps[~near])) if np.any(~near) else math.inf
         candidates = np.flatnonzero(near)
-        for i in candidates[np.argsort(gaps[candidates], kind="stable")]:
-            if gaps[i] >= best:
+        for k in candidates[np.argsort(gaps[candidates], kind="stable")]:
+            if gaps[k] >= best:
                 break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
-            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[i], CLEARANCE_QUERY_M)
+            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[among[k]], CLEARANCE_QUERY_M)
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
 

@@ -1,0 +1,158 @@
+"""Moving obstacles in the physics: kinematic bodies where their motion says, the lidar seeing them at the
+scan's instant (closed form against Bullet's rays), contacts found whatever the contact-check skipping, and
+who moved into whom."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from planners.base import Command
+from testbed.episode.envs import PhysicsEnv, PointMassEnv
+from testbed.scenario.robots import get_robot
+from testbed.scenario.shapes import shapes_at, world_shapes
+from testbed.scenario.world import load_world
+from testbed.sim.simulation import Contact, Simulation
+
+STAND = Command(np.zeros(2), 0.0, 0.0)
+
+CROSSING = """\
+name: crossing
+bounds: [-6, -6, 10, 6]
+start: [0, 0]
+goal: [5, 0]
+obstacles:
+  - {type: box, xy: [3, -3], size: [1, 0.6], yaw: 0.3}
+  - {type: cylinder, radius: 0.4, motion: {keyframes: [[0, 2, 4], [3, 2, -4], [5, 4, -1], [8, 2, 4]],
+     interpolation: spline}}
+  - {type: box, xy: [-3, 3], size: [0.6, 0.8], motion: {velocity: [1.1, -0.7]}}
+  - {type: cylinder, radius: 0.3, motion: {waypoints: [[-2, -4], [-2, 4]], speed_m_s: 1.5}}
+"""
+
+
+def _world(tmp_path, text):
+    path = tmp_path / "w.yaml"
+    path.write_text(text)
+    return load_world(path)
+
+
+def test_movers_are_where_their_motion_says_at_every_step(tmp_path):
+    world = _world(tmp_path, CROSSING)
+    with Simulation(world, get_robot("compact")) as sim:
+        for _ in range(5):
+            sim.step(37, check_contacts=False)
+            for i in world.movers:
+                body = sim._obstacle_ids[i]
+                position, _ = sim._client.getBasePositionAndOrientation(body)
+                assert position[:2] == pytest.approx(world.obstacle_xy(i, sim.time_s), abs=1e-9)
+        assert sim.time_s == pytest.approx(5 * 37 / 240)
+
+
+@pytest.mark.parametrize("steps", [0, 50, 217, 480, 901])
+def test_closed_form_rays_see_movers_where_bullets_rays_do(tmp_path, steps):
+    world = _world(tmp_path, CROSSING)
+    spec = get_robot("compact")
+    spec = replace(spec, lidar=replace(spec.lidar, noise_std_m=0.0, ray_count=720))
+    with Simulation(world, spec) as ours, Simulation(world, spec, engine_rays_only=True) as bullet:
+        for sim in (ours, bullet):
+            sim.step(steps, check_contacts=False)
+        a, b = ours.scan(np.random.default_rng(0)), bullet.scan(np.random.default_rng(0))
+        shapes = shapes_at(world, ours.time_s)
+        hits = np.isfinite(a.ranges_m) | np.isfinite(b.ranges_m)
+        assert hits.sum() > 20  # the movers and the box are in sight
+        close = np.isclose(a.ranges_m, b.ranges_m, atol=0.01) | (np.isinf(a.ranges_m) & np.isinf(b.ranges_m))
+        # Bullet's convex cast misses grazing rays now and then; never more than a few.
+        assert (~close).sum() <= 3, np.flatnonzero(~close)
+        # The closed-form hits lie on the shapes at this instant, not at t = 0.
+        from planners.geometry import signed_distance
+
+        points = a.hit_points()
+        gaps = np.min([np.abs(signed_distance(s, points)) for s in shapes], axis=0)
+        assert np.max(gaps) < 1e-6
+        if steps:
+            stale = np.min([np.abs(signed_distance(s, points)) for s in world_shapes(world)], axis=0)
+            assert np.max(stale) > 0.05
+
+
+FAST = """\
+name: fast
+bounds: [-4, -4, 12, 4]
+start: [0, 0]
+goal: [-3, 0]
+start_yaw: 0
+obstacles:
+  - {type: cylinder, radius: 0.3, motion: {waypoints: [[11, 0], [-3.5, 0]], speed_m_s: 3}}
+"""
+
+
+def test_a_fast_mover_hits_a_robot_that_stands_still_and_is_at_fault(tmp_path):
+    world = _world(tmp_path, FAST)
+    env = PhysicsEnv(world, get_robot("compact"))
+    env.reset(0)
+    first_overlap = None
+    while True:
+        obs, terminated, truncated, info = env.step(STAND)
+        clearance = env.sim.clearance_m()
+        if first_overlap is None and clearance <= 0:
+            first_overlap = env.time_s
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "collision"
+    assert env.collision_by == "obstacle"
+    # Found at the first control step at which robot and mover touch: the skipped checks counted the mover's speed.
+    assert first_overlap is not None and env.time_s <= first_overlap + 1e-9
+    # By hand: the mover's front reaches the robot's front (x = half length) at (11 - 0.3 - x) / 3 s.
+    half_length = get_robot("compact").half_extents_m[0]
+    assert env.time_s == pytest.approx((11 - 0.3 - half_length) / 3, abs=0.1)
+    env.close()
+
+
+def test_who_moved_into_whom():
+    def contact(robot, obstacle, moving=True):
+        return Contact(obstacle=0, time_s=1.0, robot_velocity_m_s=robot, obstacle_velocity_m_s=obstacle,
+                       normal=(1.0, 0.0), moving_obstacle=moving)
+
+    assert contact((0.0, 0.0), (0.0, 0.0), moving=False).by == "robot"  # a static obstacle never moves into anyone
+    assert contact((0.8, 0.0), (0.0, 0.0), moving=False).by == "robot"
+    assert contact((0.01, 0.0), (-1.0, 0.0)).by == "obstacle"  # standing still: never at fault
+    assert contact((-0.5, 0.0), (-1.0, 0.0)).by == "obstacle"  # backing away, caught up
+    assert contact((0.8, 0.0), (-0.2, 0.0)).by == "robot"  # drove into a slow mover
+    assert contact((0.5, 0.0), (-0.9, 0.3)).by == "obstacle"  # closing faster than the robot
+    assert contact((0.8, 0.0), (0.5, 0.0)).by == "robot"  # ran into the back of a mover going its way
+    assert contact((0.5, 0.0), (-0.5, 0.0)).by == "robot"  # a tie is the robot's
+
+
+def test_a_static_world_simulates_as_before(tmp_path):
+    """No mover: no body is moved and the contact bound is the robot's alone (rows stay those of before)."""
+    world = _world(tmp_path, CROSSING.split("  - {type: cylinder, radius: 0.4")[0])
+    assert world.movers == ()
+    with Simulation(world, get_robot("compact")) as sim:
+        r = sim.robot
+        assert sim.contact_free_m(0.05) == 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) \
+            * 0.05 + 0.05
+        assert not sim.mover_jumps(100.0)
+
+
+def test_a_looping_path_restarting_forces_the_contact_checks(tmp_path):
+    text = FAST.replace("{waypoints: [[11, 0], [-3.5, 0]], speed_m_s: 3}",
+                        "{keyframes: [[0, 11, 3], [4, 11, -3]]}")
+    world = _world(tmp_path, text)
+    with Simulation(world, get_robot("compact")) as sim:
+        sim.step(int(3.9 * 240), check_contacts=False)
+        assert sim.mover_jumps(0.2) and not sim.mover_jumps(0.05)
+
+
+def test_the_particle_model_moves_the_obstacles_too(tmp_path):
+    world = _world(tmp_path, FAST)
+    env = PointMassEnv(world, get_robot("compact"))
+    env.reset()
+    while True:
+        obs, terminated, truncated, info = env.step(Command(np.zeros(2), 0.0, 0.0))
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "collision" and env.collision_by == "obstacle"
+    assert env.time_s == pytest.approx((11 - 0.3 - get_robot("compact").footprint_radius_m) / 3, abs=env.dt_s + 1e-9)
+    assert math.isfinite(env.min_clearance_m())
