@@ -20,10 +20,10 @@ from testbed.scenario.generators import (
     generator_registry,
 )
 from testbed.scenario.robots import get_robot
-from testbed.scenario.shapes import check_placement, grown_shapes, world_shapes
+from testbed.scenario.shapes import check_placement, grown_shapes, shapes_at, world_shapes
 from testbed.scenario.world import load_world
 
-KINDS = ("cylinders", "boxes", "walls", "traps")
+KINDS = ("cylinders", "boxes", "walls", "traps", "crossing", "mixed")
 ROBOT = "compact"
 RADIUS = get_robot(ROBOT).footprint_radius_m
 SEED = 11
@@ -84,6 +84,26 @@ def test_the_same_seed_writes_the_same_bytes_and_another_seed_other_ones(runs, k
     for mine, theirs in zip(first, other):
         assert load_world(mine).obstacles != load_world(theirs).obstacles
     assert not [p for p in first[0].parent.iterdir() if p.suffix != ".yaml"]  # no temporary files left
+
+
+@pytest.mark.parametrize("kind", ["crossing", "mixed"])
+def test_movers_keep_off_start_and_goal_and_out_of_the_static_obstacles(runs, kind):
+    for path in runs[kind]["first"]:
+        world = load_world(path)
+        assert len(world.movers) == (8 if kind == "crossing" else 5)
+        static = [s for i, s in enumerate(world_shapes(world)) if i not in world.movers]
+        assert (len(static) > 0) == (kind == "mixed")
+        speeds = set()
+        for t in np.arange(0.0, 40.0, 0.1):
+            placed = shapes_at(world, float(t))
+            for i in world.movers:
+                for point in (world.start, world.goal):
+                    assert float(signed_distance(placed[i], np.array(point))) >= RADIUS + CLEARANCE_M - 1e-6
+                for other in static:  # never through a static cylinder (movers pass through one another)
+                    gap = math.dist(placed[i].centre, other.centre) - placed[i].radius - other.radius
+                    assert gap > 0, (path.name, i, t)
+                speeds.add(round(math.hypot(*world.motions[i].velocity(float(t))), 6))
+        assert all(0.5 - 1e-6 <= v <= 1.5 + 1e-6 for v in speeds) and len(speeds) > 3
 
 
 def test_a_file_depends_only_on_its_index_not_on_the_count(runs, tmp_path):
@@ -172,7 +192,7 @@ def test_trap_openings_face_the_stated_angles(runs):
 
 
 @pytest.mark.parametrize("kwargs, expected", [
-    ({"kind": "cylinder"}, "unknown generator 'cylinder' (did you mean 'cylinders'?); known: boxes, cylinders, traps"),
+    ({"kind": "cylinder"}, "unknown generator 'cylinder' (did you mean 'cylinders'?); known: boxes, crossing, cylinders, mixed, traps"),
     ({"count": 0}, "count must be a whole number from 1 to 10000, got 0"),
     ({"count": 10_001}, "count must be a whole number from 1 to 10000"),
     ({"count": 2.0}, "count must be a whole number"),

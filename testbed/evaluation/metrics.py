@@ -88,7 +88,7 @@ class EpisodeRecord:
     render_s: float = 0.0
     benchmark_optimal_time_s: float | None = None  # a benchmark world's reference time (BARN's score)
     collision_by: str | None = None  # at the first collision: "robot" or "obstacle" (who moved into whom)
-    mover_clearances_m: Sequence[float] | np.ndarray = ()  # per trajectory row, true clearance to the nearest mover (none: static)
+    mover_clearances_m: Sequence[float] | np.ndarray = ()  # per trajectory row, clearance to the nearest mover
     top_speed_m_s: float = math.nan  # the robot's top speed: the optimum's time is its length at this speed
 
     @property

@@ -1,4 +1,5 @@
-"""Seeded world generators: random fields of cylinders or boxes, walls with gaps, U-traps.
+"""Seeded world generators: random fields of cylinders or boxes, walls with gaps, U-traps, and obstacles
+that move across the way (`crossing`; `mixed`: static clutter too).
 
 A kind's `make` draws one candidate world from the numpy Generator it is given; `generate` writes
 only candidates that load, fit the robot and have a finite exact shortest path that stays inside
@@ -24,14 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from planners.geometry import GrownShape, Rectangle, bound_walls, box_distance, in_box_frame
+from planners.geometry import GrownShape, Rectangle, bound_walls, box_distance, in_box_frame, point_segment_distance
 from planners.params import ParamError, params_dict, parse_params
 from planners.registry import Registry
 from planners.shortest import ShortestPath, shortest_path
 from testbed.errors import UsageError
 from testbed.scenario.obstacles import DEFAULT_OBSTACLE_HEIGHT_M
 from testbed.scenario.robots import get_robot
-from testbed.scenario.shapes import check_placement, grown_shapes
+from testbed.scenario.shapes import check_placement, grown_shapes, shapes_at
 from testbed.scenario.world import World, load_world
 from testbed.scenario.writer import dump_world
 
@@ -46,6 +47,8 @@ MAX_CYLINDERS = 64
 MAX_BOXES = 24
 MAX_WALLS = 8
 MAX_TRAPS = 8
+MAX_MOVERS = 24
+MOVER_CLEAR_S = 3.0  # movers keep off start and goal (footprint + CLEARANCE_M) this long: the start's placement window
 OVERSHOOT = 1.25  # a draw holding more than this times the cap (the cap bounds the expected count) is redrawn
 
 
@@ -163,6 +166,40 @@ class TrapParams:
         if reach >= min(self.length_m, self.width_m):
             raise ValueError(f"size_m={self.size_m!r}, thickness_m={self.thickness_m!r}: a trap turned any way "
                              f"({reach:.2f} m across) must fit inside the {self.length_m:g} x {self.width_m:g} m field")
+
+
+@dataclass(frozen=True)
+class CrossingParams:
+    movers: int = field(default=8, metadata=_help(f"cylinders moving across the start-goal line (1 to {MAX_MOVERS})"))
+    radius_m: float = field(default=0.3, metadata=_help("their radius, m"))
+    min_speed_m_s: float = field(default=0.5, metadata=_help("slowest mover, m/s (speeds drawn uniformly)"))
+    max_speed_m_s: float = field(default=1.5, metadata=_help("fastest mover, m/s"))
+    length_m: float = field(default=12.0, metadata=_help("field length along x, m; the goal is at (length_m, 0)"))
+    width_m: float = field(default=8.0, metadata=_help("field width across, m: the movers go from side to side"))
+
+    def __post_init__(self) -> None:
+        _in_range("movers", self.movers, 1, MAX_MOVERS)
+        _in_range("radius_m", self.radius_m, 0.05, 1.0)
+        _in_range("min_speed_m_s", self.min_speed_m_s, 0.05, 5.0)
+        _in_range("max_speed_m_s", self.max_speed_m_s, self.min_speed_m_s, 5.0)
+        _in_range("length_m", self.length_m, 6.0, 40.0)
+        _in_range("width_m", self.width_m, 4 * self.radius_m + 1.0, 40.0)
+
+
+@dataclass(frozen=True)
+class MixedParams(CrossingParams):
+    movers: int = field(default=5, metadata=_help(f"cylinders moving across the start-goal line (1 to {MAX_MOVERS})"))
+    density: float = field(default=0.06, metadata=_help("share of the field's area static cylinders cover (0 to 0.2)"))
+    min_radius_m: float = field(default=0.2, metadata=_help("smallest static cylinder radius, m"))
+    max_radius_m: float = field(default=0.5, metadata=_help("largest static cylinder radius, m"))
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _in_range("density", self.density, 0.0, 0.2)
+        _in_range("min_radius_m", self.min_radius_m, 0.05, 2.0)
+        _in_range("max_radius_m", self.max_radius_m, self.min_radius_m, 2.0)
+        CylinderParams(density=self.density, min_radius_m=self.min_radius_m, max_radius_m=self.max_radius_m,
+                       length_m=self.length_m, width_m=self.width_m)  # the static field's own checks
 
 
 def _trap_radius(p: TrapParams) -> float:
@@ -352,6 +389,69 @@ def make_traps(p: TrapParams, rng: np.random.Generator, footprint_radius_m: floa
     return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), obstacles)
 
 
+def _crossing_movers(p: CrossingParams, rng: np.random.Generator, footprint_radius_m: float,
+                     statics: Sequence[tuple[float, float, float]] = ()) -> tuple[list[dict[str, Any]], list[str]]:
+    """Cylinders going side to side across the start-goal line and back, each at its own speed and phase.
+
+    A mover's path runs from one side of the field to the other (its two ends at their own x, so it may cross
+    at a slant), never within the footprint + CLEARANCE_M of start or goal, nor through a static cylinder
+    (`statics`: x, y, radius). It is a closed loop of linear keyframes started at a random point of it.
+    """
+    r = p.radius_m
+    keep = footprint_radius_m + CLEARANCE_M + r
+    ends = np.array([[0.0, 0.0], [p.length_m, 0.0]])
+    lo_x, hi_x = keep + 0.5, p.length_m - keep - 0.5
+    side = p.width_m / 2 - r
+    obstacles, stated = [], []
+    for _ in range(p.movers):
+        for _ in range(PLACEMENT_TRIES):
+            xa, xb = (float(v) for v in rng.uniform(lo_x, hi_x, 2))
+            speed = float(rng.uniform(p.min_speed_m_s, p.max_speed_m_s))
+            phase = float(rng.uniform(0.01, 0.49)) + 0.5 * float(rng.uniform() < 0.5)  # of the loop; never an end
+            a, b = np.array([xa, -side]), np.array([xb, side])
+            if np.any(point_segment_distance(ends, a[None], b[None]) < keep):
+                continue
+            if statics and np.any(point_segment_distance(np.array([c[:2] for c in statics]), a[None], b[None])
+                                  < np.array([c[2] for c in statics]) + r + 0.05):
+                continue
+            break
+        else:
+            raise DrawRejected
+        if rng.uniform() < 0.5:
+            a, b = b, a  # half of them start on the other side
+        leg_s = float(np.linalg.norm(b - a)) / speed
+        start = a + 2 * phase * (b - a) if phase < 0.5 else b + (2 * phase - 1) * (a - b)
+        loop = [start, b, a, start] if phase < 0.5 else [start, a, b, start]
+        times = np.cumsum([0.0, *(float(np.linalg.norm(q - p_)) / speed for p_, q in zip(loop, loop[1:]))])
+        times[-1] = 2 * leg_s  # the loop's period, exactly
+        keyframes = [[round(float(t), 6), round(float(x), 6), round(float(y), 6)] for t, (x, y) in zip(times, loop)]
+        obstacles.append({"type": "cylinder", "radius": float(r), "height": DEFAULT_OBSTACLE_HEIGHT_M,
+                          "motion": {"keyframes": keyframes, "interpolation": "linear", "repeat": "loop"}})
+        stated.append(f"{speed:.2f}")
+    return obstacles, stated
+
+
+def make_crossing(p: CrossingParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    movers, speeds = _crossing_movers(p, rng, footprint_radius_m)
+    description = (f"Generated: {p.movers} cylinders of radius {p.radius_m:g} m crossing a {p.length_m:g} x "
+                   f"{p.width_m:g} m field from side to side and back at constant speeds (m/s: {', '.join(speeds)}), "
+                   "each from a random point of its loop. Movers pass through one another.")
+    return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), movers)
+
+
+def make_mixed(p: MixedParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    field_params = CylinderParams(density=p.density, min_radius_m=p.min_radius_m, max_radius_m=p.max_radius_m,
+                                  length_m=p.length_m, width_m=p.width_m)
+    statics = make_cylinders(field_params, rng, footprint_radius_m)["obstacles"] if p.density > 0 else []
+    circles = [(o["xy"][0], o["xy"][1], o["radius"]) for o in statics]
+    movers, speeds = _crossing_movers(p, rng, footprint_radius_m, circles)
+    description = (f"Generated: {len(statics)} static cylinders of radius {p.min_radius_m:g}-{p.max_radius_m:g} m "
+                   f"({p.density:.0%} of a {p.length_m:g} x {p.width_m:g} m field), and {p.movers} cylinders of "
+                   f"radius {p.radius_m:g} m crossing it from side to side and back, never through a static one "
+                   f"(m/s: {', '.join(speeds)}).")
+    return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), statics + movers)
+
+
 def generator_registry() -> Registry[Generator]:
     """The world kinds by name (a fresh registry: no import-time state)."""
     kinds: Registry[Generator] = Registry("generator")
@@ -363,6 +463,10 @@ def generator_registry() -> Registry[Generator]:
                                  WallParams, make_walls))
     kinds.add("traps", Generator("traps", "U-traps of three boxes opening at random angles between start and goal",
                                  TrapParams, make_traps))
+    kinds.add("crossing", Generator("crossing", "cylinders moving across the start-goal line at seeded speeds and "
+                                    "phases", CrossingParams, make_crossing))
+    kinds.add("mixed", Generator("mixed", "static cylinders and cylinders moving across the way", MixedParams,
+                                 make_mixed))
     return kinds
 
 
@@ -411,6 +515,8 @@ def _write_checked(path: Path, text: str, footprint_radius_m: float, robot: str)
             f.write(text)
         world = load_world(tmp)
         check_placement(world, footprint_radius_m, robot)
+        if world.movers and _mover_near_ends(world, footprint_radius_m + CLEARANCE_M):
+            return False
         length = bounded_shortest_path(world, footprint_radius_m).length_m
         if math.isnan(length):
             raise UsageError(f"{path.name}: too many obstacles for the exact solvability check")
@@ -421,6 +527,17 @@ def _write_checked(path: Path, text: str, footprint_radius_m: float, robot: str)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _mover_near_ends(world: World, keep_m: float) -> bool:
+    """Whether a mover comes within keep_m of the start or the goal in the first MOVER_CLEAR_S."""
+    ends = np.array([world.start, world.goal])
+    for t in np.arange(0.0, MOVER_CLEAR_S + 1e-9, 0.05):
+        placed = shapes_at(world, float(t))
+        for i in world.movers:
+            if np.any(GrownShape(placed[i], keep_m).signed_distance(ends) < 0):
+                return True
+    return False
 
 
 def _mark_unmapped(obstacles: list[dict[str, Any]], fraction: float, rng: np.random.Generator) -> None:
