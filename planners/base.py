@@ -62,6 +62,20 @@ class Rays:
 
 
 @dataclass(frozen=True)
+class Tracks:
+    """The small obstacles the estimate follows across scans, each with a velocity and classed moving or not."""
+
+    positions_m: np.ndarray  # (K, 2): centre
+    velocities_m_s: np.ndarray  # (K, 2)
+    radii_m: np.ndarray  # (K,): the circle fitted to its latest points
+    moving: np.ndarray  # (K,) bool
+
+    @staticmethod
+    def empty() -> Tracks:
+        return Tracks(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool))
+
+
+@dataclass(frozen=True)
 class Observation:
     """What a planner is told at every control step."""
 
@@ -73,6 +87,7 @@ class Observation:
     # against); empty where the model has none to give.
     surface_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     rays: Rays | None = None  # this step's scan, where the model has a lidar (a sensed map is built from it)
+    tracks: Tracks | None = None  # followed clusters, where the model estimates them (movers' points are in the above)
 
 
 @dataclass(frozen=True)

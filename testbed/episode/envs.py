@@ -19,14 +19,15 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from planners.base import LOCAL_RADIUS_M, Command, Observation, Rays
+from planners.base import LOCAL_RADIUS_M, Command, Observation, Rays, Tracks
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap
-from testbed.sensing.quality import estimate_quality
+from testbed.sensing.quality import TrackingQuality, estimate_quality
+from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
@@ -114,7 +115,8 @@ class PhysicsEnv(_Recording):
         self.control_period_s = CONTROL_DT_S
         self.sim: Simulation | None = None
         self._shapes = world_shapes(world)
-        circles = _isolated_circles(self._shapes)
+        moving = set(world.movers)
+        circles = _isolated_circles(tuple(s for i, s in enumerate(self._shapes) if i not in moving))
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([c.radius for c in circles], dtype=float)
         self._clear(0)
@@ -123,6 +125,8 @@ class PhysicsEnv(_Recording):
         """The state of an episode that has not moved yet (also when the planner fails before `reset`)."""
         self.rng = np.random.default_rng(seed)
         self.map = ObstacleMap()
+        self.tracker = MoverTracker()
+        self.tracking = TrackingQuality(self.world.movers)
         self.time_s = 0.0
         self.collisions = 0
         self.collision_by: str | None = None
@@ -150,13 +154,29 @@ class PhysicsEnv(_Recording):
         pose = self.sim.pose()
         scan = self.sim.scan(self.rng)
         t1 = time.perf_counter()
-        self.map.update(scan)
+        groups = self.map.segment(scan)
+        withheld = self.tracker.update(groups, scan, self.time_s)
+        for group, held in zip(groups, withheld):
+            if not held:  # a mover's points are its own, not the static map's
+                self.map.add_group(group)
+        movers = self.tracker.movers
+        clear_seen_free(self.map, self.tracker, scan)
         points = self.map.nearest_points(pose.xy)
         surface = _within(self.map.surface_points(), pose.xy, LOCAL_RADIUS_M)
+        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on.
+        seen = [g for g, held in zip(groups, withheld) if held]
+        seen += [_mover_points(t, self.time_s) for t in movers if t.last_time_s < self.time_s]
+        if seen:
+            nearest = [m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m in seen]
+            points = np.vstack([points, nearest])
+            surface = np.vstack([surface, _within(np.vstack(seen), pose.xy, LOCAL_RADIUS_M)])
+        self._mover_surface = seen
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
         self.last_hits = scan.hit_points()
+        if self.world.movers:
+            self._judge_tracking(movers)
         if len(self._circle_radii) and len(self.last_hits):
             gap = np.abs(np.linalg.norm(self.last_hits[:, None, :] - self._circle_centres[None], axis=2)
                          - self._circle_radii[None])
@@ -171,7 +191,8 @@ class PhysicsEnv(_Recording):
         self.cost_s["estimate"] += t2 - t1
         self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
-        return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan)), info
+        return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan),
+                           _tracks(self.tracker.tracks)), info
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.
@@ -204,16 +225,26 @@ class PhysicsEnv(_Recording):
         info.update(outcome=outcome, touched=touched)
         return Transition(obs, terminated, truncated, info)
 
+    def _judge_tracking(self, movers: list[Track]) -> None:
+        motions = self.world.motions
+        velocities = {i: motions[i].velocity(self.time_s) for i in self.world.movers}  # type: ignore[union-attr]
+        self.tracking.observe(self.time_s, shapes_at(self.world, self.time_s, self._shapes), velocities,
+                              self.last_hits, [(t.position, t.velocity) for t in movers],
+                              lambda: np.vstack([self.map.surface_points(), *self._mover_surface]))
+
     def estimate_ms(self) -> list[float]:
         return list(self._estimate_ms)
 
     def estimation_figures(self) -> dict[str, Any]:
         """Surface error and coverage of the estimate (testbed.sensing.quality), and `centre_errors_m`:
         per seen isolated true cylinder, the distance from its centre to the centre of its estimate."""
-        figures: dict[str, Any] = estimate_quality(self.map.surface_points(), self._shapes,
+        shapes = shapes_at(self.world, self.time_s, self._shapes)  # where the obstacles are at the end
+        figures: dict[str, Any] = estimate_quality(self.map.surface_points(), shapes,
                                                    self.trajectory()[:, 1:3] if self._rows else np.zeros((0, 2)),
                                                    self.robot.lidar.range_m)
         figures["centre_errors_m"] = self._centre_errors_m()
+        if self.world.movers:
+            figures.update(self.tracking.figures())
         return figures
 
     def _centre_errors_m(self) -> list[float]:
@@ -238,6 +269,18 @@ class PhysicsEnv(_Recording):
         if self.sim is not None:
             self.sim.close()
             self.sim = None
+
+
+def _mover_points(track: Track, time_s: float) -> np.ndarray:
+    """A mover's surface: its latest points, carried on by its velocity where this scan did not see it."""
+    return track.points + track.velocity * (time_s - track.last_time_s)
+
+
+def _tracks(tracks: list[Track]) -> Tracks:
+    if not tracks:
+        return Tracks.empty()
+    return Tracks(np.array([t.position for t in tracks]), np.array([t.velocity for t in tracks]),
+                  np.array([t.radius_m for t in tracks]), np.array([t.moving for t in tracks]))
 
 
 def _rays(scan: LidarScan) -> Rays:

@@ -268,6 +268,16 @@ METRICS: tuple[Metric, ...] = (
     Metric("estimation_error_max_m", "m", "seen isolated cylinders: centre to the estimate's centre, max",
            lambda r: float(np.max(_centre_errors(r))) if len(_centre_errors(r)) else None),
     Metric("obstacles_seen", "", "isolated cylinders the lidar saw", lambda r: len(_centre_errors(r)), kind=int),
+    Metric("mover_velocity_error_m_s", "m/s", "where obstacles move: |estimated - true velocity| of the moving "
+           "tracks taken for a mover (within 1 m of its centre), mean over tracks and scans",
+           lambda r: r.estimation.get("mover_velocity_error_m_s")),
+    Metric("track_latency_s", "s", "where obstacles move: from the first lidar hit on a mover to the first moving "
+           "track on it, mean over the movers so tracked", lambda r: r.estimation.get("track_latency_s")),
+    Metric("movers_tracked", "", "where obstacles move: movers that got a moving track",
+           lambda r: r.estimation.get("movers_tracked"), kind=int),
+    Metric("phantom_fraction", "", "where obstacles move: the share of the estimated surface farther than 0.1 m from "
+           "every true surface (where nothing is: a mover's smear), counted once a second, mean",
+           lambda r: r.estimation.get("phantom_fraction"), "mean"),
     Metric("planning_time_s", "s", "wall time in the planner's reset (global planning)",
            lambda r: r.planning_time_s, "median", "median planning s", timing=True),
     Metric("mean_step_ms", "ms", "planner compute per control step", lambda r: _mean(r.step_ms) or 0.0,

@@ -118,6 +118,15 @@ class TrackedObstacle:
         """Add surface samples whose bounding box is `box`."""
         self._absorb(_kernels().cell_keys(points, CELL_M, KEY_OFFSET), points, np.ones(len(points)), box)
 
+    def keep(self, mask: np.ndarray) -> None:
+        """Only the cells where `mask` is true (free space seen where the others were)."""
+        self.keys, self.sums, self.counts = self.keys[mask], self.sums[mask], self.counts[mask]
+        self._points = None
+        self._circle = None
+        points = self.points
+        self.box = ((float(points[:, 0].min()), float(points[:, 1].min()), float(points[:, 0].max()),
+                     float(points[:, 1].max())) if len(points) else (np.inf, np.inf, -np.inf, -np.inf))
+
     def merge(self, other: TrackedObstacle) -> None:
         self._absorb(other.keys, other.sums, other.counts, other.box)
 
@@ -164,9 +173,9 @@ class ObstacleMap:
 
     def update(self, scan: LidarScan) -> None:
         for group in self.segment(scan):
-            self._associate(group)
+            self.add_group(group)
 
-    def _associate(self, group: np.ndarray) -> None:
+    def add_group(self, group: np.ndarray) -> None:
         """The group joins the obstacles it touches (merged into the earliest), or starts a new one."""
         reach = self.params.association_m
         (lo_x, lo_y), (hi_x, hi_y) = group.min(axis=0).tolist(), group.max(axis=0).tolist()

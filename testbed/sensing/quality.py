@@ -10,7 +10,7 @@ Occlusion is not modelled, so coverage is a lower bound of what a perfect estima
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -81,3 +81,56 @@ def estimate_quality(estimated_m: np.ndarray, shapes: Sequence[Shape], trajector
     distance, _ = cKDTree(estimated_m).query(surface[visible], k=1, distance_upper_bound=COVERED_M)
     out["coverage"] = float(np.mean(distance <= COVERED_M))
     return out
+
+
+# --- obstacles that move --------------------------------------------------------------------------
+
+PHANTOM_M = 0.1  # an estimated surface sample farther than this from every true surface stands where nothing is
+MATCH_M = 1.0  # a moving track this near a true mover's centre is taken for it
+PHANTOM_EVERY = 20  # scans between two phantom counts (1 s at 20 Hz)
+
+
+class TrackingQuality:
+    """How well the tracks follow the true movers, scan by scan: the velocity error of the tracks taken for a
+    mover, the delay from the first hit on a mover to a moving track on it, and the share of the estimated
+    surface that stands where nothing is (a mover's smear; counted every PHANTOM_EVERY scans)."""
+
+    def __init__(self, movers: Sequence[int]) -> None:
+        self.movers = list(movers)
+        self.first_hit_s: dict[int, float] = {}
+        self.confirmed_s: dict[int, float] = {}
+        self.velocity_errors: list[float] = []
+        self.phantom_shares: list[float] = []
+        self._scans = 0
+
+    def observe(self, time_s: float, shapes: Sequence[Shape], velocities: dict[int, tuple[float, float]],
+                hits: np.ndarray, tracks: Sequence[tuple[np.ndarray, np.ndarray]],
+                surface: Callable[[], np.ndarray]) -> None:
+        """`shapes`: every true obstacle at time_s; `velocities`: each mover's; `tracks`: (position, velocity)
+        of each moving track; `surface()`: the whole estimated surface (asked for only when counted)."""
+        for i in self.movers:
+            if i not in self.first_hit_s and len(hits):
+                if np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M):
+                    self.first_hit_s[i] = time_s
+            if i in self.first_hit_s and i not in self.confirmed_s:
+                if any(np.linalg.norm(position - np.asarray(shapes[i].centre)) < MATCH_M for position, _ in tracks):
+                    self.confirmed_s[i] = time_s
+        centres = np.array([shapes[i].centre for i in self.movers], dtype=float).reshape(-1, 2)
+        for position, velocity in tracks:
+            gaps = np.linalg.norm(centres - position, axis=1)
+            if len(gaps) and gaps.min() < MATCH_M:
+                truth = velocities[self.movers[int(np.argmin(gaps))]]
+                self.velocity_errors.append(float(np.linalg.norm(velocity - np.asarray(truth))))
+        if self._scans % PHANTOM_EVERY == 0:
+            estimate = surface()
+            if len(estimate):
+                nearest = np.min([np.abs(signed_distance(s, estimate)) for s in shapes], axis=0)
+                self.phantom_shares.append(float(np.mean(nearest > PHANTOM_M)))
+        self._scans += 1
+
+    def figures(self) -> dict[str, float | int | None]:
+        latencies = [self.confirmed_s[i] - self.first_hit_s[i] for i in self.confirmed_s]
+        return {"mover_velocity_error_m_s": float(np.mean(self.velocity_errors)) if self.velocity_errors else None,
+                "track_latency_s": float(np.mean(latencies)) if latencies else None,
+                "movers_tracked": len(self.confirmed_s),
+                "phantom_fraction": float(np.mean(self.phantom_shares)) if self.phantom_shares else None}

@@ -1,0 +1,321 @@
+"""Obstacles that move, from the lidar: small clusters followed across scans with a velocity, and the
+static map kept clean of where they were.
+
+Per scan, after `ObstacleMap.segment`:
+
+1. **Clusters.** Every group of hits no wider than `max_extent_m` (a pedestrian, a cylinder; walls and
+   large boxes are static by assumption) is a measurement: its centre is the centre of the circle fitted
+   to it (Kasa), or its bounding box's where the fit is no circle of a plausible radius.
+2. **Tracks.** Each track is a constant-velocity Kalman filter (state x, y, vx, vy; white-acceleration
+   process noise; the two axes are independent and share one 2x2 covariance, so it is written out in
+   scalars). Measurements join the track whose predicted centre is nearest, within the gate;
+   the others start tracks. A track unseen for `forget_s` is dropped.
+3. **Moving or static.** The centres measured over the last `window_s` are fitted by a straight line in
+   time (least squares). A track is classed moving when that window holds at least `confirm_hits`
+   measurements, the line's speed is above `moving_speed_m_s`, it carries the centre more than
+   `moving_displacement_m` over the window, and the centres keep to it (residual RMS under
+   `consistency_m`): a static obstacle's fitted centre jumps about as its visible part changes, a
+   mover's drifts steadily. And its points must stand where a scan `evidence_lag_s` earlier saw free
+   space (at least `free_share` of them, at least once in the window: that scan's ray towards a point
+   went `clear_margin_m` beyond it). No earlier ray passes through a static surface, so the static
+   obstacles whose fitted centres drift with the view (neighbours seen as one group, a box's corner)
+   are not taken for movers. It stays moving until that speed has been under half the threshold for
+   `forget_s`.
+4. **The static map.** A group that joined a moving track is not added to the static map (it is the
+   mover's surface now, given to planners apart). Samples a mover left in the static map (before it was
+   classed moving, or out of the tracker's range) are cleared by free space: a static sample that a ray
+   of this scan passed well beyond (the ray's hit is `clear_margin_m` farther than the sample, along the
+   ray nearest the sample's bearing, within a cell of it) is removed. The map forgets only once
+   something has been seen to move: until then free space behind a sample is a grazing ray's artefact,
+   and a static world's map is exactly what it was without tracking.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from testbed.sensing.estimation import CELL_M, ObstacleMap
+from testbed.sim.simulation import LidarScan
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    max_extent_m: float = 1.4  # a group wider than this (its bounding box's diagonal) is static
+    range_m: float = 15.0  # groups farther than this from the sensor are not followed
+    gate_m: float = 0.6  # a measurement joins a track whose predicted centre is this near
+    confirm_hits: int = 8  # measurements in the window before it can be classed moving
+    window_s: float = 1.0
+    moving_speed_m_s: float = 0.4
+    moving_displacement_m: float = 0.4
+    consistency_m: float = 0.06
+    evidence_lag_s: float = 0.3
+    free_share: float = 0.3  # a track's points this much where free space was: evidence that it moves
+    fresh_share: float = 0.6  # a cluster's points this much where free space was: withheld from the static map
+    fresh_points: int = 5  # (a cluster of at least this many points; a static world's reach 0.36 at most)
+    forget_s: float = 0.5  # unseen this long: the track is dropped
+    measurement_std_m: float = 0.05
+    acceleration_std_m_s2: float = 2.0  # the constant-velocity model's white acceleration
+    clear_margin_m: float = 0.2  # a ray clears a static sample it passed at least this far beyond
+
+
+@dataclass
+class Track:
+    """One cluster followed across scans: a constant-velocity Kalman filter on its centre."""
+
+    ident: int
+    state: list[float]  # x, y, vx, vy
+    covariance: tuple[float, float, float]  # per axis: var(position), cov(position, velocity), var(velocity)
+    radius_m: float
+    first_centre: np.ndarray
+    first_time_s: float
+    last_time_s: float
+    hits: int = 1
+    moving: bool = False
+    moving_since_s: float = math.nan
+    slow_since_s: float = math.nan
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # its latest group, world frame
+    history: list[tuple[float, float, float]] = field(default_factory=list)  # (time, x, y) measured centres
+    free_seen_s: float = -math.inf  # when its points last stood where an earlier scan saw free space
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.array(self.state[:2])
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return np.array(self.state[2:])
+
+
+def _cluster_fit(points: np.ndarray, max_radius_m: float) -> tuple[float, float, float, float]:
+    """(extent, centre x, centre y, radius) of a cluster: its bounding box's diagonal, and the Kasa circle by
+    its 3x3 normal equations (about the mean: x, y sum to 0), or the box's centre and half diagonal where that
+    is no circle of radius 0.03..max_radius_m."""
+    n = len(points)
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    mx, my = 0.0, 0.0
+    for i in range(n):
+        x, y = points[i, 0], points[i, 1]
+        lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+        mx += x
+        my += y
+    mx, my = mx / n, my / n
+    extent = np.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2)
+    if n >= 3:
+        sxx = sxy = syy = sxz = syz = sz = 0.0
+        for i in range(n):
+            x, y = points[i, 0] - mx, points[i, 1] - my
+            z = x * x + y * y
+            sxx += x * x
+            sxy += x * y
+            syy += y * y
+            sxz += x * z
+            syz += y * z
+            sz += z
+        # [[sxx, sxy, 0], [sxy, syy, 0], [0, 0, n]] (a, b, c) = (sxz, syz, sz): the x, y sums vanish about the mean
+        det = sxx * syy - sxy * sxy
+        if abs(det) > 1e-12:
+            a = (sxz * syy - syz * sxy) / det
+            b = (syz * sxx - sxz * sxy) / det
+            c = sz / n
+            cx, cy = a / 2, b / 2
+            radius_sq = c + cx * cx + cy * cy
+            if 0.03**2 < radius_sq <= max_radius_m**2:
+                return extent, mx + cx, my + cy, np.sqrt(radius_sq)
+    return extent, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, max(extent / 2, 0.03)
+
+
+@lru_cache(maxsize=1)
+def _fit_kernel() -> Callable[..., Any]:
+    """`_cluster_fit` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_cluster_fit)
+
+
+def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
+    """Centre and radius of a cluster (see `_cluster_fit`)."""
+    _, cx, cy, radius = _fit_kernel()(points, max_radius_m)
+    return np.array([cx, cy]), float(radius)
+
+
+def load_kernels() -> None:
+    """Compile the fit, or load it compiled from the disk cache, now rather than at the first scan."""
+    _fit_kernel()(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
+
+
+class MoverTracker:
+    """Tracks of the small clusters in the scans, each classed moving or static (module docstring)."""
+
+    def __init__(self, params: TrackerParams = TrackerParams()) -> None:
+        self.params = params
+        self.tracks: list[Track] = []
+        self._next_ident = 0
+        self.confirmations: list[tuple[int, float, float]] = []  # (ident, first seen, classed moving) per mover
+        self._scans: list[tuple[float, LidarScan]] = []  # the recent scans, for the free-space evidence
+
+    @property
+    def movers(self) -> list[Track]:
+        return [t for t in self.tracks if t.moving]
+
+    def _predict(self, track: Track, dt: float) -> tuple[list[float], tuple[float, float, float]]:
+        x, y, vx, vy = track.state
+        a, b, c = track.covariance
+        q = self.params.acceleration_std_m_s2 ** 2
+        covariance = (a + 2 * dt * b + dt * dt * c + q * dt**4 / 4, b + dt * c + q * dt**3 / 2, c + q * dt * dt)
+        return [x + vx * dt, y + vy * dt, vx, vy], covariance
+
+    def update(self, groups: list[np.ndarray], scan: LidarScan, time_s: float) -> list[bool]:
+        """Follow this scan's groups; for each, whether it is withheld from the static map: it joined a moving
+        track, or most of it stands where the scan `evidence_lag_s` earlier saw free space (a mover not yet
+        classed: its points are given to planners apart, never smeared into the map)."""
+        p = self.params
+        self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
+        earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
+        self._scans.append((time_s, scan))
+        fit = _fit_kernel()
+        origin = np.array([scan.origin.x, scan.origin.y])
+        candidates: list[tuple[int, np.ndarray, float]] = []
+        for i, group in enumerate(groups):
+            if float(np.sum((group[0] - origin) ** 2)) > p.range_m ** 2:
+                continue
+            extent, cx, cy, radius = fit(group, p.max_extent_m)
+            if extent <= p.max_extent_m:
+                candidates.append((i, np.array([cx, cy]), float(radius)))
+        predicted = [self._predict(t, time_s - t.last_time_s) for t in self.tracks]
+        assigned: dict[int, int] = {}
+        if candidates and predicted:
+            measured = np.array([c for _, c, _ in candidates])
+            expected = np.array([state[:2] for state, _ in predicted])
+            distance = np.linalg.norm(measured[:, None, :] - expected[None, :, :], axis=2)
+            order = np.argsort(distance, axis=None, kind="stable")
+            taken_track: set[int] = set()
+            for flat in order[: int(np.count_nonzero(distance <= p.gate_m))]:
+                k, j = divmod(int(flat), len(predicted))
+                if k in assigned or j in taken_track:
+                    continue
+                assigned[k] = j
+                taken_track.add(j)
+        withheld = [False] * len(groups)
+        shares = self._free_shares([groups[i] for i, _, _ in candidates], earlier)
+        r = p.measurement_std_m ** 2
+        for k, (i, centre, radius) in enumerate(candidates):
+            withheld[i] = len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
+            if k in assigned:
+                track = self.tracks[assigned[k]]
+                (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
+                gain_p, gain_v = a / (a + r), b / (a + r)
+                ex, ey = float(centre[0]) - x, float(centre[1]) - y
+                track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
+                track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
+                track.radius_m = radius
+                track.last_time_s = time_s
+                track.hits += 1
+                track.points = groups[i]
+                track.history.append((time_s, float(centre[0]), float(centre[1])))
+                if shares[k] >= p.free_share:
+                    track.free_seen_s = time_s
+                self._classify(track, time_s)
+                withheld[i] = withheld[i] or track.moving
+            else:
+                covariance = (r, 0.0, 4.0)  # velocity unknown: 2 m/s either way
+                self.tracks.append(Track(self._next_ident, [float(centre[0]), float(centre[1]), 0.0, 0.0],
+                                         covariance, radius,
+                                         centre.copy(), time_s, time_s, points=groups[i],
+                                         history=[(time_s, float(centre[0]), float(centre[1]))]))
+                self._next_ident += 1
+        self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s]
+        return withheld
+
+    def _free_shares(self, clusters: list[np.ndarray], earlier: LidarScan | None) -> np.ndarray:
+        """Per cluster, the share of its points where the `earlier` scan saw free space (0 without one)."""
+        if earlier is None or not clusters:
+            return np.zeros(len(clusters))
+        beyond = _ray_beyond(np.vstack(clusters), earlier, self.params.clear_margin_m).astype(float)
+        sizes = np.array([len(c) for c in clusters])
+        return np.add.reduceat(beyond, np.concatenate([[0], np.cumsum(sizes)[:-1]])) / sizes
+
+    def _window_speed(self, track: Track, time_s: float) -> tuple[float, float, float]:
+        """(speed, displacement over the window, residual RMS) of the straight line through the window's centres."""
+        h = np.array(track.history)
+        if len(h) < 3:
+            return 0.0, 0.0, math.inf
+        t = h[:, 0] - h[:, 0].mean()
+        span = float(t @ t)
+        if span <= 0:
+            return 0.0, 0.0, math.inf
+        slope = (t @ (h[:, 1:] - h[:, 1:].mean(axis=0))) / span
+        residual = h[:, 1:] - h[:, 1:].mean(axis=0) - t[:, None] * slope[None]
+        speed = float(np.linalg.norm(slope))
+        return speed, speed * float(t[-1] - t[0]), float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
+
+    def _classify(self, track: Track, time_s: float) -> None:
+        p = self.params
+        while track.history and track.history[0][0] < time_s - p.window_s - 1e-9:
+            track.history.pop(0)
+        if not track.moving:
+            if len(track.history) < p.confirm_hits or time_s - track.free_seen_s > p.window_s:
+                return
+            speed, displaced, residual = self._window_speed(track, time_s)
+            if (speed > p.moving_speed_m_s
+                    and displaced > p.moving_displacement_m and residual < p.consistency_m
+                    and time_s - track.free_seen_s <= p.window_s):
+                track.moving, track.moving_since_s, track.slow_since_s = True, time_s, math.nan
+                self.confirmations.append((track.ident, track.first_time_s, time_s))
+        elif float(np.linalg.norm(track.velocity)) < p.moving_speed_m_s / 2:
+            if math.isnan(track.slow_since_s):
+                track.slow_since_s = time_s
+            elif time_s - track.slow_since_s >= p.forget_s:
+                track.moving = False
+        else:
+            track.slow_since_s = math.nan
+
+
+def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndarray:
+    """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within a cell of
+    it, and that ray and its two neighbours all went on at least margin_m beyond it (one ray is not enough:
+    in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
+    origin = np.array([scan.origin.x, scan.origin.y])
+    angles = scan.angles_rad
+    count = len(angles)
+    spacing = float(angles[1] - angles[0]) if count > 1 else 1.0
+    offset = points - origin
+    distance = np.linalg.norm(offset, axis=1)
+    bearing = np.arctan2(offset[:, 1], offset[:, 0]) - scan.origin.yaw
+    ray = np.rint(np.mod(bearing - angles[0], 2 * math.pi) / spacing).astype(np.int64)
+    inside = (ray >= 1) & (ray < count - 1)
+    ray = np.clip(ray, 1, count - 2)
+    reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
+    least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
+    lateral = distance * np.abs(np.sin(bearing - angles[ray]))
+    return inside & (lateral <= CELL_M) & (least >= distance + margin_m)
+
+
+def free_share(points: np.ndarray, earlier: LidarScan, margin_m: float) -> float:
+    """The share of `points` where the `earlier` scan saw free space."""
+    return float(np.mean(_ray_beyond(points, earlier, margin_m))) if len(points) else 0.0
+
+
+
+
+def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan) -> int:
+    """Static samples this scan's rays passed well beyond, removed once anything has been seen to move; how many."""
+    if not tracker.confirmations or not static.tracks:
+        return 0
+    points = static.surface_points()
+    cleared = _ray_beyond(points, scan, tracker.params.clear_margin_m)
+    if not cleared.any():
+        return 0
+    start = 0
+    for track in static.tracks:
+        mine = cleared[start:start + len(track.keys)]
+        start += len(track.keys)
+        if mine.any():
+            track.keep(~mine)
+    static.tracks = [t for t in static.tracks if len(t.keys)]
+    return int(cleared.sum())

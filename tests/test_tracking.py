@@ -1,0 +1,137 @@
+"""Tracks that follow movers and a static map that forgets where they were: a synthetic mover seen by a
+still sensor, hand-checked velocity and latency; static worlds driven by the robot, where nothing is ever
+taken for a mover and the map is exactly the untracked estimator's."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from planners.geometry import Circle, Rectangle
+from testbed.scenario.library import resolve_world
+from testbed.scenario.robots import get_robot
+from testbed.scenario.world import load_world
+from testbed.sensing.estimation import ObstacleMap, fit_circle
+from testbed.sensing.tracking import MoverTracker, _cluster_fit, clear_seen_free
+from testbed.sim.raycast import PlanarRayCaster
+from testbed.sim.simulation import LidarScan, Pose2D, Simulation
+
+ANGLES = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+
+
+def _scan(shapes, time_s_unused=0.0, origin=(0.0, 0.0)) -> LidarScan:
+    ranges = PlanarRayCaster(shapes).ranges(np.array(origin), ANGLES, 30.0)
+    return LidarScan(Pose2D(origin[0], origin[1], 0.0), ANGLES, ranges, 30.0)
+
+
+def _step(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan, time_s: float) -> list[bool]:
+    groups = static.segment(scan)
+    withheld = tracker.update(groups, scan, time_s)
+    for group, held in zip(groups, withheld):
+        if not held:
+            static.add_group(group)
+    clear_seen_free(static, tracker, scan)
+    return withheld
+
+
+def test_the_cluster_fit_is_the_least_squares_circle():
+    angles = np.linspace(-0.9, 1.4, 25)
+    arc = np.column_stack([3.0 + 0.4 * np.cos(angles), -1.0 + 0.4 * np.sin(angles)])
+    extent, cx, cy, radius = _cluster_fit(arc, 1.4)
+    (ex, ey), er = fit_circle(arc, 1.4)
+    assert (cx, cy, radius) == pytest.approx((ex, ey, er), abs=1e-9) and radius == pytest.approx(0.4)
+    assert extent == pytest.approx(np.linalg.norm(arc.max(axis=0) - arc.min(axis=0)))
+    line = np.column_stack([np.linspace(0, 1, 10), np.zeros(10)])  # no circle: the box's centre
+    assert _cluster_fit(line, 1.4)[1:3] == pytest.approx((0.5, 0.0))
+
+
+def test_a_mover_gets_a_moving_track_with_its_velocity_and_leaves_no_smear():
+    velocity = np.array([0.8, -0.3])
+    wall = Rectangle((0.0, 9.0), (6.0, 0.2))  # static, behind nothing
+    static, tracker = ObstacleMap(), MoverTracker()
+    confirmed_at = None
+    for k in range(60):  # 3 s at 20 Hz
+        t = 0.05 * k
+        mover = Circle(tuple(np.array([-1.5, 4.0]) + velocity * t), 0.3)
+        _step(static, tracker, _scan([wall, mover]), t)
+        if confirmed_at is None and tracker.movers:
+            confirmed_at = t
+    assert confirmed_at is not None and confirmed_at <= 1.0  # the window's worth of measurements, and a bit
+    (track,) = tracker.movers
+    assert np.linalg.norm(track.velocity - velocity) < 0.1
+    assert np.linalg.norm(track.position - mover.centre) < 0.1 and track.radius_m == pytest.approx(0.3, abs=0.05)
+    # The static map holds the wall, and nothing of where the mover has been.
+    samples = static.surface_points()
+    assert len(samples) and np.all(np.abs(samples[:, 1] - 8.8) < 0.05)
+    assert tracker.confirmations == [(track.ident, 0.0, confirmed_at)]
+
+
+def test_a_mover_that_stops_is_static_again():
+    static, tracker = ObstacleMap(), MoverTracker()
+    for k in range(80):
+        t = 0.05 * k
+        x = -1.5 + 0.8 * min(t, 2.0)  # moves for 2 s, then stands
+        _step(static, tracker, _scan([Circle((x, 4.0), 0.3)]), t)
+        if k == 39:
+            assert tracker.movers
+    assert not tracker.movers
+
+
+def _driven_scans(world_name: str, robot: str, steps: int):
+    world = load_world(resolve_world(world_name))
+    spec = get_robot(robot)
+    with Simulation(world, spec) as sim:
+        for k in range(steps):
+            sim.drive(0.7 * spec.max_speed_m_s, 0.25 * math.sin(0.1 * k))
+            sim.step(12, check_contacts=False)
+            yield sim.time_s, sim.scan(np.random.default_rng(k))
+
+
+@pytest.mark.parametrize("world_name, robot", [("barn:60", "compact"), ("fig5c", "husky"), ("fig67", "husky")])
+def test_in_a_static_world_nothing_is_taken_for_a_mover_and_the_map_is_the_untracked_one(world_name, robot):
+    tracked, tracker, plain = ObstacleMap(), MoverTracker(), ObstacleMap()
+    for time_s, scan in _driven_scans(world_name, robot, 200):
+        assert not any(_step(tracked, tracker, scan, time_s))
+        plain.update(scan)
+    assert tracker.confirmations == [] and len(tracker.tracks) > 0
+    assert len(tracked.tracks) == len(plain.tracks)
+    for a, b in zip(tracked.tracks, plain.tracks):
+        assert np.array_equal(a.keys, b.keys) and np.array_equal(a.sums, b.sums)
+
+
+def test_free_space_clears_once_something_has_moved():
+    """A sample that a ray has since passed well beyond is cleared, but only after a mover has been seen."""
+    static, tracker = ObstacleMap(), MoverTracker()
+    post = Circle((0.0, 3.0), 0.2)
+    _step(static, tracker, _scan([post]), 0.0)
+    assert len(static.tracks) == 1
+    tracker.confirmations.append((99, 0.0, 0.0))  # as if something had been seen to move
+    assert clear_seen_free(static, tracker, _scan([])) > 0 and static.tracks == []
+
+
+def test_the_physics_env_gives_planners_the_movers_apart_from_the_map(tmp_path):
+    from planners.base import Command
+    from testbed.episode.envs import PhysicsEnv
+
+    path = tmp_path / "w.yaml"
+    path.write_text("name: w\nbounds: [-3, -6, 12, 6]\nstart: [0, 0]\ngoal: [10, 0]\nobstacles:\n"
+                    "  - {type: cylinder, radius: 0.3, motion: {waypoints: [[5, -4], [5, 4]], speed_m_s: 1}}\n")
+    spec = replace(get_robot("compact"), lidar=replace(get_robot("compact").lidar, noise_std_m=0.0))
+    env = PhysicsEnv(load_world(path), spec)
+    obs, _ = env.reset(0)
+    for _ in range(40):
+        obs, *_ = env.step(Command(np.zeros(2), 0.0, 0.0))
+    assert obs.tracks is not None and obs.tracks.moving.sum() == 1
+    k = int(np.flatnonzero(obs.tracks.moving)[0])
+    assert obs.tracks.velocities_m_s[k] == pytest.approx((0.0, 1.0), abs=0.15)
+    true_centre = np.array(env.world.obstacle_xy(0, env.time_s))
+    assert np.linalg.norm(obs.tracks.positions_m[k] - true_centre) < 0.1
+    assert np.min(np.linalg.norm(obs.obstacle_points_m - true_centre, axis=1)) == pytest.approx(0.3, abs=0.05)
+    assert len(env.map.surface_points()) == 0  # nothing of the mover in the static map
+    figures = env.estimation_figures()
+    assert figures["movers_tracked"] == 1 and figures["track_latency_s"] < 1.0
+    assert figures["mover_velocity_error_m_s"] < 0.2
+    env.close()
