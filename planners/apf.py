@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, unicycle_command
+from planners.base import Command, Observation, Planner, PlannerEntry, Task, UnicycleParams, predicted, unicycle_command
 from planners.field import TIE_RULES, TURN_RULES, FieldTerms, field_terms, tangential_force
 from planners.safety import SafetyLayer, SafetyParams
 
@@ -19,10 +19,13 @@ class ApfParams(SafetyParams):
     min_rho_m: float = 0.02  # rho_i is clamped here (touching or inside the grown obstacle)
     heading_gain: float = 2.5
     slow_radius_m: float = 1.0  # within this distance of the goal the speed ramps down
+    # The field pushes off the movers where their velocities take them this far ahead (0: where they are, as the
+    # paper's field does with its obstacle positions); the safety layer always predicts over its own horizon.
+    predict_s: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("k", "eta", "rho_0_m", "min_rho_m", "heading_gain", "slow_radius_m"):
+        for name in ("k", "eta", "rho_0_m", "min_rho_m", "heading_gain", "slow_radius_m", "predict_s"):
             if getattr(self, name) < 0 or (name in ("rho_0_m", "min_rho_m") and getattr(self, name) == 0):
                 raise ValueError(f"{name} must be {'positive' if name in ('rho_0_m', 'min_rho_m') else 'non-negative'}")
 
@@ -89,7 +92,7 @@ class FieldPlanner(Planner):
 
     def act(self, obs: Observation) -> Command:
         assert self.task is not None, "reset() first"
-        force, info = self.force(obs)
+        force, info = self.force(predicted(obs, self.params.predict_s))
         self._last_field = (np.array(obs.position_m, dtype=float), info)
         norm = float(np.linalg.norm(force))
         direction = force / norm if norm > 1e-12 else np.zeros(2)

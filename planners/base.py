@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -76,6 +76,22 @@ class Tracks:
 
 
 @dataclass(frozen=True)
+class Movers:
+    """What of the estimate moves, with velocities: the last rows of an observation's points are theirs.
+
+    `surface_m` are the last rows of `Observation.surface_points_m`, and the last `len(nearest_velocity_m_s)`
+    rows of `Observation.obstacle_points_m` are the movers' nearest points; `discs` are the moving tracks as
+    circles (centre, velocity, radius), for checks against where they will be."""
+
+    surface_m: np.ndarray  # (M, 2)
+    surface_velocity_m_s: np.ndarray  # (M, 2)
+    nearest_velocity_m_s: np.ndarray  # (K, 2)
+    disc_centres_m: np.ndarray  # (D, 2)
+    disc_velocities_m_s: np.ndarray  # (D, 2)
+    disc_radii_m: np.ndarray  # (D,)
+
+
+@dataclass(frozen=True)
 class Observation:
     """What a planner is told at every control step."""
 
@@ -88,6 +104,29 @@ class Observation:
     surface_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     rays: Rays | None = None  # this step's scan, where the model has a lidar (a sensed map is built from it)
     tracks: Tracks | None = None  # followed clusters, where the model estimates them (movers' points are in the above)
+    movers: Movers | None = None  # where something is seen to move: which of the points above are movers'
+
+    def static_surface_m(self) -> np.ndarray:
+        """`surface_points_m` without the movers' points."""
+        if self.movers is None or not len(self.movers.surface_m):
+            return self.surface_points_m
+        return self.surface_points_m[: len(self.surface_points_m) - len(self.movers.surface_m)]
+
+
+def predicted(obs: Observation, horizon_s: float) -> Observation:
+    """The observation with every mover's points (and discs) where its velocity takes them in `horizon_s`."""
+    m = obs.movers
+    if m is None or horizon_s == 0:
+        return obs
+    surface = np.array(obs.surface_points_m, dtype=float)
+    if len(m.surface_m):
+        surface[len(surface) - len(m.surface_m):] += m.surface_velocity_m_s * horizon_s
+    points = np.array(obs.obstacle_points_m, dtype=float)
+    if len(m.nearest_velocity_m_s):
+        points[len(points) - len(m.nearest_velocity_m_s):] += m.nearest_velocity_m_s * horizon_s
+    moved = replace(m, surface_m=m.surface_m + m.surface_velocity_m_s * horizon_s,
+                    disc_centres_m=m.disc_centres_m + m.disc_velocities_m_s * horizon_s)
+    return replace(obs, obstacle_points_m=points, surface_points_m=surface, movers=moved)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ out as a constant arc for `horizon_s` (`arcs.rollout`), starting where the robot
 its last two poses) takes it in `latency_s` (the base's lag before a new command takes hold), and the
 footprint rectangle's clearance to the estimated surface points (`Observation.surface_points_m`) is
 measured at poses along it (`freespace.PointIndex`: exact, a k-d tree and `geometry.footprint_clearance`'s
-formula).
+formula). Where the estimate has seen something move, the arcs are checked against the static surface and
+against the movers where their velocities take them by the time the robot is at each pose
+(`planners.movers.predicted_gaps`), and movers' points never enter the navigation costmap.
 
 Admissible velocities (Fox's V_a): an arc is admissible when the robot, braking at the acceleration
 limits from (v, w) (v and w slowed in proportion, so it keeps to the arc; it stops where the constant arc
@@ -60,6 +62,7 @@ from planners import arcs
 from planners.base import Command, Observation, Planner, PlannerEntry, RobotLimits, Task, wrap_angle
 from planners.costmap import Costmap
 from planners.freespace import PointIndex, bounds_clearance
+from planners.movers import predicted_gaps
 
 
 @dataclass(frozen=True)
@@ -199,7 +202,7 @@ class Dwa(Planner):
         """Add the observed surface points to the grid; recompute the navigation function when due."""
         assert self.grid is not None and self.task is not None, "reset() first"
         p = self.params
-        self.grid.add_points(obs.surface_points_m)
+        self.grid.add_points(obs.static_surface_m())  # movers are no part of the map
         self._since_replan += 1
         position = np.asarray(obs.position_m, dtype=float)
         stalled = False
@@ -251,11 +254,16 @@ class Dwa(Planner):
         count = int(np.clip(math.ceil(max(reach_m / p.pose_spacing_m, turn / p.pose_spacing_rad)), 2, 60))
         times = p.horizon_s * np.arange(1, count + 1) / count
         poses = arcs.rollout((float(start[0]), float(start[1]), float(start[2])), v, w, times)  # (K, T, 3)
-        points = arcs.near_points(obs.surface_points_m, start[:2],
+        points = arcs.near_points(obs.static_surface_m(), start[:2],
                                   reach_m + limits.footprint_radius_m + p.clear_ref_m + 0.1)
         index = PointIndex(points, limits, max(p.clear_ref_m, p.margin_m + p.speed_margin_s * limits.max_speed_m_s))
         here = float(index.clearance(start[None])[0])
         clear = np.minimum(index.clearance(poses), bounds_clearance(poses, self.task.bounds, limits.footprint_radius_m))
+        mover_gaps = None
+        if obs.movers is not None:  # each arc against where the movers will be when the robot is there
+            ahead = times + (p.latency_s if p.latency_s > 0 else 0.0)
+            mover_gaps = predicted_gaps(poses, ahead, obs.movers, limits.footprint_radius_m)
+            clear = np.minimum(clear, mover_gaps)
         # Below the margin is a collision; where the robot already stands closer, anything closer still
         # (less a little for the estimate's noise, but never below inside_floor_m: see standing_floor).
         threshold = np.minimum(p.margin_m + p.speed_margin_s * np.abs(v), standing_floor(here, p))
@@ -266,6 +274,8 @@ class Dwa(Planner):
         # at half the braking time: admissible if that lies within the part known clear.
         t_brake = np.maximum(np.abs(v) / limits.max_accel_m_s2, np.abs(w) / limits.max_yaw_accel_rad_s2)
         admissible = (first_bad == len(times)) | (t_clear >= t_brake / 2)
+        if mover_gaps is not None:  # stopping short is no refuge from a mover: the whole arc must keep clear of them
+            admissible &= mover_gaps.min(axis=1) >= p.margin_m + p.speed_margin_s * np.abs(v)
         if here < p.margin_m:  # already inside the margin: creep out, never drive on at speed
             admissible &= np.abs(v) <= p.inside_speed_m_s + 1e-9
         last_safe = np.maximum(first_bad - 1, 0)
@@ -283,9 +293,14 @@ class Dwa(Planner):
                 "window": np.array(window), "here_clearance": np.array(here), "index": index}
 
     def _recovery(self, obs: Observation, scored: dict[str, Any]) -> tuple[float, float, str]:
-        """No admissible arc: turn in place toward the navigation function's descent if that keeps clear."""
+        """No admissible arc: turn in place toward the navigation function's descent if that keeps clear. With a
+        mover about, standing is no refuge: the arc of the window that keeps the most clearance over its horizon
+        (to the static surface and to the movers where they will be)."""
         assert self.limits is not None and self.task is not None
         p, limits, dt = self.params, self.limits, self.task.control_period_s
+        if obs.movers is not None and len(obs.movers.disc_radii_m):
+            best = int(np.argmax(scored["clearance"].min(axis=1)))
+            return float(scored["v"][best]), float(scored["w"][best]), "evade"
         v0, w0 = self._last
         dv, dw = limits.max_accel_m_s2 * dt, limits.max_yaw_accel_rad_s2 * dt
         v_cmd = max(0.0, v0 - dv) if v0 >= 0 else min(0.0, v0 + dv)

@@ -165,7 +165,8 @@ class GuidedApf(TangentialApf):
         ahead = clearance[self.follower.index:self.follower.index + 20] if clearance is not None else None
         if ahead is not None and len(ahead) and float(ahead.min()) < p.tight_m:
             command, mode = on_path, "path"
-            if self.sensed is not None and self._safety is not None:  # a path on a map that can be wrong
+            # A path on a map that can be wrong, or among movers no map holds: behind the safety layer.
+            if (self.sensed is not None or obs.movers is not None) and self._safety is not None:
                 command = self._safety.filter(obs, command)
             self._stats["path_following_steps"] += 1
             self._last_field = None  # no field drives this step: none is drawn

@@ -22,6 +22,15 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    towards it), nor closer at all once it is inside that; else it stops. A move that merely
    kept the clearance would let the real base creep closer, a little at every step, into a
    contact (`tests/test_safety.py` holds the case).
+6. Movers (where the estimate has seen something move): 1-5 run against the static surface, and the
+   command they give is then checked against the movers where their velocities take them over the
+   horizon (each a disc, the robot its circumscribed disc: `planners.movers`). If that comes within
+   the margin, standing still is no refuge: the layer takes, of the method's command, stopping,
+   backing straight (at `reverse_m_s` or half the top speed), turning in place either way, and the
+   forward arcs at half the top speed turning left or right (at half or all of the escape turn
+   rate), the one that keeps the largest predicted clearance to the movers over the horizon while
+   staying clear of the static surface (no closer than the margin, or than it already is); the
+   method's own command wherever it does as well. State "evading".
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -36,8 +45,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.arcs import near_points, rim_limited, rollout, turn_in_place_poses
-from planners.base import Command, Observation, RobotLimits, wrap_angle
+from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
 from planners.geometry import footprint_clearance
+from planners.movers import predicted_gaps
 
 SAFETY_MODES = ("on", "off")
 
@@ -95,9 +105,45 @@ class SafetyLayer:
         return float(moved[0] * math.cos(obs.yaw_rad) + moved[1] * math.sin(obs.yaw_rad))
 
     def filter(self, obs: Observation, command: Command) -> Command:
+        movers = obs.movers if obs.movers is not None and len(obs.movers.disc_radii_m) else None
+        if movers is None:
+            return self._filter(obs, command, obs.surface_points_m if len(obs.surface_points_m)
+                                else obs.obstacle_points_m)
+        static = obs.static_surface_m()
+        safe = self._filter(obs, command, static)
+        return self._against_movers(obs, safe, static, movers)
+
+    def _against_movers(self, obs: Observation, safe: Command, static: np.ndarray, movers: Movers) -> Command:
+        """6 of the module's rules: the command kept if the movers' predicted discs leave it the margin."""
+        p, limits = self.params, self.limits
+        pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
+        times = np.linspace(0.0, p.safety_horizon_s, p.safety_samples + 1)
+        turn = min(limits.max_yaw_rate_rad_s, p.safety_escape_turn_rate_rad_s)
+        half = 0.5 * limits.max_speed_m_s
+        options = np.array([(safe.linear_m_s, safe.angular_rad_s), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0),
+                            (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
+                            (half, turn), (half, -turn)])
+        poses = rollout(pose, options[:, 0], options[:, 1], times)  # (O, T, 3)
+        gaps = predicted_gaps(poses, times, movers, limits.footprint_radius_m).min(axis=1)
+        if gaps[0] >= p.safety_margin_m:
+            return safe
+        points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
+                             + limits.footprint_radius_m + p.safety_slow_clearance_m)
+        here = float(footprint_clearance(np.array(pose), points, limits))
+        static_ok = footprint_clearance(poses, points, limits).min(axis=1) >= min(p.safety_margin_m, here)
+        static_ok[0] = True  # the layer's own command already answers for the static surface
+        score = np.where(static_ok, gaps, -np.inf)
+        best = int(np.argmax(score)) if np.isfinite(score).any() else 0
+        if score[0] >= score[best] - 1e-9:
+            best = 0
+        v, w = options[best]
+        info = dict(safe.info)
+        info.update(safety="evading", mover_gap_m=float(gaps[best]))
+        return Command(safe.direction, float(v), float(w), info)
+
+    def _filter(self, obs: Observation, command: Command, surface: np.ndarray) -> Command:
         p, limits = self.params, self.limits
         speed = self.measured_speed_m_s(obs)
-        surface = obs.surface_points_m if len(obs.surface_points_m) else obs.obstacle_points_m
         reach = limits.max_speed_m_s * p.safety_horizon_s + limits.footprint_radius_m + p.safety_slow_clearance_m
         points = near_points(surface, obs.position_m, reach)
         pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))

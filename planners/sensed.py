@@ -264,7 +264,8 @@ class Progress:
 
 class MapPathFollowing(PathFollowing):
     """A global planner that plans a path, on the known map in `reset` or on the sensed one after the first
-    scan (and again when due), and follows it; behind the safety layer when the map is sensed.
+    scan (and again when due), and follows it; behind the safety layer when the map is sensed, and wherever
+    something is seen to move.
 
     Subclasses give `plan_known(task)` and `plan_sensed(task, sensed)`, each returning (path, stats), and
     raising PlanningError where there is none.
@@ -290,6 +291,8 @@ class MapPathFollowing(PathFollowing):
             self._stats = dict(stats)
             self.follow(path, task, self.params.lookahead_time_s)
             self.record.add("first", float(stats.get("planning_time_s", 0.0)), failed=False)
+            if self.params.safety == "on":  # used where something is seen to move (never on a map's own obstacles)
+                self.safety = SafetyLayer(task.robot, self.params, task.control_period_s)
             if not task.prior_map:
                 return  # a map known to be complete: plan once, follow, never look
             self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
@@ -303,7 +306,11 @@ class MapPathFollowing(PathFollowing):
 
     def act(self, obs: Observation) -> Command:
         if self.sensed is None:
-            return super().act(obs)
+            command = super().act(obs)
+            if obs.movers is not None and self.safety is not None:  # no map holds a mover: the layer minds them
+                command = self.safety.filter(obs, command)
+                self._speed_m_s = command.linear_m_s
+            return command
         self.sensed.update(obs)
         reason = self._due(obs)
         hold_s = self._plan_here(obs, reason) if reason is not None else 0.0

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from planners.base import LOCAL_RADIUS_M, Command, Observation, Rays, Tracks
+from planners.base import LOCAL_RADIUS_M, Command, Movers, Observation, Rays, Tracks
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
@@ -163,14 +163,24 @@ class PhysicsEnv(_Recording):
         clear_seen_free(self.map, self.tracker, scan)
         points = self.map.nearest_points(pose.xy)
         surface = _within(self.map.surface_points(), pose.xy, LOCAL_RADIUS_M)
-        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on.
-        seen = [g for g, held in zip(groups, withheld) if held]
-        seen += [_mover_points(t, self.time_s) for t in movers if t.last_time_s < self.time_s]
+        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
+        # each with the velocity of its track (a group not yet on one: none).
+        joined = self.tracker.joined
+        seen = [(g, joined[i].velocity if i in joined else np.zeros(2))
+                for i, (g, held) in enumerate(zip(groups, withheld)) if held]
+        seen += [(_mover_points(t, self.time_s), t.velocity) for t in movers if t.last_time_s < self.time_s]
+        movers_seen = None
         if seen:
-            nearest = [m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m in seen]
+            nearest = np.array([m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m, _ in seen])
+            local = [_within(m, pose.xy, LOCAL_RADIUS_M) for m, _ in seen]
+            velocities = np.vstack([np.tile(v, (len(m), 1)) for m, (_, v) in zip(local, seen)])
             points = np.vstack([points, nearest])
-            surface = np.vstack([surface, _within(np.vstack(seen), pose.xy, LOCAL_RADIUS_M)])
-        self._mover_surface = seen
+            surface = np.vstack([surface, *local])
+            movers_seen = Movers(np.vstack(local), velocities, np.array([v for _, v in seen]),
+                                 np.array([t.position for t in movers]).reshape(-1, 2),
+                                 np.array([t.velocity for t in movers]).reshape(-1, 2),
+                                 np.array([t.radius_m for t in movers]))
+        self._mover_surface = [m for m, _ in seen]
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
@@ -192,7 +202,7 @@ class PhysicsEnv(_Recording):
         self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
         return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan),
-                           _tracks(self.tracker.tracks)), info
+                           _tracks(self.tracker.tracks), movers_seen), info
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.

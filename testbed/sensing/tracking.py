@@ -157,6 +157,7 @@ class MoverTracker:
         self.tracks: list[Track] = []
         self._next_ident = 0
         self.confirmations: list[tuple[int, float, float]] = []  # (ident, first seen, classed moving) per mover
+        self.joined: dict[int, Track] = {}  # group index -> the track it joined or started, at the last scan
         self._scans: list[tuple[float, LidarScan]] = []  # the recent scans, for the free-space evidence
 
     @property
@@ -202,6 +203,7 @@ class MoverTracker:
                 assigned[k] = j
                 taken_track.add(j)
         withheld = [False] * len(groups)
+        self.joined = {}  # group index -> the track it joined or started, this scan
         shares = self._free_shares([groups[i] for i, _, _ in candidates], earlier)
         r = p.measurement_std_m ** 2
         for k, (i, centre, radius) in enumerate(candidates):
@@ -222,6 +224,7 @@ class MoverTracker:
                     track.free_seen_s = time_s
                 self._classify(track, time_s)
                 withheld[i] = withheld[i] or track.moving
+                self.joined[i] = track
             else:
                 covariance = (r, 0.0, 4.0)  # velocity unknown: 2 m/s either way
                 self.tracks.append(Track(self._next_ident, [float(centre[0]), float(centre[1]), 0.0, 0.0],
@@ -229,6 +232,7 @@ class MoverTracker:
                                          centre.copy(), time_s, time_s, points=groups[i],
                                          history=[(time_s, float(centre[0]), float(centre[1]))]))
                 self._next_ident += 1
+                self.joined[i] = self.tracks[-1]
         self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s]
         return withheld
 

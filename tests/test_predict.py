@@ -1,0 +1,86 @@
+"""Planners among movers, with hand-made observations: prediction shifts only the movers' points, the safety
+layer does not stand in the way of a mover coming at the robot, and DWA refuses arcs that meet one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planners.base import Command, Movers, Observation, RobotLimits, Task, predicted
+from planners.dwa import Dwa, DwaParams
+from planners.movers import predicted_gaps
+from planners.safety import SafetyLayer, SafetyParams
+
+LIMITS = RobotLimits(footprint_radius_m=0.34, max_speed_m_s=2.0, max_yaw_rate_rad_s=3.0,
+                     half_extents_m=(0.255, 0.215), max_accel_m_s2=3.0, max_yaw_accel_rad_s2=6.0)
+
+
+def _circle(centre, radius=0.3, count=24):
+    angles = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    return np.asarray(centre) + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def _obs(static: np.ndarray, mover_at, mover_velocity, time_s=1.0) -> Observation:
+    surface = _circle(mover_at)
+    velocity = np.tile(mover_velocity, (len(surface), 1))
+    nearest = surface[np.argmin(np.linalg.norm(surface, axis=1))][None]
+    movers = Movers(surface, velocity, np.array([mover_velocity], dtype=float), np.array([mover_at], dtype=float),
+                    np.array([mover_velocity], dtype=float), np.array([0.3]))
+    return Observation(np.zeros(2), 0.0, time_s, np.vstack([static[:1], nearest]).reshape(-1, 2),
+                       np.vstack([static, surface]), movers=movers)
+
+
+def test_prediction_moves_the_movers_points_and_nothing_else():
+    static = np.array([[0.0, 2.0], [0.1, 2.0]])
+    obs = _obs(static, (3.0, 0.0), (-1.0, 0.5))
+    ahead = predicted(obs, 0.5)
+    assert np.array_equal(ahead.surface_points_m[:2], static)
+    assert ahead.surface_points_m[2:] == pytest.approx(obs.surface_points_m[2:] + [-0.5, 0.25])
+    assert ahead.obstacle_points_m[0] == pytest.approx(static[0])
+    assert ahead.obstacle_points_m[1] == pytest.approx(obs.obstacle_points_m[1] + [-0.5, 0.25])
+    assert ahead.movers.disc_centres_m[0] == pytest.approx((2.5, 0.25))
+    assert np.array_equal(ahead.static_surface_m(), static)
+    assert predicted(obs, 0.0) is obs
+
+
+def test_predicted_gaps_by_hand():
+    movers = Movers(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.array([[3.0, 0.0]]),
+                    np.array([[-1.0, 0.0]]), np.array([0.3]))
+    poses = np.array([[[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]])  # the robot at 0 s and, 0.5 m on, at 1 s
+    gaps = predicted_gaps(poses, np.array([0.0, 1.0]), movers, 0.34)
+    assert gaps[0] == pytest.approx([3.0 - 0.64, 2.0 - 0.5 - 0.64])
+
+
+def test_the_safety_layer_gets_out_of_the_way_of_a_mover_coming_at_a_standing_robot():
+    layer = SafetyLayer(LIMITS, SafetyParams())
+    stand = Command(np.zeros(2), 0.0, 0.0)
+    coming = _obs(np.array([[0.0, 3.0]]), (1.4, 0.0), (-1.2, 0.0))
+    out = layer.filter(coming, stand)
+    assert out.info["safety"] == "evading"
+    assert (out.linear_m_s, out.angular_rad_s) != (0.0, 0.0)  # standing still is not safe here
+    # What it chose keeps more clearance to the mover over the horizon than standing would.
+    times = np.linspace(0.0, 1.0, 21)
+    from planners.arcs import rollout
+
+    chosen = rollout((0.0, 0.0, 0.0), np.array([out.linear_m_s]), np.array([out.angular_rad_s]), times)
+    standing = rollout((0.0, 0.0, 0.0), np.array([0.0]), np.array([0.0]), times)
+    assert predicted_gaps(chosen, times, coming.movers, 0.34).min() > predicted_gaps(standing, times, coming.movers,
+                                                                                        0.34).min() + 0.2
+    # The same mover going away: the command stands as it was.
+    going = _obs(np.array([[0.0, 3.0]]), (1.4, 0.0), (1.2, 0.0))
+    assert SafetyLayer(LIMITS, SafetyParams()).filter(going, stand).info["safety"] != "evading"
+
+
+def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short():
+    planner = Dwa(DwaParams())
+    planner.reset(Task((0.0, 0.0), (8.0, 0.0), (-5.0, -5.0, 10.0, 5.0), 0.3, LIMITS, 0))
+    crossing = _obs(np.array([[0.0, 4.0]]), (1.5, -1.5), (0.0, 1.5))  # will cross the robot's line at x = 1.5
+    planner.update_map(crossing)
+    planner._last = (1.0, 0.0)  # driving on at its top speed (DwaParams: 1 m/s): the window holds fast arcs
+    scored = planner.evaluate(crossing)
+    with_movers = scored["admissible"].copy()
+    still = Observation(crossing.position_m, 0.0, 1.0, crossing.obstacle_points_m, crossing.static_surface_m())
+    without = planner.evaluate(still)["admissible"]
+    fast_straight = (scored["v"] > 0.9) & (np.abs(scored["w"]) < 0.2)
+    assert fast_straight.any() and without[fast_straight].all()
+    assert not with_movers[fast_straight].any()
