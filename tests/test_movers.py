@@ -156,3 +156,19 @@ def test_the_particle_model_moves_the_obstacles_too(tmp_path):
     assert info["outcome"] == "collision" and env.collision_by == "obstacle"
     assert env.time_s == pytest.approx((11 - 0.3 - get_robot("compact").footprint_radius_m) / 3, abs=env.dt_s + 1e-9)
     assert math.isfinite(env.min_clearance_m())
+
+
+def test_the_top_down_frame_draws_a_mover_where_it_is_and_the_map_without_it(tmp_path):
+    from testbed.reporting.topdown import MOVER, OBSTACLE, TopDownRenderer
+
+    world = _world(tmp_path, FAST)
+    renderer = TopDownRenderer(world)
+
+    def colour_at(frame, xy):
+        column, row = renderer.pixels(np.array(xy))[0]
+        return tuple(int(v) for v in frame[row, column])
+
+    early, later = renderer.frame((0.0, 0.0, 0.0), 0.34, time_s=0.0), renderer.frame((0.0, 0.0, 0.0), 0.34, time_s=2.0)
+    assert colour_at(early, (11.0, 0.0)) == MOVER and colour_at(later, (11.0, 0.0)) != MOVER
+    assert colour_at(later, (5.0, 0.0)) == MOVER  # 3 m/s for 2 s from x = 11
+    assert OBSTACLE not in {colour_at(renderer._static, (x, 0.0)) for x in (5.0, 11.0)}  # not baked into the map

@@ -1,9 +1,12 @@
 """An orthographic top-down frame drawn exactly with OpenCV: no physics engine, no renderer.
 
 The world's obstacles are drawn from their planar shapes' outlines, so what is drawn is what
-planners and metrics use. Cheap enough to draw every control step at video sizes. With a side
-panel (`TopDownView.panel_px`), the panel carries the title, the simulated time, the outcome and
-a legend, so nothing is written over the world.
+planners and metrics use. Movers are drawn where they are at the frame's time, with their last
+second as a trail and their velocity as an arrow (half a second's travel); their whole paths
+faintly in the static layer; the estimate's moving tracks with their estimated velocities.
+Cheap enough to draw every control step at video sizes. With a side panel
+(`TopDownView.panel_px`), the panel carries the title, the simulated time, the outcome and a
+legend, so nothing is written over the world.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from testbed.scenario.shapes import world_shapes
+from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 
 BACKGROUND = (250, 250, 248)
@@ -28,6 +31,10 @@ HITS = (220, 40, 40)
 ESTIMATE = (255, 140, 0)
 PATH = (40, 160, 60)
 CARROT = (200, 0, 200)
+MOVER = (120, 60, 160)
+MOVER_PATH = (222, 212, 230)  # faint: where the movers go
+MOVER_TRAIL_S = 1.0
+ARROW_S = 0.5  # a velocity arrow is this long a travel
 # The potential field's arrows, in FieldPlanner.overlay()'s row order.
 FORCES = (("attraction", (0, 150, 0)), ("radial repulsion", (210, 30, 30)), ("tangential turn", (0, 150, 200)),
           ("resultant", (20, 20, 20)))
@@ -38,6 +45,7 @@ FONT_SCALE = 0.5  # 14 px capitals: the smallest text drawn
 TITLE_SCALE = 0.8  # the time: still 14 px in a side-by-side tile at two thirds of the size
 LEGEND = (("robot", ROBOT, "circle"), ("trajectory", TRAIL, "line"), ("lidar ray / hit", HITS, "dot"),
           ("estimated obstacle", ESTIMATE, "ring"), ("global path", PATH, "line"), ("carrot", CARROT, "dot"),
+          ("mover, its velocity", MOVER, "arrow"), ("tracked velocity", ESTIMATE, "arrow"),
           *((name, colour, "arrow") for name, colour in FORCES), ("goal", GOAL, "ring"))
 
 
@@ -67,6 +75,8 @@ class TopDownRenderer:
             view.margin_px + (usable_h - self.scale * (ymax - ymin)) / 2 + self.scale * ymax,
         ])
         self._legend_top = 0
+        self._shapes = world_shapes(world)
+        self._movers = set(world.movers)
         self._static = self._draw_static()
 
     def pixels(self, xy: np.ndarray) -> np.ndarray:
@@ -81,7 +91,18 @@ class TopDownRenderer:
         xmin, ymin, xmax, ymax = self.world.bounds
         corners = self.pixels(np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]))
         cv2.polylines(frame, [corners], True, (180, 180, 180), 1, cv2.LINE_AA)
-        for shape in world_shapes(self.world):
+        for i in sorted(self._movers):  # each mover's path over the episode, faintly
+            motion = self.world.motions[i]
+            assert motion is not None
+            times = np.arange(0.0, self.world.time_limit_s, 0.05)
+            track = np.array([motion.position(float(t)) for t in times])
+            jumps = np.flatnonzero(np.linalg.norm(np.diff(track, axis=0), axis=1) > 0.5) + 1  # a loop's restart
+            for piece in np.split(track, jumps):
+                if len(piece) > 1:
+                    cv2.polylines(frame, [self.pixels(piece)], False, MOVER_PATH, 1, cv2.LINE_AA)
+        for i, shape in enumerate(self._shapes):
+            if i in self._movers:
+                continue
             cv2.fillPoly(frame, [self.pixels(shape.outline(spacing_m=max(0.01, 1.5 / self.scale)))], OBSTACLE,
                          cv2.LINE_AA)
         goal = np.asarray(self.world.goal)
@@ -124,13 +145,16 @@ class TopDownRenderer:
               path: np.ndarray | None = None, estimate_points: np.ndarray | None = None,
               carrot: np.ndarray | None = None, forces: np.ndarray | None = None,
               text: str = "", lines: Sequence[str] = (), time_s: float | None = None,
-              outcome: tuple[str, bool] | None = None) -> np.ndarray:
+              outcome: tuple[str, bool] | None = None,
+              tracks: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 with the robot at `pose` (x, y, yaw) and what is given drawn on it.
 
         `estimate`: the estimated obstacles' circles (walls' enclosing circles, past MAX_DRAWN_CIRCLE_M, are
         left to `estimate_points`, the estimate's surface samples); `forces` (4, 2): the field at the robot
         (FORCES' order), drawn as arrows scaled together;
         `outcome` (words, reached): how the episode ended, marked at the robot and in the panel.
+        Movers are drawn where they are at `time_s` (t = 0 if not given); `tracks` (positions, velocities): the
+        estimate's moving tracks, drawn with their velocity arrows.
         Without a panel, `text` is written in the corner of the map; with one, `lines`, `time_s`
         and the outcome go in the panel.
         """
@@ -151,6 +175,14 @@ class TopDownRenderer:
                 if radius <= MAX_DRAWN_CIRCLE_M:
                     cv2.circle(out, tuple(int(v) for v in self.pixels(c)[0]), max(1, int(radius * self.scale)),
                                ESTIMATE, 1, cv2.LINE_AA)
+        if self._movers:
+            self._draw_movers(out, 0.0 if time_s is None else time_s)
+        if tracks is not None:
+            for position, velocity in zip(*tracks):
+                start = tuple(int(v) for v in self.pixels(position)[0])
+                tip = tuple(int(v) for v in self.pixels(position + ARROW_S * np.asarray(velocity))[0])
+                if start != tip:
+                    cv2.arrowedLine(out, start, tip, ESTIMATE, 2, cv2.LINE_AA, tipLength=0.3)
         if hits is not None and len(hits):
             self._dots(out, hits, HITS)
         if trail is not None and len(trail) > 1:
@@ -185,6 +217,25 @@ class TopDownRenderer:
                 self._text(out, part, (left, row), 0.6, REACHED if reached else FAILED, 2)
                 row += 24
         return out
+
+    def _draw_movers(self, out: np.ndarray, time_s: float) -> None:
+        cv2 = self.cv2
+        placed = shapes_at(self.world, time_s, self._shapes)
+        for i in sorted(self._movers):
+            motion = self.world.motions[i]
+            assert motion is not None
+            back = np.linspace(max(0.0, time_s - MOVER_TRAIL_S), time_s, 11)
+            trail = np.array([motion.position(float(t)) for t in back])
+            steps = np.linalg.norm(np.diff(trail, axis=0), axis=1)
+            if len(trail) > 1 and np.all(steps < 0.5):  # no trail across a loop's restart
+                cv2.polylines(out, [self.pixels(trail)], False, MOVER_PATH, 3, cv2.LINE_AA)
+            cv2.fillPoly(out, [self.pixels(placed[i].outline(spacing_m=max(0.01, 1.5 / self.scale)))], MOVER,
+                         cv2.LINE_AA)
+            here = np.asarray(motion.position(time_s))
+            tip = here + ARROW_S * np.asarray(motion.velocity(time_s))
+            a, b = (tuple(int(v) for v in self.pixels(q)[0]) for q in (here, tip))
+            if a != b:
+                cv2.arrowedLine(out, a, b, MOVER, 2, cv2.LINE_AA, tipLength=0.3)
 
     def _dots(self, out: np.ndarray, xy: np.ndarray, colour: tuple[int, int, int]) -> None:
         """2x2-pixel dots at many points at once (a loop of cv2.circle costs ~5 us a point)."""

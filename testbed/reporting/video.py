@@ -121,7 +121,8 @@ class EpisodeVideo:
                                      estimate_points=env.map.surface_points(), carrot=drawn.get("carrot"),
                                      forces=drawn.get("forces"),
                                      text=f"{self.title}  t={env.time_s:5.1f}s  {status}".strip(),
-                                     lines=wrap_text(self.title, 24), time_s=env.time_s, outcome=ended)
+                                     lines=wrap_text(self.title, 24), time_s=env.time_s, outcome=ended,
+                                     tracks=_moving_tracks(env))
             frame = np.ascontiguousarray(rgb[:, :, ::-1])  # OpenCV wants BGR
         else:
             assert self.camera is not None
@@ -293,3 +294,12 @@ def side_by_side(videos: Sequence[tuple[str, Path]], out: Path, fps: float) -> i
     if frames and count_frames(out) != frames:
         raise VideoError(f"{out}: wrote {frames} frames, read back {count_frames(out)}")
     return frames
+
+
+def _moving_tracks(env: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """The estimate's moving tracks (positions, velocities), where the env has a tracker."""
+    tracker = getattr(env, "tracker", None)
+    movers = tracker.movers if tracker is not None else []
+    if not movers:
+        return None
+    return np.array([t.position for t in movers]), np.array([t.velocity for t in movers])
