@@ -20,6 +20,11 @@ Observation (a dict, float32):
   out), the same at every step; `sensed` (`pybullet` only): the cells the lidar's hits have marked so
   far, cleared again where later rays pass (planners.costmap.Costmap). Without it (`map="none"`, the
   default) the observation is as above.
+- `tracks` (with `tracks=K`; by default 8 in a world where obstacles move, else none): the K nearest
+  obstacles seen moving, (K, 5), each its centre and velocity in the robot's frame (x ahead, y to the
+  left; m, m/s) and its radius, padded with zeros; `track_mask`: 1 where a row is a real one. In
+  `pybullet` these are the estimate's moving tracks (testbed.sensing.tracking), in `pointmass` the true
+  movers.
 
 Action: `(v, w)`, linear m/s in [0, top speed] and angular rad/s within the robot's yaw-rate limit.
 In `pybullet` the wheel motors are driven as in every episode; in `pointmass` the particle moves
@@ -43,11 +48,12 @@ from gymnasium import spaces
 
 from planners.base import Command
 from planners.costmap import Costmap
-from planners.geometry import GrownSet, GrownShape, Shape
+from planners.geometry import Circle, GrownSet, GrownShape, Shape
 from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv
 from testbed.episode.runner import MAX_SEED, check_model
 from testbed.errors import UsageError
 from testbed.scenario.library import resolve_world
+from testbed.scenario.motion import shape_extent
 from testbed.scenario.robots import RobotSpec, get_robot
 from testbed.scenario.shapes import check_placement, mapped_shapes
 from testbed.scenario.world import World, load_world
@@ -61,7 +67,8 @@ class NavigateEnv(gymnasium.Env):
 
     def __init__(self, world: str | World = "fig5a", robot: str = "husky", model: str = "pybullet", *,
                  nearest_obstacles: int = 16, lidar: bool = False, map: str = "none", map_cell_m: float = 0.1,
-                 goal_reward: float = 10.0, collision_penalty: float = 10.0, render_mode: str | None = None) -> None:
+                 tracks: int | None = None, goal_reward: float = 10.0, collision_penalty: float = 10.0,
+                 render_mode: str | None = None) -> None:
         check_model(model)
         if map not in GYM_MAP_MODES:
             raise UsageError(f"map must be one of {', '.join(GYM_MAP_MODES)}, got {map!r}")
@@ -76,6 +83,9 @@ class NavigateEnv(gymnasium.Env):
         if nearest_obstacles < 1:
             raise UsageError(f"nearest_obstacles must be at least 1, got {nearest_obstacles}")
         self.world = world if isinstance(world, World) else load_world(resolve_world(world))
+        if tracks is not None and (isinstance(tracks, bool) or not isinstance(tracks, int) or tracks < 0):
+            raise UsageError(f"tracks must be a whole number >= 0, got {tracks!r}")
+        self.tracks = (8 if self.world.movers else 0) if tracks is None else tracks
         self.robot_spec: RobotSpec = get_robot(robot)
         check_placement(self.world, self.robot_spec.footprint_radius_m, self.robot_spec.name)
         self.model = model
@@ -101,6 +111,9 @@ class NavigateEnv(gymnasium.Env):
         }
         if lidar:
             observation["lidar"] = spaces.Box(0.0, s.lidar.range_m, (s.lidar.ray_count,), np.float32)
+        if self.tracks:
+            observation["tracks"] = spaces.Box(-np.inf, np.inf, (self.tracks, 5), np.float32)
+            observation["track_mask"] = spaces.MultiBinary(self.tracks)
         self.map_mode = map
         self.map_cell_m = map_cell_m
         self._grid: Costmap | None = None
@@ -164,7 +177,7 @@ class NavigateEnv(gymnasium.Env):
         return self._renderer.frame(pose, self.robot_spec.footprint_radius_m,
                                     trail=trajectory[:, 1:3] if len(trajectory) > 1 else None,
                                     hits=self._last_info.get("hits"), estimate=estimate,
-                                    text=f"t={self._inner.time_s:5.1f}s")
+                                    text=f"t={self._inner.time_s:5.1f}s", time_s=self._inner.time_s)
 
     def close(self) -> None:
         self._inner.close()
@@ -194,6 +207,8 @@ class NavigateEnv(gymnasium.Env):
             "obstacles": obstacles,
             "obstacle_mask": mask,
         }
+        if self.tracks:
+            out["tracks"], out["track_mask"] = self._tracks(obs, position, yaw)
         if self.lidar:
             ranges = np.asarray(info.get("ranges_m", np.zeros(0)), dtype=float)
             out["lidar"] = np.where(np.isfinite(ranges), ranges, self.robot_spec.lidar.range_m).astype(np.float32)
@@ -204,6 +219,32 @@ class NavigateEnv(gymnasium.Env):
                 self._grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
             out["map"] = self._grid.occupied.astype(np.uint8)
         return out
+
+    def _tracks(self, obs: Any, position: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest movers (K, 5) in the robot's frame and their mask: the estimate's, or the particle's truth."""
+        if obs.tracks is not None:
+            moving = np.asarray(obs.tracks.moving, dtype=bool)
+            centres, velocities = obs.tracks.positions_m[moving], obs.tracks.velocities_m_s[moving]
+            radii = obs.tracks.radii_m[moving]
+        elif isinstance(self._inner, PointMassEnv) and self.world.movers:
+            inner = self._inner
+            centres = np.array([inner.shapes[i].centre for i in self.world.movers], dtype=float)
+            velocities = np.array([self.world.motions[i].velocity(inner.time_s)  # type: ignore[union-attr]
+                                   for i in self.world.movers], dtype=float)
+            radii = np.array([_radius(inner.shapes[i]) for i in self.world.movers])
+        else:
+            centres, velocities, radii = np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+        order = np.argsort(np.linalg.norm(centres - position, axis=1), kind="stable")[:self.tracks]
+        rows = np.zeros((self.tracks, 5), np.float32)
+        mask = np.zeros(self.tracks, np.int8)
+        if len(order):
+            c, s = math.cos(yaw), math.sin(yaw)
+            turn = np.array([[c, s], [-s, c]])  # world to robot frame
+            rows[:len(order), 0:2] = self._to_robot_frame(centres[order], position, yaw)
+            rows[:len(order), 2:4] = velocities[order] @ turn.T
+            rows[:len(order), 4] = radii[order]
+            mask[:len(order)] = 1
+        return rows, mask
 
     def _new_grid(self) -> Costmap:
         r = self.robot_spec.footprint_radius_m
@@ -220,6 +261,11 @@ class NavigateEnv(gymnasium.Env):
         centres = grid.centre_of(cells.reshape(-1, 2))
         clearance = GrownSet([GrownShape(s, 0.0) for s in shapes]).point_clearance(centres)
         return (clearance <= grid.res * math.sqrt(0.5)).reshape(grid.shape).astype(np.uint8)
+
+
+def _radius(shape: Shape) -> float:
+    """A circle's radius; a box's bounding circle."""
+    return float(shape.radius) if isinstance(shape, Circle) else float(np.hypot(*shape_extent(shape)))
 
 
 def register() -> None:

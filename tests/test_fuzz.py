@@ -78,6 +78,15 @@ def _valid() -> dict:
     return yaml.safe_load(bundled_worlds()["fig5b"].read_text())
 
 
+MOVING = {"name": "moving", "bounds": [-5, -5, 12, 5], "start": [0, 0], "goal": [10, 0], "obstacles": [
+    {"type": "cylinder", "xy": [6, 2], "radius": 0.5},
+    {"type": "cylinder", "radius": 0.3, "motion": {"keyframes": [[0, 3, -3], [2.5, 3, 3], [4, 5, 0], [6, 3, -3]],
+                                                   "interpolation": "spline", "repeat": "loop"}},
+    {"type": "box", "xy": [8, -2], "size": [0.5, 0.8], "motion": {"velocity": [0.4, 0.9], "bounce": True}},
+    {"type": "cylinder", "radius": 0.3, "motion": {"waypoints": [[5, -4], [5, 4], [7, 4]], "speed_m_s": 1.2}},
+]}
+
+
 def _paths(node, prefix=()):
     """Every (path, value) in a nested document."""
     yield prefix, node
@@ -96,8 +105,8 @@ REPLACEMENTS = st.one_of(st.sampled_from([None, True, "", "x" * 5000, "ü€𝄞
 
 
 @st.composite
-def mutated_worlds(draw):
-    world = _valid()
+def mutated_worlds(draw, base=None):
+    world = copy.deepcopy(base) if base is not None else _valid()
     for _ in range(draw(st.integers(1, 3))):
         paths = [p for p, _ in _paths(world) if p]
         if not paths:
@@ -116,6 +125,16 @@ def mutated_worlds(draw):
 @FUZZ
 @given(mutated_worlds())
 def test_a_mutated_world_loads_or_is_refused_in_one_line(tmp_path, world):
+    path = tmp_path / "w.yaml"
+    path.write_text(yaml.safe_dump(world, allow_unicode=True))
+    with within(120):
+        _load(path)
+
+
+@FUZZ
+@given(mutated_worlds(MOVING))
+def test_a_mutated_moving_world_loads_or_is_refused_in_one_line(tmp_path, world):
+    """The motion keys mutated too: times, forms, speeds, repeats, points dropped or swapped for junk."""
     path = tmp_path / "w.yaml"
     path.write_text(yaml.safe_dump(world, allow_unicode=True))
     with within(120):

@@ -11,6 +11,7 @@ from gymnasium.utils.env_checker import check_env
 
 import testbed.gym  # noqa: F401 - registers testbed/Navigate-v0
 from testbed.errors import UsageError
+from testbed.scenario.world import load_world
 
 
 @pytest.mark.parametrize("model", ["pointmass", "pybullet"])
@@ -104,3 +105,39 @@ def test_the_map_option_adds_the_known_map_or_what_the_lidar_has_marked():
         NavigateEnv("trap", map="prior")
     with pytest.raises(UsageError, match="needs model='pybullet'"):
         NavigateEnv("trap", model="pointmass", map="sensed")
+
+
+MOVING = """\
+name: moving
+bounds: [-3, -6, 12, 6]
+start: [0, 0]
+goal: [10, 0]
+obstacles:
+  - {type: cylinder, xy: [6, 3], radius: 0.5}
+  - {type: cylinder, radius: 0.3, motion: {waypoints: [[4, -4], [4, 4]], speed_m_s: 1}}
+"""
+
+
+@pytest.mark.parametrize("model", ["pointmass", "pybullet"])
+def test_a_moving_world_runs_with_its_movers_in_the_observation(tmp_path, model):
+    path = tmp_path / "moving.yaml"
+    path.write_text(MOVING)
+    env = gymnasium.make("testbed/Navigate-v0", world=load_world(path), robot="compact", model=model,
+                         render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env.unwrapped, skip_render_check=False)
+    obs, _ = env.reset(seed=0)
+    assert obs["tracks"].shape == (8, 5) and obs["track_mask"].shape == (8,)
+    for _ in range(40):
+        obs, *_ = env.step(np.array([0.0, 0.0], np.float32))  # stand at the start, facing +x
+    time_s = env.unwrapped._inner.time_s
+    assert obs["track_mask"].tolist() == [1] + [0] * 7  # one mover; the static cylinder is no track
+    # The mover, seen from the robot at the origin facing +x: at (4, -4 + t) going +y at 1 m/s.
+    assert obs["tracks"][0, :2] == pytest.approx([4.0, -4.0 + time_s], abs=0.15)
+    assert obs["tracks"][0, 2:4] == pytest.approx([0.0, 1.0], abs=0.2)
+    assert obs["tracks"][0, 4] == pytest.approx(0.3, abs=0.05)
+    env.close()
+    none = gymnasium.make("testbed/Navigate-v0", world="fig5a", robot="compact", model=model)
+    assert "tracks" not in none.observation_space.spaces  # a static world: the observation as before
+    none.close()
