@@ -74,3 +74,28 @@ def test_failures_are_described_with_where_and_when():
     assert failure_words(row, world).startswith("out of time after 3 s, at (")
     row["outcome"], row["trajectory"], row["message"] = "error", np.zeros((0, 4)), "ValueError: boom"
     assert failure_words(row, world) == "error: ValueError: boom"
+
+
+def test_moving_worlds_are_their_own_suite_with_collisions_split_by_who_moved(tmp_path):
+    from testbed.reporting.answer import mover_meeting
+
+    path = tmp_path / "m.yaml"
+    path.write_text("name: m\nbounds: [-3, -6, 12, 6]\nstart: [0, 0]\ngoal: [10, 0]\nobstacles:\n"
+                    "  - {type: cylinder, radius: 0.5, motion: {waypoints: [[4, -4], [4, 4]], speed_m_s: 1}}\n")
+    world = load_world(path)
+    rows = [_row(world, "apf-tangential", "collision", seed=0, end=(4.0, 3.2, 0.0)),
+            _row(world, "apf-tangential", "goal", seed=1, end=(9.0, 9.8, 0.0)),
+            _row(world, "rrtstar", "collision", seed=0, end=(2.0, 3.0, -2.0))]
+    rows[0].update(collision_by="obstacle", time_in_danger=0.1)
+    rows[1].update(collision_by=None, time_in_danger=0.0)
+    rows[2].update(collision_by="robot", time_in_danger=0.3)
+    groups = grouped(rows, [world])
+    assert list(groups) == ["moving worlds"]
+    text = " ".join(answer_sentences(groups, ["apf-tangential", "rrtstar"]))
+    assert ("Collisions (who moved into whom): apf-tangential 0 by the robot and 1 by a mover, 5% of its time in "
+            "danger; rrtstar 1 by the robot and 0 by a mover, 30% of its time in danger") in text
+    assert failure_words(rows[0], world).endswith(", a mover moving into the robot")
+    assert failure_words(rows[2], world).endswith(", the robot moving into it")
+    # By hand: at t = 4 s the mover is at (4, 0), the robot's last row at (3.2, 0): its centre 0.3 m from the surface.
+    assert mover_meeting(rows[0], world) == "closest to a mover at t=4.0 s at (3.2, 0.0): the robot's centre 0.30 m " \
+                                            "from its surface"

@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from planners.geometry import signed_distance
 from testbed.evaluation.metrics import wilson_interval
 from testbed.scenario.library import PAPER_SCENES
+from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 
 # The benchmark's published baseline on its test split (its README, a line of 2022-04-05): ROS move_base with the
@@ -26,10 +28,12 @@ from testbed.scenario.world import World
 BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "time_s": 33.47,
                       "barn_score_2022": 0.1693}
 REACTIVE_METHOD = "apf-tangential"  # the paper's method: the sentence on failures is about it when it ran
-SUITE_ORDER = ("paper scenes", "BARN", "other worlds")
+SUITE_ORDER = ("paper scenes", "BARN", "other worlds", "moving worlds")
 
 
 def suite_of(world: World) -> str:
+    if world.movers:
+        return "moving worlds"
     if world.benchmark is not None and world.benchmark.name.lower() == "barn":
         return "BARN"
     if world.name in PAPER_SCENES:
@@ -158,6 +162,8 @@ def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequenc
                      "the intervals overlap, so the runs do not yet tell them apart")
             text += (f". The biggest difference is {best} against {worst}: {_percent(rate - wrate)} points "
                      f"({wk} of {wn} for {worst}; {apart})")
+        if suite == "moving worlds":
+            text += ". " + _motion_clause({p: by_planner[p] for p in rates})
         sentences.append(text + ".")
     reactive = [r for by_planner in groups.values() for r in by_planner.get(REACTIVE_METHOD, [])]
     failed = [r for r in reactive if not r["success"]]
@@ -189,6 +195,33 @@ def _best_of(suite: str, rates: dict[str, tuple[int, int, float, float, float]],
     return text
 
 
+def _motion_clause(by_planner: dict[str, list[dict]]) -> str:
+    """Among movers: collisions split by who moved into whom, and the time spent within 0.2 m of a mover."""
+    parts = []
+    for p, rows in by_planner.items():
+        hits = Counter(r.get("collision_by") for r in rows if r["outcome"] == "collision")
+        danger = _mean_of(rows, "time_in_danger")
+        parts.append(f"{p} {hits.get('robot', 0)} by the robot and {hits.get('obstacle', 0)} by a mover"
+                     + (f", {_percent(danger)} of its time in danger" if danger is not None else ""))
+    return "Collisions (who moved into whom): " + "; ".join(parts)
+
+
+def mover_meeting(row: dict[str, Any], world: World) -> str:
+    """Where obstacles move: when and where the robot came closest to a mover, and how close (empty otherwise)."""
+    trajectory = np.asarray(row.get("trajectory"))
+    if not world.movers or trajectory.ndim != 2 or len(trajectory) == 0:
+        return ""
+    shapes = world_shapes(world)
+    best = (math.inf, 0.0, 0.0, 0.0)
+    for t, x, y in trajectory[:, :3]:
+        placed = shapes_at(world, float(t), shapes)
+        gap = min(float(signed_distance(placed[i], np.array([x, y]))) for i in world.movers)
+        if gap < best[0]:
+            best = (gap, float(t), float(x), float(y))
+    gap, t, x, y = best
+    return f"closest to a mover at t={t:.1f} s at ({x:.1f}, {y:.1f}): the robot's centre {gap:.2f} m from its surface"
+
+
 def _mean_of(rows: Sequence[dict[str, Any]], column: str) -> float | None:
     values = [r[column] for r in rows if r.get(column) is not None]
     return float(np.mean(values)) if values else None
@@ -218,7 +251,9 @@ def failure_words(row: dict[str, Any], world: World) -> str:
     to_goal = math.dist((x, y), world.goal)
     where = f"at ({x:.1f}, {y:.1f}), {to_goal:.1f} m from the goal"
     if outcome == "collision":
-        return f"collision at t={t:.1f} s {where}"
+        by = {"robot": ", the robot moving into it", "obstacle": ", a mover moving into the robot"}.get(
+            row.get("collision_by") or "", "")
+        return f"collision at t={t:.1f} s {where}{by}"
     if outcome == "stuck":
         return f"stuck {where} (no progress towards the goal; stopped at t={t:.1f} s)"
     if outcome == "timeout":

@@ -19,7 +19,15 @@ import numpy as np
 
 from testbed.evaluation.metrics import METRICS, aggregate, wilson_interval
 from testbed.evaluation.result import OUTCOMES
-from testbed.reporting.answer import BARN_PUBLISHED_DWA, answer_figure, answer_sentences, failure_words, grouped, map_of
+from testbed.reporting.answer import (
+    BARN_PUBLISHED_DWA,
+    answer_figure,
+    answer_sentences,
+    failure_words,
+    grouped,
+    map_of,
+    mover_meeting,
+)
 from testbed.results.store import VERSIONED, ResultsDB
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
@@ -386,6 +394,9 @@ def write_report(out: Path, db: ResultsDB, keys: Collection[str], worlds: Sequen
             cls = "ok" if good == len(pr) else "bad"
             failed = sorted((r for r in pr if not r["success"]), key=lambda r: r["seed"])
             why = "".join(f"<li>seed {r['seed']}: {html.escape(failure_words(r, world))}</li>" for r in failed[:4])
+            if world.movers:  # when and where a mover was met, in the first seed's episode
+                met = mover_meeting(min(pr, key=lambda r: r["seed"]), world)
+                why += f"<li>seed {min(r['seed'] for r in pr)}: {html.escape(met)}</li>" if met else ""
             if len(failed) > 4:
                 why += f"<li>and {len(failed) - 4} more</li>"
             outcome_cells.append(f"<div><span class='swatch' style='background:{plots.colour(p)}'></span>"
