@@ -130,12 +130,13 @@ class SafetyLayer:
         points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
                              + limits.footprint_radius_m + p.safety_slow_clearance_m)
         here = float(footprint_clearance(np.array(pose), points, limits))
-        static_ok = footprint_clearance(poses, points, limits).min(axis=1) >= min(p.safety_margin_m, here)
-        static_ok[0] = True  # the layer's own command already answers for the static surface
-        score = np.where(static_ok, gaps, -np.inf)
-        best = int(np.argmax(score)) if np.isfinite(score).any() else 0
-        if score[0] >= score[best] - 1e-9:
-            best = 0
+        best = 0  # the layer's own command already answers for the static surface
+        for k in np.argsort(-gaps, kind="stable"):  # the largest predicted gap first: the static check only as needed
+            if gaps[k] <= gaps[0] + 1e-9:
+                break
+            if float(footprint_clearance(poses[k], points, limits).min()) >= min(p.safety_margin_m, here):
+                best = int(k)
+                break
         v, w = options[best]
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(gaps[best]))

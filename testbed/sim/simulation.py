@@ -145,6 +145,11 @@ class Simulation:
         self._mover_orientations = {i: c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw])
                                     for i in self._movers}
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
+        self._mover_bodies = [(self._obstacle_ids[i], m, self._mover_orientations[i])
+                              for i, m in enumerate(self.world.motions) if m is not None]
+        self._mover_rows = np.array(self._movers, dtype=np.int64)
+        self._mover_offset_rows = np.array([self._mover_offsets[i] for i in self._movers], dtype=float).reshape(-1, 2)
+        self._reset_base = c.resetBasePositionAndOrientation
         self._physics_steps = 0  # since the episode's clock started
 
         r = self.robot
@@ -225,12 +230,13 @@ class Simulation:
         return self._physics_steps * self.physics_dt_s
 
     def _place_movers(self, time_s: float) -> None:
-        c = self._client
-        for i in self._movers:
-            x, y = self.world.obstacle_xy(i, time_s)
-            c.resetBasePositionAndOrientation(self._obstacle_ids[i], [x, y, 0.0], self._mover_orientations[i])
-            dx, dy = self._mover_offsets[i]
-            self._centres[i] = (x + dx, y + dy)
+        reset = self._reset_base  # the client's method looked up once: BulletClient's lookup costs per call
+        placed = []
+        for body, motion, orientation in self._mover_bodies:
+            x, y = motion.position(time_s)
+            reset(body, [x, y, 0.0], orientation)
+            placed.append((x, y))
+        self._centres[self._mover_rows] = np.array(placed) + self._mover_offset_rows
 
     def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
         """Advance the physics (movers first, to where they are at each step's end); the first contact
