@@ -96,6 +96,10 @@ class SafetyLayer:
         self.period_s = period_s  # the control period: the reaction delay a stop must allow for (Task's)
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
 
+    def note_pose(self, obs: Observation) -> None:
+        """A step not filtered (nothing to mind): its pose kept, so the next filtered step measures its speed."""
+        self._last = (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
+
     def measured_speed_m_s(self, obs: Observation) -> float:
         """Forward speed from the last pose to this one (0 on the first call)."""
         last, self._last = self._last, (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
@@ -123,8 +127,10 @@ class SafetyLayer:
         options = np.array([(safe.linear_m_s, safe.angular_rad_s), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0),
                             (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
                             (half, turn), (half, -turn)])
+        options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
         poses = rollout(pose, options[:, 0], options[:, 1], times)  # (O, T, 3)
-        gaps = predicted_gaps(poses, times, movers, limits.footprint_radius_m).min(axis=1)
+        # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
+        gaps = predicted_gaps(poses[:, 1:], times[1:], movers, limits.footprint_radius_m).min(axis=1)
         if gaps[0] >= p.safety_margin_m:
             return safe
         points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
@@ -134,7 +140,7 @@ class SafetyLayer:
         for k in np.argsort(-gaps, kind="stable"):  # the largest predicted gap first: the static check only as needed
             if gaps[k] <= gaps[0] + 1e-9:
                 break
-            if float(footprint_clearance(poses[k], points, limits).min()) >= min(p.safety_margin_m, here):
+            if float(footprint_clearance(poses[k, 1:], points, limits).min()) >= min(p.safety_margin_m, here):
                 best = int(k)
                 break
         v, w = options[best]

@@ -307,9 +307,12 @@ class MapPathFollowing(PathFollowing):
     def act(self, obs: Observation) -> Command:
         if self.sensed is None:
             command = super().act(obs)
-            if obs.movers is not None and self.safety is not None:  # no map holds a mover: the layer minds them
-                command = self.safety.filter(obs, command)
-                self._speed_m_s = command.linear_m_s
+            if self.safety is not None:
+                if obs.movers is not None:  # no map holds a mover: the layer minds them
+                    command = self.safety.filter(obs, command)
+                    self._speed_m_s = command.linear_m_s
+                else:
+                    self.safety.note_pose(obs)
             return command
         self.sensed.update(obs)
         reason = self._due(obs)

@@ -3,6 +3,8 @@ positions' finite differences, and one-line errors for every bad motion."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -163,6 +165,8 @@ BAD = [
      "obstacles[1].motion.bounce", "true or false"),
     ("repeated-waypoint", "{type: cylinder, radius: 0.3, motion: {waypoints: [[1, 1], [1, 1]], speed_m_s: 1}}",
      "obstacles[1].motion.waypoints[1]", "same point"),
+    ("waypoint-too-near", "{type: cylinder, radius: 0.3, motion: {waypoints: [[0, 0], [1, 0], [1, 1.0e-17]], "
+     "speed_m_s: 1}}", "obstacles[1].motion.waypoints[2]", "too near the one before"),
     ("motion-not-mapping", "{type: cylinder, xy: [1, 1], radius: 0.3, motion: [1, 2]}", "obstacles[1].motion",
      "must be a mapping"),
     ("too-large-to-bounce", "{type: box, xy: [0, 2], size: [11, 1], motion: {velocity: [0.1, 0]}}",
@@ -203,3 +207,15 @@ def test_motion_writes_back_as_the_same_data():
     again = load_world_text(dump_world(data))
     assert again.motions == world.motions
     assert again.obstacle_xy(1, 3.3) == pytest.approx(world.obstacle_xy(1, 3.3))
+
+
+def test_every_jump_of_a_looping_path_is_flagged_for_the_contact_checks():
+    """Brute force: over eight periods in control-step windows, any window in which the position jumps is one
+    `jumps_between` flags (it may flag a neighbour too: that only costs a check)."""
+    k = Keyframes((0.0, 1.3, 2.9), ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0)), "linear", "loop")
+    dt = 1.0 / 240.0
+    for start in range(0, int(8 * 2.9 / dt), 12):
+        times = [(start + j) * dt for j in range(13)]
+        steps = [math.dist(k.position(a), k.position(b)) for a, b in zip(times, times[1:])]
+        if max(steps) > 0.5:  # a restart from the first keyframe
+            assert k.jumps_between(times[0], times[-1]), times[0]

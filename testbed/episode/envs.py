@@ -27,7 +27,7 @@ from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap
 from testbed.sensing.quality import TrackingQuality, estimate_quality
-from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free
+from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
@@ -164,23 +164,32 @@ class PhysicsEnv(_Recording):
         points = self.map.nearest_points(pose.xy)
         surface = _within(self.map.surface_points(), pose.xy, LOCAL_RADIUS_M)
         # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
-        # each with the velocity of its track (a group not yet on one: none).
+        # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
         joined = self.tracker.joined
-        seen = [(g, joined[i].velocity if i in joined else np.zeros(2))
-                for i, (g, held) in enumerate(zip(groups, withheld)) if held]
-        seen += [(_mover_points(t, self.time_s), t.velocity) for t in movers if t.last_time_s < self.time_s]
+        seen: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []  # points, velocity, centre, radius
+        for i, (group, held) in enumerate(zip(groups, withheld)):
+            if held:
+                track = joined.get(i)
+                if track is not None:
+                    seen.append((group, track.velocity, track.position, track.radius_m))
+                else:
+                    centre, radius = cluster_centre(group, self.tracker.params.max_extent_m)
+                    seen.append((group, np.zeros(2), centre, radius))
+        for t in movers:
+            if t.last_time_s < self.time_s:
+                ahead = self.time_s - t.last_time_s
+                seen.append((_mover_points(t, self.time_s), t.velocity, t.position + t.velocity * ahead, t.radius_m))
         movers_seen = None
         if seen:
-            nearest = np.array([m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m, _ in seen])
-            local = [_within(m, pose.xy, LOCAL_RADIUS_M) for m, _ in seen]
-            velocities = np.vstack([np.tile(v, (len(m), 1)) for m, (_, v) in zip(local, seen)])
+            nearest = np.array([m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m, *_ in seen])
+            local = [_within(m, pose.xy, LOCAL_RADIUS_M) for m, *_ in seen]
+            velocities = np.vstack([np.tile(v, (len(m), 1)) for m, (_, v, *_) in zip(local, seen)])
             points = np.vstack([points, nearest])
             surface = np.vstack([surface, *local])
-            movers_seen = Movers(np.vstack(local), velocities, np.array([v for _, v in seen]),
-                                 np.array([t.position for t in movers]).reshape(-1, 2),
-                                 np.array([t.velocity for t in movers]).reshape(-1, 2),
-                                 np.array([t.radius_m for t in movers]))
-        self._mover_surface = [m for m, _ in seen]
+            movers_seen = Movers(np.vstack(local), velocities, np.array([v for _, v, *_ in seen]),
+                                 np.array([c for _, _, c, _ in seen]), np.array([v for _, v, *_ in seen]),
+                                 np.array([r for *_, r in seen]))
+        self._mover_surface = [m for m, *_ in seen]
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
@@ -421,7 +430,7 @@ class PointMassEnv(_Recording):
         index = met[0]
         motion = self.world.motions[index]
         shape = self.shapes[index]
-        normal = nearest_point(shape, self.position) - self.position
+        normal = np.asarray(shape.centre, dtype=float) - self.position  # towards the obstacle, even from inside it
         norm = float(np.linalg.norm(normal))
         contact = Contact(obstacle=index, time_s=self.time_s,
                           robot_velocity_m_s=tuple((self.position - previous) / self.dt_s),

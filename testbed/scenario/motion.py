@@ -147,7 +147,8 @@ class Keyframes:
     def jumps_between(self, t0_s: float, t1_s: float) -> bool:
         if self.repeat != "loop" or self.points[0] == self.points[-1]:
             return False
-        return math.floor(max(t1_s, 0.0) / self.period_s) != math.floor(max(t0_s, 0.0) / self.period_s)
+        # A hair wide on both sides: position() wraps with fmod, which rounds differently from a division.
+        return math.floor(max(t1_s, 0.0) / self.period_s + 1e-9) != math.floor(max(t0_s, 0.0) / self.period_s - 1e-9)
 
     def path_points(self, horizon_s: float) -> np.ndarray:
         if self.interpolation == "linear":
@@ -351,7 +352,11 @@ def _parse_waypoints(c: Checker, raw: dict, where: str) -> Waypoints:
             c.fail(f"{where}.waypoints[{j}]", "is the same point as the one before")
     speed = c.number(raw["speed_m_s"], f"{where}.speed_m_s", positive=True)
     _speed_check(c, f"{where}.speed_m_s", speed)
-    return Waypoints(points=tuple(xy), speed_m_s=speed)  # type: ignore[arg-type]
+    motion = Waypoints(points=tuple(xy), speed_m_s=speed)  # type: ignore[arg-type]
+    for j in range(1, len(xy)):
+        if not motion.distances_m[j] > motion.distances_m[j - 1]:  # so near that the path's length does not grow
+            c.fail(f"{where}.waypoints[{j}]", "is too near the one before to make a segment")
+    return motion
 
 
 def motion_forms() -> Registry[Any]:

@@ -22,10 +22,12 @@ Per scan, after `ObstacleMap.segment`:
    are not taken for movers. It stays moving until that speed has been under half the threshold for
    `forget_s`.
 4. **The static map.** A group that joined a moving track is not added to the static map (it is the
-   mover's surface now, given to planners apart). Samples a mover left in the static map (before it was
+   mover's surface now, given to planners apart), nor, once anything has been seen to move, a group
+   most of which (`fresh_share`, `fresh_points` at least) stands where the earlier scan saw free space
+   (a mover not yet classed). Samples a mover left in the static map (before it was
    classed moving, or out of the tracker's range) are cleared by free space: a static sample that a ray
    of this scan passed well beyond (the ray's hit is `clear_margin_m` farther than the sample, along the
-   ray nearest the sample's bearing, within a cell of it) is removed. The map forgets only once
+   ray nearest the sample's bearing, within RAY_LATERAL_M of it) is removed. The map forgets only once
    something has been seen to move: until then free space behind a sample is a grazing ray's artefact,
    and a static world's map is exactly what it was without tracking.
 """
@@ -40,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.sensing.estimation import CELL_M, ObstacleMap
+from testbed.sensing.estimation import ObstacleMap
 from testbed.sim.simulation import LidarScan
 
 
@@ -206,8 +208,9 @@ class MoverTracker:
         self.joined = {}  # group index -> the track it joined or started, this scan
         shares = self._free_shares([groups[i] for i, _, _ in candidates], earlier)
         r = p.measurement_std_m ** 2
+        seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         for k, (i, centre, radius) in enumerate(candidates):
-            withheld[i] = len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
+            withheld[i] = seen_motion and len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
             if k in assigned:
                 track = self.tracks[assigned[k]]
                 (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
@@ -280,10 +283,13 @@ class MoverTracker:
             track.slow_since_s = math.nan
 
 
+RAY_LATERAL_M = 0.02  # a ray passing farther from a sample than this tells nothing of it (a thin pole between rays)
+
+
 def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndarray:
-    """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within a cell of
-    it, and that ray and its two neighbours all went on at least margin_m beyond it (one ray is not enough:
-    in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
+    """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within
+    RAY_LATERAL_M of it, and that ray and its two neighbours all went on at least margin_m beyond it
+    (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
     origin = np.array([scan.origin.x, scan.origin.y])
     angles = scan.angles_rad
     count = len(angles)
@@ -297,7 +303,7 @@ def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndar
     reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
     least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
     lateral = distance * np.abs(np.sin(bearing - angles[ray]))
-    return inside & (lateral <= CELL_M) & (least >= distance + margin_m)
+    return inside & (lateral <= RAY_LATERAL_M) & (least >= distance + margin_m)
 
 
 def free_share(points: np.ndarray, earlier: LidarScan, margin_m: float) -> float:

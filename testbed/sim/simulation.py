@@ -253,18 +253,20 @@ class Simulation:
             self._physics_steps += 1
             if self._movers:
                 self._place_movers(self.time_s)
+            # Among movers, the robot's velocity before the solver's contact impulse: who moved into whom.
+            before = c.getBaseVelocity(self._robot_id)[0] if self._movers and obstacles and contact is None else None
             c.stepSimulation()
             if contact is None and obstacles:
                 # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
                 for p in c.getContactPoints(bodyA=self._robot_id):
                     if p[2] in obstacles and p[8] <= 0.0:
-                        contact = self._contact(self._obstacle_index[p[2]], p[7])
+                        contact = self._contact(self._obstacle_index[p[2]], p[7], before)
                         break
         return contact
 
-    def _contact(self, index: int, normal_on_obstacle: Any) -> Contact:
+    def _contact(self, index: int, normal_on_obstacle: Any, before: Any) -> Contact:
         motion = self.world.motions[index] if self.world.motions else None
-        linear, _ = self._client.getBaseVelocity(self._robot_id)
+        linear = before if before is not None else self._client.getBaseVelocity(self._robot_id)[0]
         nx, ny = -float(normal_on_obstacle[0]), -float(normal_on_obstacle[1])  # Bullet's normal points at the robot
         norm = math.hypot(nx, ny)
         return Contact(obstacle=index, time_s=self.time_s, robot_velocity_m_s=(float(linear[0]), float(linear[1])),
