@@ -79,13 +79,12 @@ class Tracks:
 class Movers:
     """What of the estimate moves, with velocities: the last rows of an observation's points are theirs.
 
-    `surface_m` are the last rows of `Observation.surface_points_m`, and the last `len(nearest_velocity_m_s)`
-    rows of `Observation.obstacle_points_m` are the movers' nearest points; `discs` are the moving tracks as
-    circles (centre, velocity, radius), for checks against where they will be."""
+    `surface_m` are the last rows of `Observation.surface_points_m`; each mover is also a disc (centre,
+    velocity, radius), for checks against where it will be, and the last D rows of
+    `Observation.obstacle_points_m` are the D movers' nearest points, in the discs' order."""
 
     surface_m: np.ndarray  # (M, 2)
     surface_velocity_m_s: np.ndarray  # (M, 2)
-    nearest_velocity_m_s: np.ndarray  # (K, 2)
     disc_centres_m: np.ndarray  # (D, 2)
     disc_velocities_m_s: np.ndarray  # (D, 2)
     disc_radii_m: np.ndarray  # (D,)
@@ -122,8 +121,8 @@ def predicted(obs: Observation, horizon_s: float) -> Observation:
     if len(m.surface_m):
         surface[len(surface) - len(m.surface_m):] += m.surface_velocity_m_s * horizon_s
     points = np.array(obs.obstacle_points_m, dtype=float)
-    if len(m.nearest_velocity_m_s):
-        points[len(points) - len(m.nearest_velocity_m_s):] += m.nearest_velocity_m_s * horizon_s
+    if len(m.disc_velocities_m_s):
+        points[len(points) - len(m.disc_velocities_m_s):] += m.disc_velocities_m_s * horizon_s
     moved = replace(m, surface_m=m.surface_m + m.surface_velocity_m_s * horizon_s,
                     disc_centres_m=m.disc_centres_m + m.disc_velocities_m_s * horizon_s)
     return replace(obs, obstacle_points_m=points, surface_points_m=surface, movers=moved)

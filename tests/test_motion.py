@@ -219,3 +219,17 @@ def test_every_jump_of_a_looping_path_is_flagged_for_the_contact_checks():
         steps = [math.dist(k.position(a), k.position(b)) for a, b in zip(times, times[1:])]
         if max(steps) > 0.5:  # a restart from the first keyframe
             assert k.jumps_between(times[0], times[-1]), times[0]
+
+
+def test_a_traced_path_is_cut_at_each_restart_and_nowhere_else():
+    from testbed.scenario.motion import traced
+
+    k = Keyframes((0.0, 1.0, 2.0), ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)), "linear", "loop")
+    pieces = traced(k, 0.0, 5.0, 0.05)
+    assert len(pieces) == 3  # restarts at 2 s and 4 s
+    for piece in pieces:
+        assert np.max(np.linalg.norm(np.diff(piece, axis=0), axis=1)) <= 0.05 + 1e-9  # 1 m/s at 0.05 s steps
+    # 101 samples, less the one at each restart's instant (2 s, 4 s: the windows either side of it are both cut)
+    assert sum(len(p) for p in pieces) == 99 and pieces[0][0].tolist() == [0.0, 0.0]
+    assert not k.jumps_between(0.0, 0.05)  # the first window is no restart
+    assert len(traced(Waypoints(((0.0, 0.0), (1.0, 0.0)), 1.0), 0.0, 5.0)) == 1  # back and forth: no jump

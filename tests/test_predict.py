@@ -24,8 +24,8 @@ def _obs(static: np.ndarray, mover_at, mover_velocity, time_s=1.0) -> Observatio
     surface = _circle(mover_at)
     velocity = np.tile(mover_velocity, (len(surface), 1))
     nearest = surface[np.argmin(np.linalg.norm(surface, axis=1))][None]
-    movers = Movers(surface, velocity, np.array([mover_velocity], dtype=float), np.array([mover_at], dtype=float),
-                    np.array([mover_velocity], dtype=float), np.array([0.3]))
+    movers = Movers(surface, velocity, np.array([mover_at], dtype=float), np.array([mover_velocity], dtype=float),
+                    np.array([0.3]))
     return Observation(np.zeros(2), 0.0, time_s, np.vstack([static[:1], nearest]).reshape(-1, 2),
                        np.vstack([static, surface]), movers=movers)
 
@@ -44,8 +44,8 @@ def test_prediction_moves_the_movers_points_and_nothing_else():
 
 
 def test_predicted_gaps_by_hand():
-    movers = Movers(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.array([[3.0, 0.0]]),
-                    np.array([[-1.0, 0.0]]), np.array([0.3]))
+    movers = Movers(np.zeros((0, 2)), np.zeros((0, 2)), np.array([[3.0, 0.0]]), np.array([[-1.0, 0.0]]),
+                    np.array([0.3]))
     poses = np.array([[[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]])  # the robot at 0 s and, 0.5 m on, at 1 s
     gaps = predicted_gaps(poses, np.array([0.0, 1.0]), movers, 0.34)
     assert gaps[0] == pytest.approx([3.0 - 0.64, 2.0 - 0.5 - 0.64])

@@ -186,9 +186,8 @@ class PhysicsEnv(_Recording):
             velocities = np.vstack([np.tile(v, (len(m), 1)) for m, (_, v, *_) in zip(local, seen)])
             points = np.vstack([points, nearest])
             surface = np.vstack([surface, *local])
-            movers_seen = Movers(np.vstack(local), velocities, np.array([v for _, v, *_ in seen]),
-                                 np.array([c for _, _, c, _ in seen]), np.array([v for _, v, *_ in seen]),
-                                 np.array([r for *_, r in seen]))
+            movers_seen = Movers(np.vstack(local), velocities, np.array([c for _, _, c, _ in seen]),
+                                 np.array([v for _, v, *_ in seen]), np.array([r for *_, r in seen]))
         self._mover_surface = [m for m, *_ in seen]
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3

@@ -10,12 +10,12 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: never opens a window
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle as CirclePatch  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from planners.geometry import GrownShape  # noqa: E402
+from testbed.scenario.motion import traced  # noqa: E402
 from testbed.scenario.shapes import static_shapes, world_shapes  # noqa: E402
 from testbed.scenario.world import World  # noqa: E402
 
@@ -38,8 +38,7 @@ def draw_world(ax: Any, world: World, robot_radius_m: float | None = None) -> No
     for i in sorted(moving):
         motion = world.motions[i]
         assert motion is not None
-        track = np.array([motion.position(float(t)) for t in np.arange(0.0, world.time_limit_s, 0.05)])
-        for piece in np.split(track, np.flatnonzero(np.linalg.norm(np.diff(track, axis=0), axis=1) > 0.5) + 1):
+        for piece in traced(motion, 0.0, world.time_limit_s):
             ax.plot(piece[:, 0], piece[:, 1], color="tab:purple", alpha=0.25, lw=0.8, zorder=1)
     if moving:
         starts = [Polygon(s.outline(), closed=True) for i, s in enumerate(world_shapes(world)) if i in moving]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from testbed.scenario.motion import traced
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
 
@@ -94,12 +95,8 @@ class TopDownRenderer:
         for i in sorted(self._movers):  # each mover's path over the episode, faintly
             motion = self.world.motions[i]
             assert motion is not None
-            times = np.arange(0.0, self.world.time_limit_s, 0.05)
-            track = np.array([motion.position(float(t)) for t in times])
-            jumps = np.flatnonzero(np.linalg.norm(np.diff(track, axis=0), axis=1) > 0.5) + 1  # a loop's restart
-            for piece in np.split(track, jumps):
-                if len(piece) > 1:
-                    cv2.polylines(frame, [self.pixels(piece)], False, MOVER_PATH, 1, cv2.LINE_AA)
+            for piece in traced(motion, 0.0, self.world.time_limit_s):
+                cv2.polylines(frame, [self.pixels(piece)], False, MOVER_PATH, 1, cv2.LINE_AA)
         for i, shape in enumerate(self._shapes):
             if i in self._movers:
                 continue
@@ -224,11 +221,8 @@ class TopDownRenderer:
         for i in sorted(self._movers):
             motion = self.world.motions[i]
             assert motion is not None
-            back = np.linspace(max(0.0, time_s - MOVER_TRAIL_S), time_s, 11)
-            trail = np.array([motion.position(float(t)) for t in back])
-            steps = np.linalg.norm(np.diff(trail, axis=0), axis=1)
-            if len(trail) > 1 and np.all(steps < 0.5):  # no trail across a loop's restart
-                cv2.polylines(out, [self.pixels(trail)], False, MOVER_PATH, 3, cv2.LINE_AA)
+            for piece in traced(motion, max(0.0, time_s - MOVER_TRAIL_S), time_s, MOVER_TRAIL_S / 10):
+                cv2.polylines(out, [self.pixels(piece)], False, MOVER_PATH, 3, cv2.LINE_AA)
             cv2.fillPoly(out, [self.pixels(placed[i].outline(spacing_m=max(0.01, 1.5 / self.scale)))], MOVER,
                          cv2.LINE_AA)
             here = np.asarray(motion.position(time_s))

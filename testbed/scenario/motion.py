@@ -148,7 +148,7 @@ class Keyframes:
         if self.repeat != "loop" or self.points[0] == self.points[-1]:
             return False
         # A hair wide on both sides: position() wraps with fmod, which rounds differently from a division.
-        return math.floor(max(t1_s, 0.0) / self.period_s + 1e-9) != math.floor(max(t0_s, 0.0) / self.period_s - 1e-9)
+        return math.floor(max(t1_s, 0.0) / self.period_s + 1e-9) != math.floor(max(t0_s / self.period_s - 1e-9, 0.0))
 
     def path_points(self, horizon_s: float) -> np.ndarray:
         if self.interpolation == "linear":
@@ -262,6 +262,15 @@ class Waypoints:
 
 
 AnyMotion = Union[Keyframes, ConstantVelocity, Waypoints]
+
+
+def traced(motion: AnyMotion, from_s: float, until_s: float, step_s: float = 0.05) -> list[np.ndarray]:
+    """Where the obstacle's xy goes from from_s to until_s, sampled every step_s, in the pieces between its jumps
+    (a looping path's restarts): what pictures draw of a mover's path."""
+    times = np.arange(from_s, until_s + 1e-9, step_s)
+    points = np.array([motion.position(float(t)) for t in times]).reshape(-1, 2)
+    cuts = [k + 1 for k in range(len(times) - 1) if motion.jumps_between(float(times[k]), float(times[k + 1]))]
+    return [piece for piece in np.split(points, cuts) if len(piece) > 1]
 
 
 # --- reading a world file's `motion:` -------------------------------------------------------------

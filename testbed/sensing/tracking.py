@@ -74,12 +74,10 @@ class Track:
     state: list[float]  # x, y, vx, vy
     covariance: tuple[float, float, float]  # per axis: var(position), cov(position, velocity), var(velocity)
     radius_m: float
-    first_centre: np.ndarray
     first_time_s: float
     last_time_s: float
     hits: int = 1
     moving: bool = False
-    moving_since_s: float = math.nan
     slow_since_s: float = math.nan
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # its latest group, world frame
     history: list[tuple[float, float, float]] = field(default_factory=list)  # (time, x, y) measured centres
@@ -232,7 +230,7 @@ class MoverTracker:
                 covariance = (r, 0.0, 4.0)  # velocity unknown: 2 m/s either way
                 self.tracks.append(Track(self._next_ident, [float(centre[0]), float(centre[1]), 0.0, 0.0],
                                          covariance, radius,
-                                         centre.copy(), time_s, time_s, points=groups[i],
+                                         time_s, time_s, points=groups[i],
                                          history=[(time_s, float(centre[0]), float(centre[1]))]))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
@@ -272,7 +270,7 @@ class MoverTracker:
             if (speed > p.moving_speed_m_s
                     and displaced > p.moving_displacement_m and residual < p.consistency_m
                     and time_s - track.free_seen_s <= p.window_s):
-                track.moving, track.moving_since_s, track.slow_since_s = True, time_s, math.nan
+                track.moving, track.slow_since_s = True, math.nan
                 self.confirmations.append((track.ident, track.first_time_s, time_s))
         elif float(np.linalg.norm(track.velocity)) < p.moving_speed_m_s / 2:
             if math.isnan(track.slow_since_s):
@@ -304,11 +302,6 @@ def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndar
     least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
     lateral = distance * np.abs(np.sin(bearing - angles[ray]))
     return inside & (lateral <= RAY_LATERAL_M) & (least >= distance + margin_m)
-
-
-def free_share(points: np.ndarray, earlier: LidarScan, margin_m: float) -> float:
-    """The share of `points` where the `earlier` scan saw free space."""
-    return float(np.mean(_ray_beyond(points, earlier, margin_m))) if len(points) else 0.0
 
 
 

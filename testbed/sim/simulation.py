@@ -140,16 +140,13 @@ class Simulation:
         self._movers = tuple(self.world.movers)
         self._mover_prisms = tuple(i for i in self._movers if planar[i])
         self._mover_shapes = {i: self.world.obstacles[i].shape() for i in self._mover_prisms}
-        self._mover_offsets = {i: (self._obstacle_centres[i][0] - self.world.obstacles[i].xy[0],
-                                   self._obstacle_centres[i][1] - self.world.obstacles[i].xy[1]) for i in self._movers}
-        self._mover_orientations = {i: c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw])
-                                    for i in self._movers}
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
-        self._mover_bodies = [(self._obstacle_ids[i], m, self._mover_orientations[i])
+        self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
-        self._mover_offset_rows = np.array([self._mover_offsets[i] for i in self._movers], dtype=float).reshape(-1, 2)
-        self._reset_base = c.resetBasePositionAndOrientation
+        self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
+                                   - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
+        self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
         self._physics_steps = 0  # since the episode's clock started
 
         r = self.robot
