@@ -88,9 +88,11 @@ class Costmap:
         self.changed = True
         return len(np.unique(fresh, axis=0))
 
-    def clear_rays(self, origin_m: np.ndarray, ends_m: np.ndarray, hit: np.ndarray) -> int:
+    def clear_rays(self, origin_m: np.ndarray, ends_m: np.ndarray, hit: np.ndarray,
+                   mark: np.ndarray | None = None) -> int:
         """Free space seen by a scan: empty the cells each ray crossed from `origin_m` towards its end (R, 2)
-        short of the end's own cell, then mark the hits (`hit`, (R,) bool) again; how many cells were emptied.
+        short of the end's own cell, then mark the hits (`hit`, (R,) bool) again, or only those of them that
+        `mark` (R,) names (a mover's hit is no obstacle of the map); how many cells were emptied.
 
         A ray that hit nothing (its end at the sensor's range) clears its end cell too."""
         origin = np.asarray(origin_m, dtype=float).reshape(2)
@@ -101,7 +103,7 @@ class Costmap:
         before = self.occupied.copy()
         changed = self.changed
         _kernels().clear_along_rays(self.occupied, origin, ends, hit, self.origin, self.res)
-        self.add_points(ends[hit])
+        self.add_points(ends[hit if mark is None else hit & np.asarray(mark, dtype=bool).reshape(-1)])
         emptied = int(np.count_nonzero(before & ~self.occupied))
         self.changed = changed or bool(np.any(before != self.occupied))
         return emptied

@@ -19,3 +19,13 @@ def predicted_gaps(poses: np.ndarray, times_s: np.ndarray, movers: Movers, footp
     offset = poses[..., None, :2] - centres[None]  # (K, T, D, 2)
     distance = np.sqrt(np.einsum("ktdi,ktdi->ktd", offset, offset))
     return (distance - movers.disc_radii_m - footprint_radius_m).min(axis=-1)
+
+
+def on_movers(points_m: np.ndarray, movers: Movers | None, slack_m: float) -> np.ndarray:
+    """Which of the points (N, 2) lie on a mover: within its disc's radius plus `slack_m` of its centre."""
+    points = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    if movers is None or not len(movers.disc_radii_m) or not len(points):
+        return np.zeros(len(points), dtype=bool)
+    offset = points[:, None, :] - movers.disc_centres_m[None, :, :]
+    reach = movers.disc_radii_m + slack_m
+    return np.any(np.einsum("ndi,ndi->nd", offset, offset) < reach * reach, axis=1)

@@ -25,11 +25,15 @@ import numpy as np
 from planners.base import Command, Observation, PlanningError, Task
 from planners.costmap import Costmap
 from planners.geometry import Circle, GrownSet, GrownShape, Shape
+from planners.movers import on_movers
 from planners.pursuit import PathFollower, PathFollowing, PursuitParams
 from planners.safety import SafetyLayer, SafetyParams
 
 PLANNED_MAP_MODES = ("known", "sensed")  # what a planner that uses a map can be given (planners.base.MAP_MODES)
 REPLAN_REASONS = ("blocked", "off_path", "no_progress")
+# A hit this near a mover's disc is the mover's: the disc is the estimate's of this scan, its radius a fit, and a
+# mover at 2 m/s goes 0.1 m in a control period.
+MOVER_SLACK_M = 0.15
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,18 @@ class MapParams(SafetyParams):
             raise ValueError("charge_per_plan_s and charge_per_iteration_s must be non-negative")
 
 
+def static_hits(obs: Observation) -> np.ndarray:
+    """Which rays of the scan (R,) hit something the estimate has not seen move: the hits a map marks. A mover's
+    ray still clears the space before it; the cells it left behind are cleared by the rays that cross them later."""
+    assert obs.rays is not None
+    hit = np.asarray(obs.rays.hit, dtype=bool)
+    if obs.movers is None:
+        return hit
+    mark = hit.copy()
+    mark[hit] = ~on_movers(obs.rays.ends_m[hit], obs.movers, MOVER_SLACK_M)
+    return mark
+
+
 class SensedMap:
     """The costmap of what the lidar has shown, and the free space a disc has in it.
 
@@ -77,20 +93,23 @@ class SensedMap:
         self._watched, self._watched_arc_m, self._watched_radius_m = np.zeros((0, 2)), np.zeros(0), radius
 
     def update(self, obs: Observation) -> None:
-        """Mark this step's hits, clear the space its rays crossed; keep the hits in cells that were free."""
+        """Mark this step's hits, clear the space its rays crossed; keep the hits in cells that were free.
+        Hits on what the estimate has seen move are no part of the map (`static_hits`)."""
         grid = self.costmap
         if self._known is not None:  # a prior map: only the hits it does not explain
-            points = obs.rays.ends_m[obs.rays.hit] if obs.rays is not None else obs.surface_points_m
+            points = obs.rays.ends_m[obs.rays.hit] if obs.rays is not None else obs.static_surface_m()
             points = np.asarray(points, dtype=float).reshape(-1, 2)
-            points = points[self._known.point_clearance(points) > self._on_known_m]
+            points = points[(self._known.point_clearance(points) > self._on_known_m)
+                            & ~on_movers(points, obs.movers, MOVER_SLACK_M)]
             was = grid.occupied_at(points)
             grid.add_points(points)
         elif obs.rays is not None:
-            points = obs.rays.ends_m[obs.rays.hit]
+            mark = static_hits(obs)
+            points = obs.rays.ends_m[mark]
             was = grid.occupied_at(points)
-            grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
-        else:  # a model without rays (the point mass): the estimate's samples
-            points = np.asarray(obs.surface_points_m, dtype=float).reshape(-1, 2)
+            grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit, mark=mark)
+        else:  # a model without rays (the point mass): the estimate's static samples
+            points = np.asarray(obs.static_surface_m(), dtype=float).reshape(-1, 2)
             was = grid.occupied_at(points)
             grid.add_points(points)
         self.fresh_m = points[~was]

@@ -18,7 +18,8 @@ Observation (a dict, float32):
   world's bounds, (nx, ny) uint8, cell (i, j) covering x0 + i `map_cell_m` (0.1 m) ... in the world
   frame; 1 where an obstacle is. `known`: the world's map (obstacles marked `in_map: false` left
   out), the same at every step; `sensed` (`pybullet` only): the cells the lidar's hits have marked so
-  far, cleared again where later rays pass (planners.costmap.Costmap). Without it (`map="none"`, the
+  far, cleared again where later rays pass, without the hits on what the estimate has seen move
+  (planners.costmap.Costmap, planners.sensed.static_hits). Without it (`map="none"`, the
   default) the observation is as above.
 - `tracks` (with `tracks=K`; by default 8 in a world where obstacles move, else none): the K nearest
   obstacles seen moving, (K, 5), each its centre and velocity in the robot's frame (x ahead, y to the
@@ -49,6 +50,7 @@ from gymnasium import spaces
 from planners.base import Command
 from planners.costmap import Costmap
 from planners.geometry import Circle, GrownSet, GrownShape, Shape
+from planners.sensed import static_hits
 from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv
 from testbed.episode.runner import MAX_SEED, check_model
 from testbed.errors import UsageError
@@ -216,7 +218,7 @@ class NavigateEnv(gymnasium.Env):
             out["map"] = self._known_grid.copy()
         elif self._grid is not None:
             if obs.rays is not None:
-                self._grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit)
+                self._grid.clear_rays(obs.rays.origin_m, obs.rays.ends_m, obs.rays.hit, mark=static_hits(obs))
             out["map"] = self._grid.occupied.astype(np.uint8)
         return out
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planners.base import Observation, Rays, RobotLimits, Task
+from planners.base import Movers, Observation, Rays, RobotLimits, Task
 from planners.params import ParamError, parse_params
 from planners.sensed import GridFreeSpace, PlanRecord, SensedMap, grid_path
 from planners.shortest import Shortest, ShortestParams
@@ -74,6 +74,34 @@ def test_free_space_along_rays_clears_an_obstacle_that_is_no_longer_there():
     assert sensed.costmap.occupied.sum() > 0
     sensed.update(_obs((0, 0), _wall_scan((0, 0), 100.0, 0.0, rays=1801)))  # the rays pass where the wall was
     assert sensed.costmap.occupied.sum() == 0  # (rays 7 mm apart there: every 5 cm cell of the wall crossed)
+
+
+def test_hits_on_a_mover_are_no_part_of_the_map_but_its_rays_clear_the_space_before_it():
+    # A wall 2 m wide at x = 4 seen once; then a mover (a disc of 0.3 m at (3, 0), seen moving) stands in front
+    # of the wall's middle: the rays that hit it mark nothing and clear the cells before it, the wall's other
+    # rays mark the wall. A blocked check sees no news from the mover's hits.
+    sensed = SensedMap(TASK, 0.05)
+    wall = _wall_scan((0, 0), 4.0, 1.0)
+    on_mover = np.abs(wall.ends_m[:, 1]) < 0.3 * 4.0 / 3.0  # the rays that pass within the disc's shadow
+    ends = wall.ends_m.copy()
+    ends[on_mover] *= (3.0 - 0.3) / 4.0  # cut short at about the disc's near side
+    scan = Rays(wall.origin_m, ends, wall.hit)
+    movers = Movers(ends[on_mover], np.zeros((int(on_mover.sum()), 2)), np.array([[3.0, 0.0]]),
+                    np.array([[0.0, 1.0]]), np.array([0.3]))
+    straight = np.column_stack([np.linspace(0, 8, 161), np.zeros(161)])
+    sensed.watch(straight, straight[:, 0], 0.3)
+    obs = Observation(np.zeros(2), 0.0, 0.0, np.zeros((0, 2)), ends[wall.hit], scan, movers=movers)
+    sensed.update(obs)
+    marked = sensed.occupied_points()
+    assert len(marked) and np.allclose(marked[:, 0], 4.0, atol=0.05)  # the wall's ends only
+    assert np.all(np.abs(marked[:, 1]) >= 0.3)
+    # The news is the wall's, not the mover's: the straight path passes 0.4 m from the wall's seen part, and
+    # what stands on it is the mover, which the map does not hold (the safety layer minds it).
+    assert np.allclose(sensed.fresh_m[:, 0], 4.0) and not sensed.blocked(0.0)
+    grid = sensed.costmap
+    grid.add_points(np.array([[2.0, 0.0]]))  # a cell the mover left behind, on its rays' way: cleared
+    sensed.update(obs)
+    assert not grid.occupied_at(np.array([[2.0, 0.0]]))[0] and len(sensed.fresh_m) == 0
 
 
 def test_the_grids_single_segment_check_answers_as_its_batch_check():
