@@ -25,7 +25,7 @@ from planners.base import Command, Observation, PlannerEntry, Task
 from planners.field import FieldTerms, field_terms
 from planners.pursuit import PathFollower, PursuitParams, densify
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar, plan_rrtstar_sensed
-from planners.sensed import MapParams, PlanRecord, SensedMap, planning_charge_s
+from planners.sensed import MapParams, PlanRecord, SensedMap, follow_behind, planning_charge_s
 
 
 @dataclass(frozen=True)
@@ -166,7 +166,9 @@ class GuidedApf(TangentialApf):
         if ahead is not None and len(ahead) and float(ahead.min()) < p.tight_m:
             command, mode = on_path, "path"
             # A path on a map that can be wrong, or among movers no map holds: behind the safety layer.
-            if (self.sensed is not None or obs.movers is not None) and self._safety is not None:
+            if self.sensed is not None and self._safety is not None:
+                command = follow_behind(self.follower, self._safety, obs, self._speed_m_s)
+            elif obs.movers is not None and self._safety is not None:
                 command = self._safety.filter(obs, command)
             self._stats["path_following_steps"] += 1
             self._last_field = None  # no field drives this step: none is drawn

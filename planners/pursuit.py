@@ -163,7 +163,10 @@ class PathFollower:
         distance = float(np.clip(speed_m_s * p.lookahead_time_s, p.min_lookahead_m, p.max_lookahead_m))
         return self._point_ahead(min(distance, float(self.lookahead_cap_m[self.index])))
 
-    def act(self, obs: Observation, speed_m_s: float) -> Command:
+    def act(self, obs: Observation, speed_m_s: float, rotate: bool = True) -> Command:
+        """The command towards the lookahead point. With `rotate=False` the arc to it even where the path's
+        allowance would have the robot turn in place first (not where the point lies behind: beyond
+        `rotate_to_heading_rad`): what to drive where the footprint has no room to turn."""
         p = self.params
         position = obs.position_m
         point = self.lookahead_point(position, speed_m_s)
@@ -182,7 +185,8 @@ class PathFollower:
         # about half the command while it speeds up, twice that).
         bulge = norm * math.tan(min(abs(bearing), 1.5) / 2)
         self._aligned = self._aligned or abs(bearing) <= p.start_align_rad
-        if abs(bearing) > p.rotate_to_heading_rad or bulge > float(self.allowance_m[self.index]) or not self._aligned:
+        if abs(bearing) > p.rotate_to_heading_rad or (rotate and (bulge > float(self.allowance_m[self.index])
+                                                                  or not self._aligned)):
             return Command(direction, 0.0, math.copysign(w_max, bearing), {"lookahead": point})
         curvature = 2.0 * dy / max(norm * norm, 1e-9)
         v = min(self.limits.max_speed_m_s, float(self.speed_cap_m_s[self.index]))

@@ -95,18 +95,24 @@ class SafetyLayer:
         self.params = params
         self.period_s = period_s  # the control period: the reaction delay a stop must allow for (Task's)
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
+        self._speed_m_s = 0.0  # the speed measured at the last pose (a second command of the same step reuses it)
 
     def note_pose(self, obs: Observation) -> None:
         """A step not filtered (nothing to mind): its pose kept, so the next filtered step measures its speed."""
         self._last = (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
 
     def measured_speed_m_s(self, obs: Observation) -> float:
-        """Forward speed from the last pose to this one (0 on the first call)."""
+        """Forward speed from the last pose to this one (0 on the first call; a second call at the same pose
+        and time, for another command of the same step, gives the first call's)."""
         last, self._last = self._last, (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
+        if last is not None and obs.time_s == last[0] and np.array_equal(last[1], self._last[1]):
+            return self._speed_m_s
         if last is None or obs.time_s <= last[0]:
+            self._speed_m_s = 0.0
             return 0.0
         moved = (np.asarray(obs.position_m) - last[1]) / (obs.time_s - last[0])
-        return float(moved[0] * math.cos(obs.yaw_rad) + moved[1] * math.sin(obs.yaw_rad))
+        self._speed_m_s = float(moved[0] * math.cos(obs.yaw_rad) + moved[1] * math.sin(obs.yaw_rad))
+        return self._speed_m_s
 
     def filter(self, obs: Observation, command: Command) -> Command:
         movers = obs.movers if obs.movers is not None and len(obs.movers.disc_radii_m) else None

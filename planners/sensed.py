@@ -229,6 +229,26 @@ def reachable_tier(sensed: SensedMap, tiers: list[Any], start_m: np.ndarray,
     return None
 
 
+def follow_behind(follower: PathFollower, safety: SafetyLayer, obs: Observation, speed_m_s: float) -> Command:
+    """The follower's command through the safety layer. Where the layer refuses the follower's turn in place
+    (it would brake, back up or stop instead: a path on a map with a footprint tier smaller than the turning
+    disc can pass where the rectangle cannot turn), the follower's arc, if the layer lets it advance.
+
+    Backing up there only brought the robot back to the same place, where the follower turned again (measured
+    on barn-tune: 5 of its 17 stuck sensed-map episodes went back and forth so for their last 12 s)."""
+    command = follower.act(obs, speed_m_s)
+    safe = safety.filter(obs, command)
+    if command.linear_m_s > 0 or safe.info.get("safety") not in ("braking", "reversing", "stopped"):
+        return safe
+    arc = follower.act(obs, speed_m_s, rotate=False)
+    if arc.linear_m_s <= 0:
+        return safe
+    driven = safety.filter(obs, arc)
+    if driven.linear_m_s <= safety.params.safety_creep_m_s:
+        return safe
+    return replace(driven, info={**driven.info, "turn_refused": True})
+
+
 def planning_charge_s(params: MapParams, stats: dict[str, Any]) -> float:
     """The simulated time a plan is charged (MapParams.charge_per_plan_s, charge_per_iteration_s)."""
     return params.charge_per_plan_s + params.charge_per_iteration_s * float(stats.get("iterations") or 0)
@@ -338,10 +358,10 @@ class MapPathFollowing(PathFollowing):
         hold_s = self._plan_here(obs, reason) if reason is not None else 0.0
         if self.follower is None:  # no path on what has been seen yet: stand and look
             command = Command(np.zeros(2), 0.0, 0.0, {"mode": "no path", "waiting": True})
+        elif self.safety is not None:
+            command = follow_behind(self.follower, self.safety, obs, self._speed_m_s)
         else:
             command = self.follower.act(obs, self._speed_m_s)
-        if self.safety is not None:
-            command = self.safety.filter(obs, command)
         self._speed_m_s = command.linear_m_s
         if hold_s > 0:
             command = replace(command, info={**command.info, "hold_s": hold_s})

@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from planners.base import Movers, Observation, Rays, RobotLimits, Task
+from planners.geometry import footprint_clearance
 from planners.params import ParamError, parse_params
-from planners.sensed import GridFreeSpace, PlanRecord, SensedMap, grid_path
+from planners.pursuit import PathFollower
+from planners.safety import SafetyLayer, SafetyParams
+from planners.sensed import GridFreeSpace, PlanRecord, SensedMap, follow_behind, grid_path
 from planners.shortest import Shortest, ShortestParams
 from testbed.episode.runner import resolve_planner, run_episode
 from testbed.scenario.library import resolve_world
@@ -291,3 +294,35 @@ def test_a_sensed_map_planner_does_not_go_back_and_forth_between_two_dead_ends()
     assert second == -first  # its end seen: the other pocket, not the first again
     third, widest = pocket_of(plan_after_seeing(ends[second]))
     assert third == 0 and widest > 3.0 + 0.67  # both ends seen: round the outside
+
+
+def test_where_the_footprint_cannot_turn_in_place_the_follower_drives_its_arc_instead_of_standing():
+    # A corridor 0.64 m wide (walls at x = +-0.32) for the compact rectangle (0.508 x 0.43 m, its turning disc
+    # 0.334 m in radius: no room to turn), heading 0.3 rad left of the path along x = 0. The follower, its
+    # allowance small, asks to turn in place; the layer refuses and, inside its margin, stands: stuck for good.
+    # follow_behind drives the follower's arc instead, through the layer, and comes no closer to the walls.
+    limits = RobotLimits(0.34, 2.0, 3.0, half_extents_m=(0.254, 0.215), max_accel_m_s2=3.0, track_width_m=0.39)
+    y = np.arange(-2.0, 4.0, 0.01)
+    walls = np.vstack([np.column_stack([np.full(len(y), -0.32), y]), np.column_stack([np.full(len(y), 0.32), y])])
+
+    def drive(behind: bool) -> tuple[float, float]:
+        follower = PathFollower(np.array([[0.0, -1.0], [0.0, 3.0]]), limits, surface_points=walls, under_way=True)
+        layer = SafetyLayer(limits, SafetyParams(), 0.05)
+        x, yy, yaw, speed = 0.0, 0.0, math.pi / 2 + 0.3, 0.0
+        least = float(footprint_clearance(np.array([x, yy, yaw]), walls, limits))
+        for k in range(60):  # 3 s, the unicycle integrated by hand
+            o = Observation(np.array([x, yy]), yaw, 0.05 * k, np.zeros((0, 2)), walls)
+            command = follow_behind(follower, layer, o, speed) if behind else layer.filter(o, follower.act(o, speed))
+            if k == 0:
+                assert command.info.get("turn_refused") is (True if behind else None)
+            speed = command.linear_m_s
+            x, yy = x + 0.05 * speed * math.cos(yaw), yy + 0.05 * speed * math.sin(yaw)
+            yaw += 0.05 * command.angular_rad_s
+            least = min(least, float(footprint_clearance(np.array([x, yy, yaw]), walls, limits)))
+        return yy, least
+
+    start = float(footprint_clearance(np.array([0.0, 0.0, math.pi / 2 + 0.3]), walls, limits))
+    assert start < SafetyParams().safety_margin_m  # inside the margin already: the layer's strictest case
+    assert drive(False) == (0.0, start)
+    along, least = drive(True)
+    assert along > 0.4 and least >= start - 0.002  # (the arc's first step may lose a millimetre, within the floor)
