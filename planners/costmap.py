@@ -1,12 +1,12 @@
 """The costmap: what the robot's sensor has shown of the world, as a grid a planner can plan on.
 
 Points go in (`add_points`: the cells holding estimated surface samples become occupied), free space
-seen along the lidar's rays comes out (`clear_rays`: the cells a ray crossed before its hit are
-emptied, then the scan's own hits marked again, as move_base's obstacle layer clears, then marks), the
-occupied cells are inflated for the footprint (`cell_costs`: lethal within the inscribed radius plus a
-margin, a cost rising towards obstacles within `inflation_m`), and a Dijkstra cost-to-go to the goal
-(`compute`, read with `value`, followed with `path_from`) is the navigation function. Plain numpy and
-scipy: any planner can keep one.
+seen along the lidar's rays comes out (`clear_rays`: the cells a ray crossed near their middle
+before its hit are emptied, then the scan's own hits marked again, as move_base's obstacle layer
+clears, then marks), the occupied cells are inflated for the footprint (`cell_costs`: lethal within
+the inscribed radius plus a margin, a cost rising towards obstacles within `inflation_m`), and a
+Dijkstra cost-to-go to the goal (`compute`, read with `value`, followed with `path_from`) is the
+navigation function. Plain numpy and scipy: any planner can keep one.
 """
 
 from __future__ import annotations
@@ -209,11 +209,20 @@ class Costmap:
         return self.centre_of(cells)
 
 
+# A ray empties only the cells it passes within this fraction of a cell of their centre. A ray that grazes a
+# cell holding an obstacle's edge (BARN's worlds are built of small blocks: every gap is edged so) would
+# otherwise empty it, the gap would open, and close again when seen from the front: the robot went back and
+# forth between two gaps (measured on barn-tune; a ray through the middle of a cell without a hit shows
+# the cell mostly free).
+RAY_CLEAR_CORE = 0.35
+
+
 def _clear_along_rays(occupied: np.ndarray, origin: np.ndarray, ends: np.ndarray, hit: np.ndarray,
                       grid_origin: np.ndarray, res: float) -> None:
     """Empty the cells of samples half a cell apart along each ray from `origin`, up to its end (a hit ray:
-    up to half a cell short of it)."""
+    up to half a cell short of it), of those the ray passes within RAY_CLEAR_CORE cells of their centre."""
     step = 0.5 * res
+    core = RAY_CLEAR_CORE * res
     nx, ny = occupied.shape
     for r in range(len(ends)):
         dx, dy = ends[r, 0] - origin[0], ends[r, 1] - origin[1]
@@ -226,8 +235,11 @@ def _clear_along_rays(occupied: np.ndarray, origin: np.ndarray, ends: np.ndarray
             along = k * step
             i = math.floor((origin[0] + along * ux - grid_origin[0]) / res)
             j = math.floor((origin[1] + along * uy - grid_origin[1]) / res)
-            if 0 <= i < nx and 0 <= j < ny:
-                occupied[i, j] = False
+            if 0 <= i < nx and 0 <= j < ny and occupied[i, j]:
+                cx = grid_origin[0] + (i + 0.5) * res - origin[0]
+                cy = grid_origin[1] + (j + 0.5) * res - origin[1]
+                if abs(ux * cy - uy * cx) <= core:
+                    occupied[i, j] = False
             k += 1
 
 

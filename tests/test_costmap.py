@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planners.costmap import Costmap
+from planners.costmap import RAY_CLEAR_CORE, Costmap
 
 
 def _strip(**kw) -> Costmap:
@@ -88,3 +88,16 @@ def test_inflation_makes_cells_within_the_inscribed_radius_lethal_and_raises_the
     assert lethal[10, 10] and lethal[12, 10] and not lethal[13, 10]  # 0.2 m away: lethal; 0.3 m: not
     assert cost[13, 10] == pytest.approx(1.0 + 3.0 * ((0.6 - 0.3) / 0.3) ** 2)
     assert cost[16, 10] == pytest.approx(1.0) and cost[10, 17] == pytest.approx(1.0)
+
+
+def test_a_ray_that_grazes_a_cells_corner_leaves_it_marked_and_one_through_its_middle_empties_it():
+    # Cell (3, 0) covers [3, 4) x [0, 1). A ray along y = 0.9 passes 0.4 cells from its centre (3.5, 0.5):
+    # beyond RAY_CLEAR_CORE (0.35), so the cell, an obstacle's edge the ray slipped past, stays. Along y = 0.8
+    # (0.3 cells from the centre) it is emptied.
+    assert RAY_CLEAR_CORE == 0.35
+    grid = _strip()
+    grid.add_points(np.array([[3.5, 0.5]]))
+    assert grid.clear_rays(np.array([0.5, 0.9]), np.array([[9.5, 0.9]]), np.array([False])) == 0
+    assert occupied_x(grid) == [3]
+    assert grid.clear_rays(np.array([0.5, 0.8]), np.array([[9.5, 0.8]]), np.array([False])) == 1
+    assert occupied_x(grid) == []
