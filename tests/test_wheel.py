@@ -42,7 +42,8 @@ def test_the_wheel_holds_the_worlds_and_urdfs(installed):
     assert "testbed/worlds/fig5a.yaml" in names and "testbed/worlds/trap.yaml" in names
     assert "testbed/urdf/compact.urdf" in names
     assert {"testbed/worlds/barn/obstacles.csv.gz", "testbed/worlds/barn/reference.csv",
-            "testbed/worlds/barn/LICENSE"} <= set(names)
+            "testbed/worlds/barn/LICENSE", "testbed/worlds/dynabarn/trajectories.csv.gz",
+            "testbed/worlds/dynabarn/worlds.csv", "testbed/worlds/dynabarn/LICENSE"} <= set(names)
     assert not any(n.startswith("tests/") for n in names)
 
 
@@ -59,3 +60,5 @@ def test_the_installed_copy_lists_and_runs_worlds_outside_the_checkout(installed
     assert '"outcome": "goal"' in run.stdout
     barn = _outside(installed, "-m", "testbed", "worlds", "--suite", "barn-test")
     assert barn.returncode == 0 and len(barn.stdout.splitlines()) == 50, barn.stderr
+    moving = _outside(installed, "-m", "testbed", "worlds", "--suite", "dynabarn")
+    assert moving.returncode == 0 and len(moving.stdout.splitlines()) == 60, moving.stderr

@@ -1,4 +1,4 @@
-"""The bundled worlds (package data, read through importlib.resources), BARN's, and named suites."""
+"""The bundled worlds (package data, read through importlib.resources), BARN's and DynaBARN's, and named suites."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 from planners.registry import Registry
 from testbed.errors import UsageError, WorldError
-from testbed.scenario import barn
+from testbed.scenario import barn, dynabarn
 
 PAPER_SCENES = ("fig1a", "fig1b", "fig1c", "fig2", "fig5a", "fig5b", "fig5c", "fig67")  # in the paper's order
 
@@ -25,9 +25,12 @@ def bundled_worlds() -> dict[str, Path]:
 
 
 def resolve_world(name_or_path: str) -> Path:
-    """A bundled world's name, `barn:N` (BARN world N), or a path to any world file."""
+    """A bundled world's name, `barn:N` (BARN world N), `dynabarn:N` (DynaBARN world N), or a path to any world
+    file."""
     if name_or_path.startswith("barn:"):
         return barn.world_file(barn.parse_index(name_or_path))
+    if name_or_path.startswith("dynabarn:"):
+        return dynabarn.world_file(dynabarn.parse_index(name_or_path))
     bundled = bundled_worlds()
     if name_or_path in bundled:
         return bundled[name_or_path]
@@ -59,7 +62,17 @@ def suite_registry() -> Registry[Suite]:
                                                "the only BARN worlds to tune on",
                                   lambda: [f"barn:{i}" for i in barn.TUNE_SPLIT]))
     suites.add("barn", Suite("barn", "all 300 BARN worlds", lambda: [f"barn:{i}" for i in range(barn.WORLD_COUNT)]))
+    suites.add("dynabarn", Suite("dynabarn", "DynaBARN's 60 worlds of moving cylinders (BARN's 300-359)",
+                                 lambda: [f"dynabarn:{i}" for i in range(dynabarn.WORLD_COUNT)]))
+    for level in dynabarn.CLASSES:
+        lo, hi = dynabarn.class_range(level)
+        suites.add(f"dynabarn-{level}", Suite(f"dynabarn-{level}", f"DynaBARN's {level} worlds, {lo}-{hi - 1}",
+                                              _dynabarn_worlds(lo, hi)))
     return suites
+
+
+def _dynabarn_worlds(lo: int, hi: int) -> Callable[[], list[str]]:
+    return lambda: [f"dynabarn:{i}" for i in range(lo, hi)]
 
 
 def suite_worlds(name: str) -> list[str]:

@@ -31,7 +31,10 @@ from planners.geometry import Circle, Rectangle, Shape
 from planners.registry import Registry
 from testbed.scenario.checks import Checker, kind_of
 
-MAX_MOVER_SPEED_M_S = 5.0  # a faster mover is a typo (DynaBARN's fastest: 1.95 m/s)
+# A faster mover is a slip of units. Not lower: DynaBARN's splines, played as Gazebo plays them (each segment's
+# cubic at the fraction of its time), reach 77 m/s for an instant where two keyframes 0.17 s apart lie between
+# far neighbours (their tangents are the neighbours' half difference); its straight-line speeds are 0.49-1.95 m/s.
+MAX_MOVER_SPEED_M_S = 100.0
 SPLINE_SAMPLES = 64  # per segment, for the speed and bounds checks of a spline
 
 

@@ -1,0 +1,93 @@
+"""DynaBARN inside the project: its 60 worlds of moving cylinders, the benchmark's rules, the motion as Gazebo
+plays it, and its suites."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import math
+
+import pytest
+
+from conftest import REPO
+from testbed.cli import main
+from testbed.scenario import dynabarn
+from testbed.scenario.library import resolve_world, suite_worlds
+from testbed.scenario.world import load_world
+
+
+def test_every_dynabarn_world_loads_with_the_benchmarks_rules():
+    placements = {}
+    for row in csv.DictReader((REPO / "worlds/dynabarn/worlds.csv").open()):
+        placements.setdefault(int(row["world"]), []).append(row["obstacle"])
+    for index in (0, 19, 20, 45, 59):
+        world = load_world(resolve_world(f"dynabarn:{index}"))
+        assert world.start == (11.0, 0.0) and world.goal == (-9.0, 0.0) and world.start_yaw == pytest.approx(math.pi, abs=1e-6)
+        assert world.goal_tolerance == 1.0 and world.time_limit_s == 100.0
+        assert len(world.obstacles) == 3 + len(placements[index]) and world.movers == tuple(range(3, 3 + len(
+            placements[index])))
+        assert world.benchmark is not None and world.benchmark.name == "dynabarn" and world.benchmark.index == index
+        assert world.benchmark.optimal_time_s == 10.0  # 20 m at 2 m/s, not run.py's -31 m (README)
+    counts = [len(placements[i]) for i in range(60)]  # the classes' obstacle counts: 5-14, 15-19, 20-24
+    assert (min(counts[:20]), max(counts[:20]), min(counts[20:40]), max(counts[20:40]), min(counts[40:]),
+            max(counts[40:])) == (5, 14, 15, 19, 20, 24)
+
+
+def test_the_motion_is_gazebos_spline_at_the_fraction_of_each_segments_time_and_restarts_at_its_period():
+    # easylibobs_51, world 0's first obstacle: keyframes (t, x, y) = (0, -8.67, -10), (1.59, -7.78, -9.33),
+    # (5.56, -5.56, -7.67), (9.52, -3.33, -6.00), ..., its period 33.5 s. Tangents 0.5 (P[i+1] - P[i-1]); the
+    # first 0.5 (P1 - P0). Half-way through a segment the Hermite weights are 1/2, 1/8, 1/2, -1/8.
+    world = load_world(resolve_world("dynabarn:0"))
+    motion = world.motions[3]
+    p0, p1, p2, p3 = (-8.67, -10.0), (-7.78, -9.33), (-5.56, -7.67), (-3.33, -6.0)
+    t0, t1 = (0.5 * (p1[0] - p0[0]), 0.5 * (p1[1] - p0[1])), (0.5 * (p2[0] - p0[0]), 0.5 * (p2[1] - p0[1]))
+    t2 = (0.5 * (p3[0] - p1[0]), 0.5 * (p3[1] - p1[1]))
+
+    def half(a, b, ta, tb):
+        return tuple(0.5 * a[k] + 0.125 * ta[k] + 0.5 * b[k] - 0.125 * tb[k] for k in range(2))
+
+    assert half(p1, p2, t1, t2) == pytest.approx((-6.75375, -8.5625))  # by hand
+    assert motion.position(0.0) == pytest.approx(p0)
+    assert motion.position(1.59) == pytest.approx(p1)
+    assert motion.position(0.795) == pytest.approx(half(p0, p1, t0, t1))  # (-8.36375, -9.76875)
+    assert motion.position(3.575) == pytest.approx((-6.75375, -8.5625))
+    period = 33.5
+    assert motion.position(period + 3.575) == pytest.approx((-6.75375, -8.5625))  # the animation loops ...
+    last = motion.position(period - 1e-6)
+    assert motion.position(period) == pytest.approx(p0) and math.dist(last, p0) > 1.0  # ... from its first keyframe
+    assert motion.jumps_between(period - 0.05, period + 0.05)
+
+
+def test_the_data_and_its_licence_ship_with_the_project():
+    folder = REPO / "worlds" / "dynabarn"
+    assert "MIT License" in (folder / "LICENSE").read_text() and "Zifan Xu" in (folder / "LICENSE").read_text()
+    rows = list(csv.DictReader(io.StringIO(gzip.decompress((folder / "trajectories.csv.gz").read_bytes()).decode())))
+    assert len(rows) == 4977 and len({r["obstacle"] for r in rows}) == 469
+    assert len(dynabarn.trajectories()) == 469 and sum(len(v) for v in dynabarn.placements().values()) == 963
+
+
+def test_suites_and_classes():
+    assert suite_worlds("dynabarn") == [f"dynabarn:{i}" for i in range(60)]
+    assert suite_worlds("dynabarn-easy")[-1] == "dynabarn:19" and suite_worlds("dynabarn-medium")[0] == "dynabarn:20"
+    assert suite_worlds("dynabarn-hard") == [f"dynabarn:{i}" for i in range(40, 60)]
+    assert [dynabarn.difficulty(i) for i in (0, 19, 20, 39, 40, 59)] == ["easy", "easy", "medium", "medium", "hard",
+                                                                       "hard"]
+    names = {n for i in range(40, 60) for n in dynabarn.placements()[i]}
+    assert all(n.startswith("hard") for n in names)
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["run", "dynabarn:60"], "DynaBARN has worlds 0 to 59, got 60"),
+    (["run", "dynabarn:1.5"], "must be a whole number from 0 to 59, got '1.5'"),
+])
+def test_bad_dynabarn_names_are_one_line_and_exit_2(capsys, argv, problem):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert problem in err and len(err.strip().splitlines()) == 1
+
+
+def test_worlds_lists_a_dynabarn_suite(capsys):
+    assert main(["worlds", "--suite", "dynabarn-hard"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 20 and out[0].startswith("dynabarn:40 ") and "(hard)" in out[0]
