@@ -220,7 +220,8 @@ def cmd_import_sdf(args: argparse.Namespace) -> int:
         raise UsageError("--barn sets BARN's start and goal: give either --barn or --start and --goal")
     if not args.barn and (start is None or goal is None):
         raise UsageError("give --barn (BARN's start, goal and rules) or both --start X,Y and --goal X,Y")
-    out = import_sdf(Path(args.file), Path(args.out), barn=args.barn, start=start, goal=goal)
+    trajectories = Path(args.trajectories) if args.trajectories else None
+    out = import_sdf(Path(args.file), Path(args.out), barn=args.barn, start=start, goal=goal, trajectories=trajectories)
     print(f"wrote {out}")
     return 0
 
@@ -415,9 +416,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("reports/paper"), help="output folder")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("import-sdf", help="a Gazebo SDF world file (static cylinders and boxes) into a world file")
+    p = sub.add_parser("import-sdf", help="a Gazebo SDF world file (static cylinders and boxes, and DynaBARN's "
+                                          "movers) into a world file")
     p.add_argument("file", help="the .world / .sdf file")
-    p.add_argument("--barn", action="store_true", help="BARN's start, goal and rules (world_N.world: its index)")
+    p.add_argument("--barn", action="store_true", help="BARN's start, goal and rules (world_N.world: its index); "
+                                                       "with --trajectories, DynaBARN's")
+    p.add_argument("--trajectories", metavar="FILE.csv",
+                   help="DynaBARN's trajectories.csv: a model its plugin animates becomes a mover on its keyframes")
     p.add_argument("--start", metavar="X,Y", help="the start, in metres")
     p.add_argument("--goal", metavar="X,Y", help="the goal, in metres")
     p.add_argument("--out", required=True, metavar="FILE.yaml", help="the world file to write")

@@ -91,3 +91,61 @@ def test_worlds_lists_a_dynabarn_suite(capsys):
     assert main(["worlds", "--suite", "dynabarn-hard"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 20 and out[0].startswith("dynabarn:40 ") and "(hard)" in out[0]
+
+
+# --- importing DynaBARN's own world files ------------------------------------------------------
+
+DATA = REPO / "tests" / "data" / "dynabarn"
+
+
+@pytest.fixture
+def trajectories_csv(tmp_path):
+    path = tmp_path / "trajectories.csv"
+    path.write_bytes(gzip.decompress((REPO / "worlds/dynabarn/trajectories.csv.gz").read_bytes()))
+    return path
+
+
+def _obstacles(world) -> list[str]:
+    """Each obstacle, its shape and its motion, as text, in order of the text (the file's order is not the data's)."""
+    return sorted(f"{shape!r} {motion.to_data() if motion is not None else None}"
+                  for shape, motion in zip(world.obstacles, world.motions or [None] * len(world.obstacles)))
+
+
+@pytest.mark.parametrize("index", [0, 45])
+def test_an_imported_dynabarn_file_is_the_world_built_from_the_csv(index, trajectories_csv, tmp_path):
+    out = tmp_path / f"world_{index}.yaml"
+    assert main(["import-sdf", str(DATA / f"world_{index}.world"), "--barn", "--trajectories", str(trajectories_csv),
+                 "--out", str(out)]) == 0
+    imported, built = load_world(out), load_world(resolve_world(f"dynabarn:{index}"))
+    assert _obstacles(imported) == _obstacles(built)
+    assert len(imported.movers) == len(dynabarn.placements()[index]) and len(imported.obstacles) == len(
+        imported.movers) + 3
+    for key in ("start", "goal", "start_yaw", "bounds", "goal_tolerance", "time_limit_s", "benchmark"):
+        assert getattr(imported, key) == getattr(built, key), key
+
+
+def test_a_moving_model_without_its_trajectory_is_refused_naming_it(trajectories_csv, tmp_path, capsys):
+    out = tmp_path / "w.yaml"
+    assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "model 'easylibobs_51': holds a <plugin> ('easylibobs_51'), which may move it" in err
+    assert "--trajectories" in err and len(err.splitlines()) == 1 and not out.exists()
+    short = tmp_path / "short.csv"
+    short.write_text("".join(line for line in trajectories_csv.read_text().splitlines(keepends=True)
+                             if not line.startswith("easylibobs_110,")))
+    assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(short),
+                 "--out", str(out)]) == 2
+    assert "model 'easylibobs_110': holds a <plugin> ('easylibobs_110') whose trajectory is not in" in \
+        capsys.readouterr().err
+
+
+def test_a_bad_trajectories_file_names_the_line_and_column(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("obstacle,period_s,keyframe,time_s,x_m,y_m\nobs,2,0,0,1,1\nobs,2,1,2,x,1\n")
+    assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
+                 "--out", str(tmp_path / "w.yaml")]) == 2
+    assert f"{bad}: line 3, x_m: must be a number, got 'x'" in capsys.readouterr().err
+    bad.write_text("name,t,x,y\n")
+    assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
+                 "--out", str(tmp_path / "w.yaml")]) == 2
+    assert "header: lacks the column(s) obstacle, keyframe, time_s, x_m, y_m" in capsys.readouterr().err

@@ -5,12 +5,22 @@ vertical cylinder or a box turned about the vertical axis. Anything else (a mesh
 tilted pose, a model that moves) is refused with a WorldError naming the model rather than
 dropped, so an imported world never silently differs from the one Gazebo simulates. Heights
 above the ground (pose z) are not kept: every world-file obstacle stands on the ground.
+
+A model with a `<plugin>` may be moved by it (DynaBARN's obstacles are, each by an animation
+plugin compiled from its keyframes), so it is refused, unless the trajectories are given
+(`trajectories`: DynaBARN's `trajectories.csv`, `obstacle,period_s,keyframe,time_s,x_m,y_m`): a
+model whose plugin's name is a trajectory's becomes a mover on those keyframes, played as Gazebo's
+PoseAnimation plays them (a looping spline, testbed.scenario.motion); its own <pose> is not used
+(the animation sets the world pose). DynaBARN's files write `<pose frame=>`, which is not XML (an
+attribute without a value): that one pattern is read as `frame=''`, as Gazebo's own parser takes it.
 Standard library only (xml.etree); the file is read once, nothing is cached.
 """
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import math
 import os
 import re
@@ -21,6 +31,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from testbed.errors import WorldError
+from testbed.scenario import dynabarn
 from testbed.scenario.barn import rules as barn_rules
 from testbed.scenario.checks import MAX_MAGNITUDE, read_source, short
 from testbed.scenario.world import NAME_PATTERN, load_world
@@ -31,6 +42,9 @@ STATE_TOLERANCE = 1e-6  # metres and radians: how far a <state> link pose may di
 BOUNDS_MARGIN_M = 2.0
 BARN_FILE_NAME = re.compile(r"world_(\d+)\.world")
 SHAPES = ("cylinder", "box")
+# Gazebo's own models that hold nothing an obstacle needs: the infinite ground plane (a world file has its
+# floor) and the sun (a light). Any other <include> is refused: its model's shapes are not in the file.
+HARMLESS_INCLUDES = ("model://ground_plane", "model://sun")
 
 Pose = tuple[float, float, float]  # x, y, yaw: all that survives of an SDF pose in the ground plane
 ZERO: Pose = (0.0, 0.0, 0.0)
@@ -55,6 +69,7 @@ def _read_world(path: Path) -> ET.Element:
     data = read_source(path, "SDF file", "an SDF file")
     if b"<!DOCTYPE" in data or b"<!ENTITY" in data:  # SDF never needs them; refusing them rules out entity bombs
         raise WorldError(path, "", "holds a <!DOCTYPE> or <!ENTITY> declaration, which SDF files do not use")
+    data = data.replace(b"<pose frame=>", b"<pose frame=''>")  # DynaBARN's files (module docstring)
     try:
         root = ET.fromstring(data)
     except ET.ParseError as exc:
@@ -239,7 +254,47 @@ def _obstacle(where: _Model, shape: ET.Element, pose: Pose, prefix: str) -> dict
     where.fail(f"{prefix}a <{short(shape.tag)[1:-1]}> geometry cannot be imported (only <cylinder> and <box>)")
 
 
-def _model_obstacles(where: _Model, model: ET.Element, state: ET.Element | None) -> list[dict[str, Any]]:
+Keyframes = list[list[float]]  # [t, x, y] rows, as a world file's `motion.keyframes`
+
+
+def _mover(where: _Model, model: ET.Element, keyframes: Keyframes) -> dict[str, Any]:
+    """A model its plugin animates on `keyframes`: its one collision shape, on them (its pose is the animation's)."""
+    collisions = _collisions(model)
+    if len(collisions) != 1:
+        where.fail(f"is animated by its plugin but has {len(collisions)} collision shapes: only a model of one "
+                   "can be imported as a mover")
+    link, collision = collisions[0]
+    link_name = link.get("name", "")
+    prefix = f"link {link_name!r} collision {collision.get('name', '')!r}: "
+    if (_pose(where, link, f"link {link_name!r} ", {"", "__model__", where.name}) != ZERO
+            or _pose(where, collision, prefix, {"", link_name}) != ZERO):
+        where.fail(f"{prefix}sits off its model's origin: a mover's shape must be at the origin its animation moves")
+    obstacle = _obstacle(where, _shape(where, collision, prefix), ZERO, prefix)
+    del obstacle["xy"]  # where its motion starts
+    obstacle.pop("yaw", None)
+    obstacle["motion"] = {"keyframes": keyframes, "interpolation": "spline", "repeat": "loop"}
+    return obstacle
+
+
+def _plugin_trajectory(where: _Model, model: ET.Element, trajectories: dict[str, Keyframes] | None) -> Keyframes | None:
+    """The keyframes of the plugin that animates the model (None: it has no plugin); a plugin without a
+    trajectory is a WorldError."""
+    plugins = model.findall("plugin")
+    if not plugins:
+        return None
+    names = [(p.get("name", ""), Path(p.get("filename", "")).stem.removeprefix("lib")) for p in plugins]
+    if trajectories is None:
+        where.fail(f"holds a <plugin> ({names[0][1] or names[0][0]!r}), which may move it: give its trajectory "
+                   "(--trajectories) to import it as a mover")
+    for name, stem in names:
+        for key in (name, stem):
+            if key in trajectories:
+                return trajectories[key]
+    where.fail(f"holds a <plugin> ({names[0][1] or names[0][0]!r}) whose trajectory is not in the trajectories file")
+
+
+def _model_obstacles(where: _Model, model: ET.Element, state: ET.Element | None,
+                     trajectories: dict[str, Keyframes] | None = None) -> list[dict[str, Any]]:
     for tag in ("model", "include"):
         nested = model.find(tag)
         if nested is not None and (tag == "include" or nested.find(".//collision") is not None):
@@ -247,6 +302,9 @@ def _model_obstacles(where: _Model, model: ET.Element, state: ET.Element | None)
     collisions = _collisions(model)
     if not collisions:
         return []
+    keyframes = _plugin_trajectory(where, model, trajectories)
+    if keyframes is not None:
+        return [_mover(where, model, keyframes)]
     if not _static(where, model):
         where.fail("is not static (<static>1</static>) but has collision geometry: a moving obstacle cannot be "
                    "imported")
@@ -264,17 +322,49 @@ def _model_obstacles(where: _Model, model: ET.Element, state: ET.Element | None)
     return obstacles
 
 
-def read_sdf_obstacles(path: Path) -> list[dict[str, Any]]:
+def read_trajectories(path: Path) -> dict[str, Keyframes]:
+    """DynaBARN's trajectories file: each obstacle's keyframes [t, x, y], in keyframe order (WorldError naming the
+    row and field where it is not that)."""
+    path = Path(path)
+    text = read_source(path, "trajectories file", "a CSV file").decode("utf-8", errors="replace")
+    reader = csv.DictReader(io.StringIO(text))
+    columns = ("obstacle", "keyframe", "time_s", "x_m", "y_m")
+    missing = [c for c in columns if c not in (reader.fieldnames or [])]
+    if missing:
+        raise WorldError(path, "header", f"lacks the column(s) {', '.join(missing)} (expected "
+                                         "obstacle,period_s,keyframe,time_s,x_m,y_m)")
+    rows: dict[str, list[tuple[int, list[float]]]] = {}
+    for line, row in enumerate(reader, start=2):
+        values = []
+        for column in columns[1:]:
+            try:
+                value = float(row[column] or "")
+            except ValueError:
+                problem = f"must be a number, got {short(row[column])}"
+                raise WorldError(path, f"line {line}, {column}", problem) from None
+            if not math.isfinite(value):
+                raise WorldError(path, f"line {line}, {column}", f"must be finite, got {short(row[column])}")
+            values.append(value)
+        rows.setdefault(row["obstacle"], []).append((int(values[0]), values[1:]))
+    if not rows:
+        raise WorldError(path, "", "holds no trajectory")
+    return {name: [frame for _, frame in sorted(frames, key=lambda f: f[0])] for name, frames in rows.items()}
+
+
+def read_sdf_obstacles(path: Path, trajectories: dict[str, Keyframes] | None = None) -> list[dict[str, Any]]:
     """The obstacles of an SDF world as world-file data, in the order of the file's models.
 
-    One obstacle per <collision>; ground planes and models without collision are skipped;
-    anything a world file cannot hold is a WorldError naming the model.
+    One obstacle per <collision>; ground planes and models without collision are skipped; a model a plugin
+    animates is a mover on its trajectory (given `trajectories`); anything a world file cannot hold is a
+    WorldError naming the model.
     """
     path = Path(path)
     world = _read_world(path)
     states = _states(path, world)
     for include in world.findall("include"):
         uri = (include.findtext("uri") or "").strip()
+        if uri in HARMLESS_INCLUDES:
+            continue
         raise WorldError(path, f"include {uri!r}", "included models cannot be imported: save the world from Gazebo "
                                                   "so its models are written out in full")
     obstacles: list[dict[str, Any]] = []
@@ -282,7 +372,7 @@ def read_sdf_obstacles(path: Path) -> list[dict[str, Any]]:
         name = model.get("name", "")
         if _is_ground(model):
             continue
-        obstacles.extend(_model_obstacles(_Model(path, name), model, states.get(name)))
+        obstacles.extend(_model_obstacles(_Model(path, name), model, states.get(name), trajectories))
     return obstacles
 
 
@@ -320,7 +410,7 @@ def _bounds(obstacles: list[dict[str, Any]], points: list[list[float]]) -> list[
 
 def _counted(obstacles: list[dict[str, Any]]) -> str:
     counts = [(sum(o["type"] == kind for o in obstacles), kind) for kind in SHAPES]
-    parts = [f"{n} {kind}{'' if n == 1 else 's'}" for n, kind in counts if n]
+    parts = [f"{n} {kind}{'' if n == 1 else 'es' if kind.endswith('x') else 's'}" for n, kind in counts if n]
     return ", ".join(parts) or "no obstacles"
 
 
@@ -331,10 +421,12 @@ def barn_index(path: Path) -> int | None:
 
 
 def sdf_world_data(path: Path, *, barn: bool = False, start: tuple[float, float] | None = None,
-                   goal: tuple[float, float] | None = None, name: str | None = None) -> dict[str, Any]:
-    """World data for `dump_world`: the SDF's obstacles with BARN's rules, or with a start and goal of one's own."""
+                   goal: tuple[float, float] | None = None, name: str | None = None,
+                   trajectories: Path | None = None) -> dict[str, Any]:
+    """World data for `dump_world`: the SDF's obstacles with BARN's rules (DynaBARN's, given its `trajectories`),
+    or with a start and goal of one's own."""
     path = Path(path)
-    obstacles = read_sdf_obstacles(path)
+    obstacles = read_sdf_obstacles(path, read_trajectories(trajectories) if trajectories is not None else None)
     world_name = name if name is not None else re.sub(r"[^A-Za-z0-9_-]", "-", path.stem)
     if not NAME_PATTERN.fullmatch(world_name):
         raise WorldError(path, "name", f"{short(world_name)} may hold only ASCII letters, digits, '-' and '_'")
@@ -344,25 +436,40 @@ def sdf_world_data(path: Path, *, barn: bool = False, start: tuple[float, float]
             if value is not None:
                 raise WorldError(path, field, "is BARN's own with barn=True; give a start and goal only without it")
         index = barn_index(path)
-        which = f"BARN world {index}" if index is not None else "a BARN world"
+        benchmark = "DynaBARN" if trajectories is not None else "BARN"
+        which = f"{benchmark} world {index}" if index is not None else f"a {benchmark} world"
         description = f"{description}; {which} with the benchmark's start, goal and rules."
-        return {"name": world_name, "description": description, **barn_rules(index), "obstacles": obstacles}
+        if trajectories is not None:
+            if index is not None and not 0 <= index < dynabarn.WORLD_COUNT:
+                raise WorldError(path, "", f"DynaBARN has worlds 0 to {dynabarn.WORLD_COUNT - 1}: the file's name "
+                                           f"says {index}")
+            rules = dynabarn.rules(index)
+        else:
+            rules = barn_rules(index)
+        return {"name": world_name, "description": description, **rules, "obstacles": obstacles}
     start_xy, goal_xy = _point(path, "start", start), _point(path, "goal", goal)
     return {"name": world_name, "description": f"{description}.", "bounds": _bounds(obstacles, [start_xy, goal_xy]),
             "start": start_xy, "goal": goal_xy, "obstacles": obstacles}
 
 
-def _header(path: Path, barn: bool) -> str:
+def _header(path: Path, barn: bool, trajectories: Path | None) -> str:
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     lines = [f"Imported by testbed from the Gazebo SDF file {path.name}", f"(sha256 {digest})."]
-    if barn:
+    if trajectories is not None:
+        lines.append(f"Movers on the keyframes of {Path(trajectories).name} "
+                     f"(sha256 {hashlib.sha256(Path(trajectories).read_bytes()).hexdigest()}).")
+    if barn and trajectories is not None:
+        lines.append("DynaBARN (BARN's moving-obstacle worlds), from Daffan/the-barn-challenge, "
+                     "MIT licence, copyright 2022 Zifan Xu.")
+    elif barn:
         lines.append("BARN (Benchmark for Autonomous Robot Navigation), from Daffan/the-barn-challenge, "
                      "MIT licence, copyright 2022 Zifan Xu.")
     return "\n".join(lines)
 
 
 def import_sdf(path: Path, out: Path, *, barn: bool = False, start: tuple[float, float] | None = None,
-               goal: tuple[float, float] | None = None, name: str | None = None) -> Path:
+               goal: tuple[float, float] | None = None, name: str | None = None,
+               trajectories: Path | None = None) -> Path:
     """Write an SDF world as a world file, atomically; `out` is only replaced by a file that loads.
 
     The text goes to a temporary file beside `out`, is loaded with `load_world`, and only then
@@ -375,7 +482,8 @@ def import_sdf(path: Path, out: Path, *, barn: bool = False, start: tuple[float,
         raise WorldError(out, "--out", f"its folder {str(out.parent)!r} does not exist")
     if out.exists() and path.exists() and os.path.samefile(out, path):
         raise WorldError(out, "--out", "is the SDF file being imported")
-    text = dump_world(sdf_world_data(path, barn=barn, start=start, goal=goal, name=name), header=_header(path, barn))
+    data = sdf_world_data(path, barn=barn, start=start, goal=goal, name=name, trajectories=trajectories)
+    text = dump_world(data, header=_header(path, barn, trajectories))
     try:
         fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
     except OSError as exc:
