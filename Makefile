@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup browser test compare barn clean
+.PHONY: setup browser test compare barn dynabarn clean
 
 setup: $(STAMP)
 
@@ -38,5 +38,12 @@ barn: setup
 	$(BIN)/testbed compare --suite barn-test --planners $(BARN_PLANNERS) --robot compact --seeds 1 --video none \
 	  --out reports/barn
 
+# Every planner on DynaBARN's 60 worlds of moving cylinders, the compact robot, one seed, no video: a table per
+# difficulty class in the report.
+DYNABARN_PLANNERS := apf,apf-improved,apf-tangential,apf-guided,dwa,rrtstar,shortest,rrtstar@map=sensed,apf-guided@map=sensed
+dynabarn: setup
+	$(BIN)/testbed compare --suite dynabarn --planners $(DYNABARN_PLANNERS) --robot compact --seeds 1 --video none \
+	  --out reports/dynabarn
+
 clean:
-	rm -rf $(VENV) reports/compare reports/paper reports/barn
+	rm -rf $(VENV) reports/compare reports/paper reports/barn reports/dynabarn

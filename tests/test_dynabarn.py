@@ -149,3 +149,36 @@ def test_a_bad_trajectories_file_names_the_line_and_column(tmp_path, capsys):
     assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
                  "--out", str(tmp_path / "w.yaml")]) == 2
     assert "header: lacks the column(s) obstacle, keyframe, time_s, x_m, y_m" in capsys.readouterr().err
+
+
+# --- the report ----------------------------------------------------------------------------
+
+
+def test_the_answer_and_the_report_take_each_difficulty_class_apart():
+    from testbed.reporting.answer import answer_sentences, grouped
+    from testbed.reporting.report import _dynabarn_section
+
+    easy, hard = load_world(resolve_world("dynabarn:0")), load_world(resolve_world("dynabarn:45"))
+
+    def row(world, planner, outcome, by=None, danger=0.0, score=None):
+        return {"world": world.name, "world_sha256": world.content_sha256, "planner": planner, "seed": 0,
+                "map": "none", "outcome": outcome, "success": outcome == "goal", "collision_by": by,
+                "time_in_danger": danger, "barn_score": score, "barn_score_2022": None if score is None else score / 2,
+                "spl": 0.9 if outcome == "goal" else 0.0, "trajectory": None, "message": ""}
+
+    rows = [row(easy, "apf", "goal", score=0.4), row(easy, "dwa", "collision", by="obstacle", danger=0.2),
+            row(hard, "apf", "collision", by="robot", danger=0.1), row(hard, "dwa", "stuck", danger=0.3)]
+    groups = grouped(rows, [easy, hard])
+    assert list(groups) == ["DynaBARN easy", "DynaBARN hard"]
+    text = " ".join(answer_sentences(groups, ["apf", "dwa"]))
+    assert text.startswith("On DynaBARN's easy worlds, with only what the lidar has shown, apf reaches the goal most "
+                           "often: 1 of 1 episodes")
+    assert "On DynaBARN's hard worlds" in text and "apf 1 by the robot and 0 by a mover, 10% of its time" in text
+    html = "".join(_dynabarn_section(rows, {w.content_sha256: w.benchmark for w in (easy, hard)}, ["apf", "dwa"]))
+    assert html.index("<h3>easy</h3>") < html.index("<h3>hard</h3>") and "<h3>medium</h3>" not in html
+    easy_table = html[html.index("<h3>easy</h3>"):html.index("<h3>hard</h3>")]
+    # dwa on the easy world: 1 episode, success 0, 0 by the robot, 1 by a mover, no other failure, danger 0.200
+    assert "dwa</td><td>none</td><td>1</td><td>0.000</td><td>0–79%</td><td>0</td><td>1</td><td>0</td><td>0.200</td>" \
+        in easy_table
+    assert "apf</td><td>none</td><td>1</td><td>1.000</td>" in easy_table and "<td>0.2000</td><td>0.4000</td>" in \
+        easy_table

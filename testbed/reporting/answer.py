@@ -18,6 +18,7 @@ import numpy as np
 
 from planners.geometry import signed_distance
 from testbed.evaluation.metrics import wilson_interval
+from testbed.scenario import dynabarn
 from testbed.scenario.library import PAPER_SCENES
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
@@ -28,13 +29,18 @@ from testbed.scenario.world import World
 BARN_PUBLISHED_DWA = {"success": 0.880, "collision": 0.048, "timeout": 0.072, "time_s": 33.47,
                       "barn_score_2022": 0.1693}
 REACTIVE_METHOD = "apf-tangential"  # the paper's method: the sentence on failures is about it when it ran
-SUITE_ORDER = ("paper scenes", "BARN", "other worlds", "moving worlds")
+DYNABARN_SUITES = tuple(f"DynaBARN {level}" for level in dynabarn.CLASSES)
+SUITE_ORDER = ("paper scenes", "BARN", "other worlds", "moving worlds", *DYNABARN_SUITES)
+MOVING_SUITES = ("moving worlds", *DYNABARN_SUITES)
 
 
 def suite_of(world: World) -> str:
+    benchmark = world.benchmark.name.lower() if world.benchmark is not None else ""
+    if benchmark == "dynabarn" and world.benchmark is not None:
+        return f"DynaBARN {dynabarn.difficulty(world.benchmark.index)}"
     if world.movers:
         return "moving worlds"
-    if world.benchmark is not None and world.benchmark.name.lower() == "barn":
+    if benchmark == "barn":
         return "BARN"
     if world.name in PAPER_SCENES:
         return "paper scenes"
@@ -111,6 +117,8 @@ def answer_figure(path: Path, groups: dict[str, dict[str, list[dict]]], planners
 
 
 def _suite_phrase(suite: str) -> str:
+    if suite in DYNABARN_SUITES:
+        return f"DynaBARN's {suite.split()[-1]} worlds"
     return suite if suite == "BARN" else f"the {suite}"
 
 
@@ -162,7 +170,7 @@ def answer_sentences(groups: dict[str, dict[str, list[dict]]], planners: Sequenc
                      "the intervals overlap, so the runs do not yet tell them apart")
             text += (f". The biggest difference is {best} against {worst}: {_percent(rate - wrate)} points "
                      f"({wk} of {wn} for {worst}; {apart})")
-        if suite == "moving worlds":
+        if suite in MOVING_SUITES:
             text += ". " + _motion_clause({p: by_planner[p] for p in rates})
         sentences.append(text + ".")
     reactive = [r for by_planner in groups.values() for r in by_planner.get(REACTIVE_METHOD, [])]

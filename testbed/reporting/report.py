@@ -29,6 +29,7 @@ from testbed.reporting.answer import (
     mover_meeting,
 )
 from testbed.results.store import VERSIONED, ResultsDB
+from testbed.scenario import dynabarn
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
 
@@ -132,6 +133,51 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
                f"test split; scored under the 2022 rule)</i></td><td>sensed</td><td>–</td><td>{d['success']:.3f}</td>"
                f"<td>{d['collision']:.3f}</td><td>{d['timeout']:.3f}</td><td>–</td><td>{d['time_s']:.2f}</td>"
                f"<td>{d['barn_score_2022']:.4f}</td><td>–</td><td>–</td><td>–</td><td>–</td><td>–</td></tr></table>")
+    return out
+
+
+def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, Any],
+                      planners: Sequence[str]) -> list[str]:
+    """A table per DynaBARN difficulty class: success, collisions by who moved into whom, time in danger, scores."""
+    from testbed.reporting import plots
+
+    by_class: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        b = benchmark_of.get(r["world_sha256"])
+        if b is not None and b.name.lower() == "dynabarn":
+            by_class[dynabarn.difficulty(b.index)][r["planner"]].append(r)
+    if not by_class:
+        return []
+    out = ["<h2>DynaBARN</h2><p class='sub'>DynaBARN's rules: start (11, 0) facing -x, goal (-9, 0), 1 m "
+           "tolerance, 100 s, any collision ends the episode; cylinders of radius 0.5 m on their keyframes, played as "
+           "Gazebo plays them. Both scores with the optimal time 10 s (the 20 m straight line at 2 m/s; the "
+           "benchmark's run.py takes -31 m, a slip), the clock from when the robot has moved 0.1 m. Collisions are "
+           "split by who moved into whom (a robot standing still is never at fault); time in danger: the share of the "
+           "episode with the footprint within 0.2 m of a mover.</p>"]
+    for level in dynabarn.CLASSES:
+        if level not in by_class:
+            continue
+        out.append(f"<h3>{level}</h3><table><tr><th class='l'>planner</th><th>map</th><th>episodes</th>"
+                   "<th>success</th><th>95% interval</th><th>collision by the robot</th><th>collision by a mover</th>"
+                   "<th>other failures</th><th>time in danger</th><th>mean score, 2022 rule (4x)</th>"
+                   "<th>mean score, current rule (2x)</th><th>mean SPL</th></tr>")
+        for p in planners:
+            group = by_class[level].get(p)
+            if not group:
+                continue
+            n, k = len(group), sum(bool(r["success"]) for r in group)
+            low, high = wilson_interval(k, n)
+            by = Counter(r.get("collision_by") for r in group if r["outcome"] == "collision")
+            other = sum(r["outcome"] not in ("goal", "collision") for r in group)
+            out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
+                       f"{html.escape(p)}</td><td>{html.escape(map_of(group))}</td><td>{n}</td>"
+                       f"<td>{k / n:.3f}</td><td>{100 * low:.0f}–{100 * high:.0f}%</td><td>{by.get('robot', 0)}</td>"
+                       f"<td>{by.get('obstacle', 0)}</td><td>{other}</td>"
+                       f"<td>{_fmt(_mean([r.get('time_in_danger') for r in group]), 3)}</td>"
+                       f"<td>{_fmt(_mean([r.get('barn_score_2022') for r in group]), 4)}</td>"
+                       f"<td>{_fmt(_mean([r.get('barn_score') for r in group]), 4)}</td>"
+                       f"<td>{_fmt(_mean([r.get('spl') for r in group]), 3)}</td></tr>")
+        out.append("</table>")
     return out
 
 
@@ -377,7 +423,14 @@ def write_report(out: Path, db: ResultsDB, keys: Collection[str], worlds: Sequen
                  "for the robot's footprint radius (successful episodes). SPL: success x optimal / max(path, optimal). "
                  "Planning: time in a planner's one-off global planning (RRT*). "
                  "Step: planner compute per 20 Hz control step.</p>")
-    parts.extend(_barn_section(by_planner, planners))
+    benchmark_of = {w.content_sha256: w.benchmark for w in worlds}
+    barn_rows: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        b = benchmark_of.get(r["world_sha256"])
+        if b is None or b.name.lower() != "dynabarn":
+            barn_rows[r["planner"]].append(r)
+    parts.extend(_barn_section(barn_rows, planners))
+    parts.extend(_dynabarn_section(rows, benchmark_of, planners))
 
     parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
                  "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")
