@@ -75,8 +75,8 @@ class FieldPlanner(Planner):
         super().reset(task)
         self._sides = None
         self._previous_points = None
-        self._safety = (SafetyLayer(task.robot, self.params, task.control_period_s) if self.params.safety == "on"
-                        else None)
+        on = self.params.safety == "on"
+        self._safety = SafetyLayer(task.robot, self.params, task.control_period_s, task.bounds) if on else None
         self._last_field = None
 
     def terms(self, position: np.ndarray, points: np.ndarray) -> FieldTerms:

@@ -29,8 +29,8 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    backing straight (at `reverse_m_s` or half the top speed), turning in place either way, and the
    forward arcs at half the top speed turning left or right (at half or all of the escape turn
    rate), the one that keeps the largest predicted clearance to the movers over the horizon while
-   staying clear of the static surface (no closer than the margin, or than it already is); the
-   method's own command wherever it does as well. State "evading".
+   staying clear of the static surface (no closer than the margin, or than it already is) and inside
+   the world's bounds; the method's own command wherever it does as well. State "evading".
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -90,10 +90,12 @@ class SafetyParams:
 class SafetyLayer:
     """Filters a planner's commands; one per episode (it keeps the last pose to measure speed)."""
 
-    def __init__(self, limits: RobotLimits, params: SafetyParams = SafetyParams(), period_s: float = 0.05) -> None:
+    def __init__(self, limits: RobotLimits, params: SafetyParams = SafetyParams(), period_s: float = 0.05,
+                 bounds: tuple[float, float, float, float] | None = None) -> None:
         self.limits = limits
         self.params = params
         self.period_s = period_s  # the control period: the reaction delay a stop must allow for (Task's)
+        self.bounds = bounds  # the world's (Task's): an evasion that would take the footprint out of them is not taken
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
         self._speed_m_s = 0.0  # the speed measured at the last pose (a second command of the same step reuses it)
 
@@ -139,6 +141,12 @@ class SafetyLayer:
         gaps = predicted_gaps(poses[:, 1:], times[1:], movers, limits.footprint_radius_m).min(axis=1)
         if gaps[0] >= p.safety_margin_m:
             return safe
+        if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
+            xmin, ymin, xmax, ymax = self.bounds
+            r = limits.footprint_radius_m
+            x, y = poses[:, 1:, 0], poses[:, 1:, 1]
+            leaves = ((x < xmin + r) | (x > xmax - r) | (y < ymin + r) | (y > ymax - r)).any(axis=1)
+            gaps = np.where(leaves & (np.arange(len(gaps)) > 0), -np.inf, gaps)
         points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
                              + limits.footprint_radius_m + p.safety_slow_clearance_m)
         here = float(footprint_clearance(np.array(pose), points, limits))

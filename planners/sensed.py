@@ -331,7 +331,7 @@ class MapPathFollowing(PathFollowing):
             self.follow(path, task, self.params.lookahead_time_s)
             self.record.add("first", float(stats.get("planning_time_s", 0.0)), failed=False)
             if self.params.safety == "on":  # used where something is seen to move (never on a map's own obstacles)
-                self.safety = SafetyLayer(task.robot, self.params, task.control_period_s)
+                self.safety = SafetyLayer(task.robot, self.params, task.control_period_s, task.bounds)
             if not task.prior_map:
                 return  # a map known to be complete: plan once, follow, never look
             self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
@@ -341,7 +341,7 @@ class MapPathFollowing(PathFollowing):
         else:
             self.sensed = SensedMap(task, self.params.map_cell_m)
         if self.params.safety == "on":
-            self.safety = SafetyLayer(task.robot, self.params, task.control_period_s)
+            self.safety = SafetyLayer(task.robot, self.params, task.control_period_s, task.bounds)
 
     def act(self, obs: Observation) -> Command:
         if self.sensed is None:

@@ -71,6 +71,27 @@ def test_the_safety_layer_gets_out_of_the_way_of_a_mover_coming_at_a_standing_ro
     assert SafetyLayer(LIMITS, SafetyParams()).filter(going, stand).info["safety"] != "evading"
 
 
+def test_the_evasion_stays_inside_the_worlds_bounds():
+    # A mover coming head on at a robot standing 0.5 m inside the bounds' left edge, facing +x: without bounds
+    # the layer backs away, out of the world (x < -0.5 + 0.34 within its horizon); given them, it takes an
+    # option that keeps the footprint inside, still more clearance to the mover than standing.
+    from planners.arcs import rollout
+
+    stand = Command(np.zeros(2), 0.0, 0.0)
+    coming = _obs(np.array([[0.0, 3.0]]), (1.4, 0.0), (-1.2, 0.0))
+    free = SafetyLayer(LIMITS, SafetyParams()).filter(coming, stand)
+    assert free.info["safety"] == "evading" and free.linear_m_s < 0 and free.angular_rad_s == 0.0
+    bounds = (-0.5, -5.0, 10.0, 5.0)
+    kept = SafetyLayer(LIMITS, SafetyParams(), bounds=bounds).filter(coming, stand)
+    assert kept.info["safety"] == "evading" and (kept.linear_m_s, kept.angular_rad_s) != (free.linear_m_s, 0.0)
+    times = np.linspace(0.0, 1.0, 21)
+    path = rollout((0.0, 0.0, 0.0), np.array([kept.linear_m_s]), np.array([kept.angular_rad_s]), times)[0]
+    assert path[:, 0].min() >= bounds[0] + LIMITS.footprint_radius_m
+    standing = rollout((0.0, 0.0, 0.0), np.array([0.0]), np.array([0.0]), times)
+    assert predicted_gaps(path[None], times, coming.movers, 0.34).min() > predicted_gaps(
+        standing, times, coming.movers, 0.34).min()
+
+
 def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short():
     planner = Dwa(DwaParams())
     planner.reset(Task((0.0, 0.0), (8.0, 0.0), (-5.0, -5.0, 10.0, 5.0), 0.3, LIMITS, 0))
