@@ -91,8 +91,9 @@ class Costmap:
     def clear_rays(self, origin_m: np.ndarray, ends_m: np.ndarray, hit: np.ndarray,
                    mark: np.ndarray | None = None) -> int:
         """Free space seen by a scan: empty the cells each ray crossed from `origin_m` towards its end (R, 2)
-        short of the end's own cell, then mark the hits (`hit`, (R,) bool) again, or only those of them that
-        `mark` (R,) names (a mover's hit is no obstacle of the map); how many cells were emptied.
+        short of the end's own cell (those it passes within RAY_CLEAR_CORE cells of their centre), then mark the
+        hits (`hit`, (R,) bool) again, or only those of them that `mark` (R,) names (a mover's hit is no obstacle
+        of the map); how many cells were emptied.
 
         A ray that hit nothing (its end at the sensor's range) clears its end cell too."""
         origin = np.asarray(origin_m, dtype=float).reshape(2)

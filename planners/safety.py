@@ -144,8 +144,13 @@ class SafetyLayer:
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
             xmin, ymin, xmax, ymax = self.bounds
             r = limits.footprint_radius_m
-            x, y = poses[:, 1:, 0], poses[:, 1:, 1]
-            leaves = ((x < xmin + r) | (x > xmax - r) | (y < ymin + r) | (y > ymax - r)).any(axis=1)
+
+            def inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # the footprint's depth inside the bounds
+                return np.minimum(np.minimum(x - xmin - r, xmax - r - x), np.minimum(y - ymin - r, ymax - r - y))
+
+            now = float(inside(np.array(pose[0]), np.array(pose[1])))
+            # An option may not take the footprint out, nor, where it is out already, further out.
+            leaves = inside(poses[:, 1:, 0], poses[:, 1:, 1]).min(axis=1) < min(now, 0.0) - 1e-9
             gaps = np.where(leaves & (np.arange(len(gaps)) > 0), -np.inf, gaps)
         points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
                              + limits.footprint_radius_m + p.safety_slow_clearance_m)

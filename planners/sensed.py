@@ -230,12 +230,16 @@ def reachable_tier(sensed: SensedMap, tiers: list[Any], start_m: np.ndarray,
 
 
 def follow_behind(follower: PathFollower, safety: SafetyLayer, obs: Observation, speed_m_s: float) -> Command:
-    """The follower's command through the safety layer. Where the layer refuses the follower's turn in place
-    (it would brake, back up or stop instead: a path on a map with a footprint tier smaller than the turning
-    disc can pass where the rectangle cannot turn), the follower's arc, if the layer lets it advance.
+    """The follower's command through the safety layer. Where the layer does not let the follower turn in place
+    (it would brake first, the robot still moving faster than `safety_braking_speed_m_s`; or back up or stop,
+    the turning footprint meeting a surface: a path on a map with a footprint tier smaller than the turning disc
+    can pass where the rectangle cannot turn), the follower's arc, if the layer lets it advance. So on a sensed
+    map a moving robot does not stop to turn in place: it turns on its arc, behind the layer.
 
     Backing up there only brought the robot back to the same place, where the follower turned again (measured
-    on barn-tune: 5 of its 17 stuck sensed-map episodes went back and forth so for their last 12 s)."""
+    on barn-tune: 5 of its 17 stuck sensed-map episodes went back and forth so for their last 12 s). The follower
+    is asked twice in such a step; its progress along the path is the same both times but where the path comes
+    back within 200 points (10 m) of the robot, which the second call may take for progress."""
     command = follower.act(obs, speed_m_s)
     safe = safety.filter(obs, command)
     if command.linear_m_s > 0 or safe.info.get("safety") not in ("braking", "reversing", "stopped"):

@@ -124,6 +124,16 @@ def test_an_imported_dynabarn_file_is_the_world_built_from_the_csv(index, trajec
         assert getattr(imported, key) == getattr(built, key), key
 
 
+def test_own_start_and_goal_with_trajectories_give_bounds_round_the_keyframes(trajectories_csv, tmp_path):
+    out = tmp_path / "w.yaml"
+    assert main(["import-sdf", str(DATA / "world_0.world"), "--trajectories", str(trajectories_csv), "--start", "11,0",
+                 "--goal=-9,0", "--out", str(out)]) == 0
+    world = load_world(out)
+    assert world.benchmark is None and len(world.movers) == 11
+    # the keyframes reach +-10, the walls' faces 10.25, the discs 0.5 beyond; then the importer's 2 m margin
+    assert world.bounds == (-12.5, -12.5, 13.0, 12.5)
+
+
 def test_a_moving_model_without_its_trajectory_is_refused_naming_it(trajectories_csv, tmp_path, capsys):
     out = tmp_path / "w.yaml"
     assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--out", str(out)]) == 2
@@ -145,6 +155,14 @@ def test_a_bad_trajectories_file_names_the_line_and_column(tmp_path, capsys):
     assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
                  "--out", str(tmp_path / "w.yaml")]) == 2
     assert f"{bad}: line 3, x_m: must be a number, got 'x'" in capsys.readouterr().err
+    for text, problem in (("obs,2,0,0,1,1\nobs,2,1.5,2,1,1\n", "line 3, keyframe: must be a whole number from 0, got '1.5'"),
+                          ("obs,2,0,0,1,1\nobs,2,1,0,1,1\n", "line 3, time_s: 'obs''s keyframe 1 is at 0 s, not after"),
+                          ("obs,2,0,1,1,1\nobs,2,1,2,1,1\n", "line 2, time_s: 'obs''s first keyframe must be at 0 s"),
+                          (",2,0,0,1,1\n", "line 2, obstacle: is empty")):
+        bad.write_text("obstacle,period_s,keyframe,time_s,x_m,y_m\n" + text)
+        assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
+                     "--out", str(tmp_path / "w.yaml")]) == 2
+        assert problem in capsys.readouterr().err, problem
     bad.write_text("name,t,x,y\n")
     assert main(["import-sdf", str(DATA / "world_0.world"), "--barn", "--trajectories", str(bad),
                  "--out", str(tmp_path / "w.yaml")]) == 2

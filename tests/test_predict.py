@@ -90,6 +90,12 @@ def test_the_evasion_stays_inside_the_worlds_bounds():
     standing = rollout((0.0, 0.0, 0.0), np.array([0.0]), np.array([0.0]), times)
     assert predicted_gaps(path[None], times, coming.movers, 0.34).min() > predicted_gaps(
         standing, times, coming.movers, 0.34).min()
+    # A footprint already over the edge (bound at -0.2: 0.14 m out) may still evade, but not further out.
+    over = (-0.2, -5.0, 10.0, 5.0)
+    moved = SafetyLayer(LIMITS, SafetyParams(), bounds=over).filter(coming, stand)
+    assert moved.info["safety"] == "evading" and (moved.linear_m_s, moved.angular_rad_s) != (0.0, 0.0)
+    path = rollout((0.0, 0.0, 0.0), np.array([moved.linear_m_s]), np.array([moved.angular_rad_s]), times)[0]
+    assert path[:, 0].min() >= -0.2 + LIMITS.footprint_radius_m - 0.14 - 1e-9
 
 
 def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short():

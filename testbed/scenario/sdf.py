@@ -333,8 +333,11 @@ def read_trajectories(path: Path) -> dict[str, Keyframes]:
     if missing:
         raise WorldError(path, "header", f"lacks the column(s) {', '.join(missing)} (expected "
                                          "obstacle,period_s,keyframe,time_s,x_m,y_m)")
-    rows: dict[str, list[tuple[int, list[float]]]] = {}
+    rows: dict[str, list[tuple[int, int, list[float]]]] = {}
     for line, row in enumerate(reader, start=2):
+        name = (row["obstacle"] or "").strip()
+        if not name:
+            raise WorldError(path, f"line {line}, obstacle", "is empty")
         values = []
         for column in columns[1:]:
             try:
@@ -345,10 +348,26 @@ def read_trajectories(path: Path) -> dict[str, Keyframes]:
             if not math.isfinite(value):
                 raise WorldError(path, f"line {line}, {column}", f"must be finite, got {short(row[column])}")
             values.append(value)
-        rows.setdefault(row["obstacle"], []).append((int(values[0]), values[1:]))
+        if values[0] != int(values[0]) or values[0] < 0:
+            problem = f"must be a whole number from 0, got {short(row['keyframe'])}"
+            raise WorldError(path, f"line {line}, keyframe", problem)
+        rows.setdefault(name, []).append((int(values[0]), line, values[1:]))
     if not rows:
         raise WorldError(path, "", "holds no trajectory")
-    return {name: [frame for _, frame in sorted(frames, key=lambda f: f[0])] for name, frames in rows.items()}
+    out: dict[str, Keyframes] = {}
+    for name, frames in rows.items():
+        frames.sort(key=lambda f: f[0])
+        for (k0, _, (t0, *_)), (k1, line, (t1, *_)) in zip(frames, frames[1:]):
+            if k1 == k0:
+                raise WorldError(path, f"line {line}, keyframe", f"{name!r} has keyframe {k1} twice")
+            if t1 <= t0:
+                raise WorldError(path, f"line {line}, time_s", f"{name!r}'s keyframe {k1} is at {t1:g} s, not after "
+                                                               f"its keyframe {k0} ({t0:g} s)")
+        if frames[0][2][0] != 0:
+            raise WorldError(path, f"line {frames[0][1]}, time_s", f"{name!r}'s first keyframe must be at 0 s, got "
+                                                                   f"{frames[0][2][0]:g}")
+        out[name] = [frame for *_, frame in frames]
+    return out
 
 
 def read_sdf_obstacles(path: Path, trajectories: dict[str, Keyframes] | None = None) -> list[dict[str, Any]]:
@@ -392,6 +411,11 @@ def _point(path: Path, field: str, value: Any) -> list[float]:
 
 
 def _extent(obstacle: dict[str, Any]) -> tuple[float, float, float, float]:
+    if "motion" in obstacle:  # a mover: its keyframes, grown by its footprint (a spline's swing is in the margin)
+        frames = obstacle["motion"]["keyframes"]
+        reach = obstacle["radius"] if obstacle["type"] == "cylinder" else math.hypot(*obstacle["size"]) / 2
+        xs, ys = [f[1] for f in frames], [f[2] for f in frames]
+        return min(xs) - reach, min(ys) - reach, max(xs) + reach, max(ys) + reach
     (x, y), yaw = obstacle["xy"], obstacle.get("yaw", 0.0)
     if obstacle["type"] == "cylinder":
         hx = hy = obstacle["radius"]
