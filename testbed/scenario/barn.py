@@ -72,16 +72,21 @@ def world_data(index: int) -> dict[str, Any]:
 
 def parse_index(reference: str) -> int:
     """`barn:N` to N, or a WorldError naming what is wrong."""
-    match = REFERENCE_NAME.fullmatch(reference)
+    return indexed_name(reference, REFERENCE_NAME, "BARN", "barn", WORLD_COUNT)
+
+
+def indexed_name(reference: str, pattern: re.Pattern[str], label: str, prefix: str, count: int) -> int:
+    """A benchmark's `prefix:N` world name to N (0 <= N < count), or a WorldError naming what is wrong."""
+    match = pattern.fullmatch(reference)
     if not match:
-        raise WorldError(reference, "", "not a BARN world name (expected barn:N)")
+        raise WorldError(reference, "", f"not a {label} world name (expected {prefix}:N)")
     text = match.group(1).strip()
     if not (text.isascii() and text.isdigit()):
-        raise WorldError(reference, "", f"the BARN world index must be a whole number from 0 to {WORLD_COUNT - 1}, "
+        raise WorldError(reference, "", f"the {label} world index must be a whole number from 0 to {count - 1}, "
                                         f"got {text!r}")
     index = int(text)
-    if not 0 <= index < WORLD_COUNT:
-        raise WorldError(reference, "", f"BARN has worlds 0 to {WORLD_COUNT - 1}, got {index}")
+    if not 0 <= index < count:
+        raise WorldError(reference, "", f"{label} has worlds 0 to {count - 1}, got {index}")
     return index
 
 

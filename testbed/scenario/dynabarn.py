@@ -19,7 +19,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-from testbed.errors import WorldError
+from testbed.scenario.barn import indexed_name
 from testbed.scenario.writer import cached_file, dump_world
 
 WORLD_COUNT = 60
@@ -113,17 +113,7 @@ def world_data(index: int) -> dict[str, Any]:
 
 def parse_index(reference: str) -> int:
     """`dynabarn:N` to N, or a WorldError naming what is wrong."""
-    match = REFERENCE_NAME.fullmatch(reference)
-    if not match:
-        raise WorldError(reference, "", "not a DynaBARN world name (expected dynabarn:N)")
-    text = match.group(1).strip()
-    if not (text.isascii() and text.isdigit()):
-        raise WorldError(reference, "", f"the DynaBARN world index must be a whole number from 0 to "
-                                        f"{WORLD_COUNT - 1}, got {text!r}")
-    index = int(text)
-    if not 0 <= index < WORLD_COUNT:
-        raise WorldError(reference, "", f"DynaBARN has worlds 0 to {WORLD_COUNT - 1}, got {index}")
-    return index
+    return indexed_name(reference, REFERENCE_NAME, "DynaBARN", "dynabarn", WORLD_COUNT)
 
 
 def world_file(index: int) -> Path:
