@@ -448,3 +448,16 @@ def test_loading_the_estimators_kernels_leaves_nothing_to_compile_at_the_first_s
         estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5)], 360, 2 * math.pi, 0.0))
     assert len(estimate.tracks) == 2
     assert {name: len(getattr(_kernels(), name).signatures) for name in names} == before == dict.fromkeys(names, 1)
+
+
+def test_nearest_in_runs_is_each_runs_first_nearest_row():
+    """Against np.argmin per run: the first of equally near rows wins, as argmin's."""
+    from testbed.sensing.estimation import nearest_in_runs
+
+    rng = np.random.default_rng(3)
+    points = np.round(rng.uniform(-2, 2, (60, 2)), 1)  # coarse: ties happen
+    starts = np.array([0, 7, 8, 30, 59])
+    here = np.array([0.3, -0.2])
+    runs = np.split(points, starts[1:])
+    expected = [start + int(np.argmin(np.sum((run - here) ** 2, axis=1))) for start, run in zip(starts, runs)]
+    assert nearest_in_runs(points, starts, here).tolist() == expected

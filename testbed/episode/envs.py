@@ -25,7 +25,7 @@ from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
-from testbed.sensing.estimation import ObstacleMap
+from testbed.sensing.estimation import ObstacleMap, nearest_in_runs
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
@@ -154,41 +154,7 @@ class PhysicsEnv(_Recording):
         pose = self.sim.pose()
         scan = self.sim.scan(self.rng)
         t1 = time.perf_counter()
-        groups = self.map.segment(scan)
-        withheld = self.tracker.update(groups, scan, self.time_s)
-        for group, held in zip(groups, withheld):
-            if not held:  # a mover's points are its own, not the static map's
-                self.map.add_group(group)
-        movers = self.tracker.movers
-        clear_seen_free(self.map, self.tracker, scan)
-        points = self.map.nearest_points(pose.xy)
-        surface = _within(self.map.surface_points(), pose.xy, LOCAL_RADIUS_M)
-        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
-        # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
-        joined = self.tracker.joined
-        seen: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []  # points, velocity, centre, radius
-        for i, (group, held) in enumerate(zip(groups, withheld)):
-            if held:
-                track = joined.get(i)
-                if track is not None:
-                    seen.append((group, track.velocity, track.position, track.radius_m))
-                else:
-                    centre, radius = cluster_centre(group, self.tracker.params.max_extent_m)
-                    seen.append((group, np.zeros(2), centre, radius))
-        for t in movers:
-            if t.last_time_s < self.time_s:
-                ahead = self.time_s - t.last_time_s
-                seen.append((_mover_points(t, self.time_s), t.velocity, t.position + t.velocity * ahead, t.radius_m))
-        movers_seen = None
-        if seen:
-            nearest = np.array([m[np.argmin(np.sum((m - pose.xy) ** 2, axis=1))] for m, *_ in seen])
-            local = [_within(m, pose.xy, LOCAL_RADIUS_M) for m, *_ in seen]
-            velocities = np.vstack([np.tile(v, (len(m), 1)) for m, (_, v, *_) in zip(local, seen)])
-            points = np.vstack([points, nearest])
-            surface = np.vstack([surface, *local])
-            movers_seen = Movers(np.vstack(local), velocities, np.array([c for _, _, c, _ in seen]),
-                                 np.array([v for _, v, *_ in seen]), np.array([r for *_, r in seen]))
-        self._mover_surface = [m for m, *_ in seen]
+        points, surface, movers_seen, movers = self._estimate(scan, pose.xy)
         t2 = time.perf_counter()
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
@@ -211,6 +177,50 @@ class PhysicsEnv(_Recording):
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
         return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan),
                            _tracks(self.tracker.tracks), movers_seen), info
+
+    def _estimate(self, scan: LidarScan, position: np.ndarray) -> tuple[np.ndarray, np.ndarray, Movers | None,
+                                                                        list[Track]]:
+        """The scan into the estimate: the static map, the tracks, and what the planner is given of both."""
+        groups = self.map.segment(scan)
+        withheld = self.tracker.update(groups, scan, self.time_s)
+        for group, held in zip(groups, withheld):
+            if not held:  # a mover's points are its own, not the static map's
+                self.map.add_group(group)
+        movers = self.tracker.movers
+        clear_seen_free(self.map, self.tracker, scan)
+        points = self.map.nearest_points(position)
+        surface = _within(self.map.surface_points(), position, LOCAL_RADIUS_M)
+        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
+        # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
+        joined = self.tracker.joined
+        seen: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []  # points, velocity, centre, radius
+        for i, (group, held) in enumerate(zip(groups, withheld)):
+            if held:
+                track = joined.get(i)
+                if track is not None:
+                    seen.append((group, track.velocity, track.position, track.radius_m))
+                else:
+                    centre, radius = cluster_centre(group, self.tracker.params.max_extent_m)
+                    seen.append((group, np.zeros(2), centre, radius))
+        for t in movers:
+            if t.last_time_s < self.time_s:
+                ahead = self.time_s - t.last_time_s
+                seen.append((_mover_points(t, self.time_s), t.velocity, t.position + t.velocity * ahead, t.radius_m))
+        movers_seen = None
+        if seen:
+            stacked = np.vstack([m for m, *_ in seen])
+            sizes = np.array([len(m) for m, *_ in seen])
+            nearest = stacked[nearest_in_runs(stacked, np.concatenate([[0], np.cumsum(sizes)[:-1]]), position)]
+            offset = stacked - position
+            local = np.einsum("ij,ij->i", offset, offset) <= LOCAL_RADIUS_M * LOCAL_RADIUS_M
+            disc_velocities = np.array([v for _, v, *_ in seen])
+            points = np.vstack([points, nearest])
+            surface = np.vstack([surface, stacked[local]])
+            movers_seen = Movers(stacked[local], disc_velocities[np.repeat(np.arange(len(seen)), sizes)[local]],
+                                 np.array([c for _, _, c, _ in seen]), disc_velocities,
+                                 np.array([r for *_, r in seen]))
+        self._mover_surface = [m for m, *_ in seen]
+        return points, surface, movers_seen, movers
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.

@@ -145,7 +145,8 @@ class ObstacleMap:
 
     def __init__(self, params: EstimatorParams = EstimatorParams()) -> None:
         self.params = params
-        self.tracks: list[TrackedObstacle] = []
+        self.tracks: list[TrackedObstacle] = []  # changed only by add_group and forget: they drop _stacked
+        self._stacked: tuple[np.ndarray, np.ndarray] | None = None  # every sample, and where each track's begin
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
@@ -191,22 +192,52 @@ class ObstacleMap:
         keep.add_points(group, (lo_x, lo_y, hi_x, hi_y))
         for i in reversed(joined[1:]):
             del self.tracks[i]
+        self._stacked = None
+
+    def forget(self, cleared: np.ndarray) -> None:
+        """Drop the samples where `cleared` (one flag per row of `surface_points()`) is true, and the
+        obstacles left with none."""
+        _, starts = self._stack()
+        for track, start in zip(self.tracks, starts.tolist()):
+            mine = cleared[start:start + len(track.keys)]
+            if mine.any():
+                track.keep(~mine)
+        self.tracks = [t for t in self.tracks if len(t.keys)]
+        self._stacked = None
+
+    def _stack(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every tracked obstacle's samples in one array, and the row each obstacle's begin at: built once
+        per change, for the several look-ups of a scan."""
+        if self._stacked is None:
+            if self.tracks:
+                sizes = np.array([len(t.keys) for t in self.tracks])
+                self._stacked = (np.vstack([t.points for t in self.tracks]),
+                                 np.concatenate([[0], np.cumsum(sizes)[:-1]]))
+            else:
+                self._stacked = (np.zeros((0, 2)), np.zeros(0, dtype=np.int64))
+        return self._stacked
 
     def nearest_points(self, position: np.ndarray) -> np.ndarray:
         """Each tracked obstacle's surface sample nearest to `position`, (N, 2): the paper's P_i."""
         if not self.tracks:
             return np.zeros((0, 2))
-        return np.array([t.points[np.argmin(np.sum((t.points - position) ** 2, axis=1))] for t in self.tracks])
+        points, starts = self._stack()
+        return points[nearest_in_runs(points, starts, position)]
 
     def surface_points(self) -> np.ndarray:
-        """Every tracked obstacle's surface samples, (M, 2)."""
-        return np.vstack([t.points for t in self.tracks]) if self.tracks else np.zeros((0, 2))
+        """Every tracked obstacle's surface samples, (M, 2), in the tracks' order."""
+        return self._stack()[0]
 
     def circles(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (N, 2) and radii (N,) of the circle estimates."""
         if not self.tracks:
             return np.zeros((0, 2)), np.zeros(0)
         return np.array([t.centre for t in self.tracks]), np.array([t.radius for t in self.tracks])
+
+
+def nearest_in_runs(points: np.ndarray, starts: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Per run of `points` (each from its row in `starts` to the next's), the row nearest `position`."""
+    return _kernels().nearest_per_run(points, starts, float(position[0]), float(position[1]))
 
 
 # The loops over points, compiled by _kernels.
@@ -240,6 +271,21 @@ def _any_on_circle(points: np.ndarray, cx: float, cy: float, radius_m: float, to
         if abs(np.sqrt(dx * dx + dy * dy) - radius_m) < tolerance_m:
             return True
     return False
+
+
+def _nearest_per_run(points: np.ndarray, starts: np.ndarray, x: float, y: float) -> np.ndarray:
+    """Per run of rows (each from its start to the next's), the row nearest (x, y): the first of equals."""
+    out = np.empty(len(starts), dtype=np.int64)
+    for k in range(len(starts)):
+        end = starts[k + 1] if k + 1 < len(starts) else len(points)
+        best, best_sq = starts[k], np.inf
+        for i in range(starts[k], end):
+            dx, dy = points[i, 0] - x, points[i, 1] - y
+            sq = dx * dx + dy * dy
+            if sq < best_sq:
+                best, best_sq = i, sq
+        out[k] = best
+    return out
 
 
 def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
@@ -287,6 +333,7 @@ class _Kernels:
     any_within: Callable[..., Any]
     any_on_circle: Callable[..., Any]
     absorb: Callable[..., Any]
+    nearest_per_run: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -297,7 +344,8 @@ def _kernels() -> _Kernels:
     def compile(function: Callable[..., Any]) -> Callable[..., Any]:
         return numba.njit(cache=True)(function)
 
-    return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb))
+    return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
+                    compile(_nearest_per_run))
 
 
 def load_kernels() -> None:
@@ -306,3 +354,4 @@ def load_kernels() -> None:
     track.add_points(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), (0.0, 0.0, 0.1, 0.1))
     track.is_near(np.zeros((1, 2)), 0.2)
     track.is_on_circle(np.zeros((1, 2)), 0.1)
+    _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)

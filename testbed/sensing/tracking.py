@@ -180,10 +180,11 @@ class MoverTracker:
         earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
         self._scans.append((time_s, scan))
         fit = _fit_kernel()
-        origin = np.array([scan.origin.x, scan.origin.y])
+        ox, oy = scan.origin.x, scan.origin.y
         candidates: list[tuple[int, np.ndarray, float]] = []
         for i, group in enumerate(groups):
-            if float(np.sum((group[0] - origin) ** 2)) > p.range_m ** 2:
+            gx, gy = group[0].tolist()
+            if (gx - ox) ** 2 + (gy - oy) ** 2 > p.range_m ** 2:
                 continue
             extent, cx, cy, radius = fit(group, p.max_extent_m)
             if extent <= p.max_extent_m:
@@ -310,15 +311,8 @@ def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan)
     """Static samples this scan's rays passed well beyond, removed once anything has been seen to move; how many."""
     if not tracker.confirmations or not static.tracks:
         return 0
-    points = static.surface_points()
-    cleared = _ray_beyond(points, scan, tracker.params.clear_margin_m)
+    cleared = _ray_beyond(static.surface_points(), scan, tracker.params.clear_margin_m)
     if not cleared.any():
         return 0
-    start = 0
-    for track in static.tracks:
-        mine = cleared[start:start + len(track.keys)]
-        start += len(track.keys)
-        if mine.any():
-            track.keep(~mine)
-    static.tracks = [t for t in static.tracks if len(t.keys)]
+    static.forget(cleared)
     return int(cleared.sum())
