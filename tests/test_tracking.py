@@ -135,3 +135,40 @@ def test_the_physics_env_gives_planners_the_movers_apart_from_the_map(tmp_path):
     assert figures["movers_tracked"] == 1 and figures["track_latency_s"] < 1.0
     assert figures["mover_velocity_error_m_s"] < 0.2
     env.close()
+
+
+def test_the_compiled_free_space_test_is_the_numpy_expression():
+    """`_ray_beyond` point by point, compiled, against the vector expression it replaced, to the bit: points
+    near and far, on rays and between them, behind the sensor's seam, with some rays that hit nothing."""
+    from testbed.sensing.tracking import RAY_LATERAL_M, _ray_beyond
+
+    def reference(points, scan, margin_m):
+        origin = np.array([scan.origin.x, scan.origin.y])
+        angles = scan.angles_rad
+        count = len(angles)
+        spacing = float(angles[1] - angles[0])
+        offset = points - origin
+        distance = np.linalg.norm(offset, axis=1)
+        bearing = np.arctan2(offset[:, 1], offset[:, 0]) - scan.origin.yaw
+        ray = np.rint(np.mod(bearing - angles[0], 2 * math.pi) / spacing).astype(np.int64)
+        inside = (ray >= 1) & (ray < count - 1)
+        ray = np.clip(ray, 1, count - 2)
+        reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
+        least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
+        lateral = distance * np.abs(np.sin(bearing - angles[ray]))
+        return inside & (lateral <= RAY_LATERAL_M) & (least >= distance + margin_m)
+
+    rng = np.random.default_rng(7)
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    ranges = rng.uniform(0.5, 12.0, 360)
+    ranges[rng.random(360) < 0.2] = np.inf
+    scan = LidarScan(Pose2D(1.0, -2.0, 0.7), angles, ranges, 10.0)
+    # On the rays (some exactly, some a hair off), and anywhere.
+    on = rng.integers(0, 360, 3000)
+    along = rng.uniform(0.1, 12.0, (3000, 1)) * np.column_stack([np.cos(angles[on] + 0.7), np.sin(angles[on] + 0.7)])
+    points = np.vstack([np.array([1.0, -2.0]) + along + rng.normal(0, 0.01, (3000, 2)) * (rng.random((3000, 1)) < 0.5),
+                        rng.uniform(-12, 12, (3000, 2))])
+    for margin_m in (0.0, 0.2):
+        ours, theirs = _ray_beyond(points, scan, margin_m), reference(points, scan, margin_m)
+        assert ours.dtype == bool and np.array_equal(ours, theirs)
+        assert 100 < ours.sum() < len(points) - 100  # both answers are well represented

@@ -145,8 +145,9 @@ def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray,
 
 
 def load_kernels() -> None:
-    """Compile the fit, or load it compiled from the disk cache, now rather than at the first scan."""
+    """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
     _fit_kernel()(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
+    _beyond_kernel()(np.zeros((1, 2)), 0.0, 0.0, 0.0, np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
 
 
 class MoverTracker:
@@ -183,8 +184,8 @@ class MoverTracker:
         ox, oy = scan.origin.x, scan.origin.y
         candidates: list[tuple[int, np.ndarray, float]] = []
         for i, group in enumerate(groups):
-            gx, gy = group[0].tolist()
-            if (gx - ox) ** 2 + (gy - oy) ** 2 > p.range_m ** 2:
+            dx, dy = group[0, 0] - ox, group[0, 1] - oy  # as numpy squares: x * x, not pow
+            if dx * dx + dy * dy > p.range_m ** 2:
                 continue
             extent, cx, cy, radius = fit(group, p.max_extent_m)
             if extent <= p.max_extent_m:
@@ -273,7 +274,7 @@ class MoverTracker:
                     and time_s - track.free_seen_s <= p.window_s):
                 track.moving, track.slow_since_s = True, math.nan
                 self.confirmations.append((track.ident, track.first_time_s, time_s))
-        elif float(np.linalg.norm(track.velocity)) < p.moving_speed_m_s / 2:
+        elif math.sqrt(track.state[2] * track.state[2] + track.state[3] * track.state[3]) < p.moving_speed_m_s / 2:
             if math.isnan(track.slow_since_s):
                 track.slow_since_s = time_s
             elif time_s - track.slow_since_s >= p.forget_s:
@@ -289,22 +290,38 @@ def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndar
     """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within
     RAY_LATERAL_M of it, and that ray and its two neighbours all went on at least margin_m beyond it
     (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
-    origin = np.array([scan.origin.x, scan.origin.y])
     angles = scan.angles_rad
-    count = len(angles)
-    spacing = float(angles[1] - angles[0]) if count > 1 else 1.0
-    offset = points - origin
-    distance = np.linalg.norm(offset, axis=1)
-    bearing = np.arctan2(offset[:, 1], offset[:, 0]) - scan.origin.yaw
-    ray = np.rint(np.mod(bearing - angles[0], 2 * math.pi) / spacing).astype(np.int64)
-    inside = (ray >= 1) & (ray < count - 1)
-    ray = np.clip(ray, 1, count - 2)
+    spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 1.0
     reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
-    least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
-    lateral = distance * np.abs(np.sin(bearing - angles[ray]))
-    return inside & (lateral <= RAY_LATERAL_M) & (least >= distance + margin_m)
+    return _beyond_kernel()(np.ascontiguousarray(points, dtype=float), scan.origin.x, scan.origin.y,
+                            scan.origin.yaw, angles, spacing, reach, RAY_LATERAL_M, margin_m)
 
 
+def _ray_beyond_loop(points: np.ndarray, ox: float, oy: float, yaw: float, angles: np.ndarray, spacing: float,
+                     reach: np.ndarray, lateral_m: float, margin_m: float) -> np.ndarray:
+    """`_ray_beyond`, point by point (compiled); `tests/test_tracking.py` holds it to the numpy expression."""
+    count = len(angles)
+    out = np.zeros(len(points), dtype=np.bool_)
+    turn = 2 * math.pi
+    for i in range(len(points)):
+        dx, dy = points[i, 0] - ox, points[i, 1] - oy
+        distance = math.sqrt(dx * dx + dy * dy)
+        bearing = math.atan2(dy, dx) - yaw
+        around = (bearing - angles[0]) % turn  # as np.mod: the sign of the divisor
+        ray = int(np.rint(around / spacing))
+        if ray < 1 or ray >= count - 1:
+            continue
+        least = min(min(reach[ray - 1], reach[ray]), reach[ray + 1])
+        lateral = distance * abs(math.sin(bearing - angles[ray]))
+        out[i] = lateral <= lateral_m and least >= distance + margin_m
+    return out
+
+
+@lru_cache(maxsize=1)
+def _beyond_kernel() -> Callable[..., Any]:
+    import numba
+
+    return numba.njit(cache=True)(_ray_beyond_loop)
 
 
 def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan) -> int:
