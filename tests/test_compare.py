@@ -61,6 +61,20 @@ def test_a_second_run_does_nothing_and_export_writes_every_row(comparison, tmp_p
     assert len(lines) == 1 + 8 and lines[0].startswith("key,world,planner,robot,seed,model,map,outcome")
 
 
+def test_video_all_films_the_episodes_the_store_holds_unfilmed(tmp_path, capsys):
+    # `make dynabarn` films a world first, but a store made without video must not keep a later run from its videos.
+    args = ["compare", "fig1a", "--planners", "rrtstar", "--seeds", "1", "--workers", "1", "--out", str(tmp_path)]
+    assert main([*args, "--video", "none"]) == 0
+    ((_, _, _, _, outcome, video),) = _rows(tmp_path)
+    assert outcome == "goal" and video is None
+    capsys.readouterr()
+    assert main([*args, "--video", "all"]) == 0
+    assert "ran 0 episodes (+1 filmed again)" in capsys.readouterr().out
+    ((_, _, _, _, again, video),) = _rows(tmp_path)
+    assert again == "goal" and video and count_frames(tmp_path / video) > 10
+    assert len(list((tmp_path / "videos").glob("fig1a__*__all_planners.webm"))) == 1
+
+
 def test_videos_have_their_frame_counts(comparison):
     for _, world, planner, seed, outcome, video in _rows(comparison):
         if video:

@@ -200,3 +200,9 @@ def test_the_answer_and_the_report_take_each_difficulty_class_apart():
         in easy_table
     assert "apf</td><td>none</td><td>1</td><td>1.000</td>" in easy_table and "<td>0.2000</td><td>0.4000</td>" in \
         easy_table
+    assert "<video" not in html
+    filmed = "".join(_dynabarn_section(rows, {w.content_sha256: w.benchmark for w in (easy, hard)}, ["apf", "dwa"],
+                                       [(hard, "videos/dynabarn-45__all_planners.webm")]))
+    assert filmed.endswith("<figure><video src='videos/dynabarn-45__all_planners.webm' controls muted loop "
+                           "preload='metadata' width='900'></video><figcaption>dynabarn-45 (hard): the planners filmed "
+                           "there side by side, seed 0</figcaption></figure>")

@@ -154,19 +154,22 @@ def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progre
     return todo
 
 
-def film_failures(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend: Backend = Backend()) -> int:
-    """Re-run failed, unfilmed PyBullet episodes with a camera: seeded episodes repeat exactly.
+def film_again(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend: Backend = Backend(), *,
+               successes: bool = False) -> int:
+    """Re-run stored, unfilmed PyBullet episodes with a camera: the failed ones (`--video failures`), or every one
+    (`--video all`, `successes`), so that a run asking for videos gets them whatever the store held already.
+    Seeded episodes repeat exactly.
 
     A stored row is replaced only by a filmed re-run that reproduced its outcome; anything
     else (the re-run failed, or differed) leaves the stored result as it was.
     """
     rows = {r["key"]: r for r in db.rows()}
     again = [replace(j, video=video_name(j.world_name, j.planner, j.seed, j.key)) for j in jobs
-             if j.key in rows and not rows[j.key]["success"] and not rows[j.key]["video"] and j.model == "pybullet"
-             and rows[j.key]["outcome"] != "error"]
+             if j.key in rows and (successes or not rows[j.key]["success"]) and not rows[j.key]["video"]
+             and j.model == "pybullet" and rows[j.key]["outcome"] != "error"]
     if not again:
         return 0
-    print(f"filming {len(again)} failed episodes again", file=sys.stderr)
+    print(f"filming {len(again)} {'stored' if successes else 'failed'} episodes again", file=sys.stderr)
     versions = library_versions()
     filmed = 0
     progress = Progress(len(again))
@@ -222,7 +225,8 @@ def run_compare(request: CompareRequest) -> int:
         print(f"{len(jobs)} episodes ({len(worlds)} worlds x {len(names)} planners x {request.seeds} seeds), "
               f"{before} already in {out / 'results.sqlite'}; {request.workers} workers", file=sys.stderr)
         ran = run_suite(jobs, db, workers=request.workers, progress=Progress(len(jobs)), backend=backend)
-        filmed = film_failures(jobs, db, request.workers, backend) if request.video == "failures" else 0
+        filmed = (film_again(jobs, db, request.workers, backend, successes=request.video == "all")
+                  if request.video != "none" else 0)
         print("writing the report" + (" and the side-by-side videos" if request.video != "none" else ""),
               file=sys.stderr)
         keys = {j.key for j in jobs}

@@ -137,8 +137,9 @@ def _barn_section(by_planner: dict[str, list[dict]], planners: Sequence[str]) ->
 
 
 def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, Any],
-                      planners: Sequence[str]) -> list[str]:
-    """A table per DynaBARN difficulty class: success, collisions by who moved into whom, time in danger, scores."""
+                      planners: Sequence[str], filmed: Sequence[tuple[World, str]] = ()) -> list[str]:
+    """A table per DynaBARN difficulty class: success, collisions by who moved into whom, time in danger, scores;
+    then the side-by-side videos of the DynaBARN worlds `filmed` (world, the video's path in the report)."""
     from testbed.reporting import plots
 
     by_class: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -178,6 +179,12 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
                        f"<td>{_fmt(_mean([r.get('barn_score') for r in group]), 4)}</td>"
                        f"<td>{_fmt(_mean([r.get('spl') for r in group]), 3)}</td></tr>")
         out.append("</table>")
+    for world, video in filmed:
+        b = world.benchmark
+        level = dynabarn.difficulty(b.index) if b is not None else ""
+        out.append(f"<figure><video src='{html.escape(video)}' controls muted loop preload='metadata' width='900'>"
+                   f"</video><figcaption>{html.escape(world.name)} ({level}): the planners filmed there side by side, "
+                   "seed 0</figcaption></figure>")
     return out
 
 
@@ -424,17 +431,19 @@ def write_report(out: Path, db: ResultsDB, keys: Collection[str], worlds: Sequen
                  "Planning: time in a planner's one-off global planning (RRT*). "
                  "Step: planner compute per 20 Hz control step.</p>")
     benchmark_of = {w.content_sha256: w.benchmark for w in worlds}
+    media = _world_media_all(out, worlds, by_world, robot, planners, video, workers)
+    filmed = [(w, sbs) for w, (_, sbs) in zip(worlds, media)
+              if sbs and w.benchmark is not None and w.benchmark.name.lower() == "dynabarn"]
     barn_rows: dict[str, list[dict]] = defaultdict(list)
     for r in rows:
         b = benchmark_of.get(r["world_sha256"])
         if b is None or b.name.lower() != "dynabarn":
             barn_rows[r["planner"]].append(r)
     parts.extend(_barn_section(barn_rows, planners))
-    parts.extend(_dynabarn_section(rows, benchmark_of, planners))
+    parts.extend(_dynabarn_section(rows, benchmark_of, planners, filmed))
 
     parts.append("<h2>Worlds</h2><table class='world'><tr><th class='l'>world</th><th class='l'>trajectories</th>"
                  "<th class='l'>outcomes</th><th class='l'>videos</th></tr>")
-    media = _world_media_all(out, worlds, by_world, robot, planners, video, workers)
     for world, (plot, sbs) in zip(worlds, media):
         wrows = by_world.get(world.content_sha256, [])
         outcome_cells = []
