@@ -160,7 +160,8 @@ class ObstacleMap:
         spacing = float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0
         gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
         breaks = np.flatnonzero((np.diff(index) != 1) | (gap > self._breakpoint(ranges[:-1], spacing))) + 1
-        groups = np.split(points, breaks)
+        edges = [0, *breaks.tolist(), len(points)]
+        groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
         full_circle = abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6
         if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
             if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
