@@ -182,14 +182,14 @@ class MoverTracker:
         self._scans.append((time_s, scan))
         fit = _fit_kernel()
         ox, oy = scan.origin.x, scan.origin.y
-        candidates: list[tuple[int, np.ndarray, float]] = []
+        candidates: list[tuple[int, tuple[float, float], float]] = []
         for i, group in enumerate(groups):
             dx, dy = group[0, 0] - ox, group[0, 1] - oy  # as numpy squares: x * x, not pow
             if dx * dx + dy * dy > p.range_m ** 2:
                 continue
             extent, cx, cy, radius = fit(group, p.max_extent_m)
             if extent <= p.max_extent_m:
-                candidates.append((i, np.array([cx, cy]), float(radius)))
+                candidates.append((i, (float(cx), float(cy)), float(radius)))
         predicted = [self._predict(t, time_s - t.last_time_s) for t in self.tracks]
         assigned: dict[int, int] = {}
         if candidates and predicted:
@@ -215,14 +215,14 @@ class MoverTracker:
                 track = self.tracks[assigned[k]]
                 (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
                 gain_p, gain_v = a / (a + r), b / (a + r)
-                ex, ey = float(centre[0]) - x, float(centre[1]) - y
+                ex, ey = centre[0] - x, centre[1] - y
                 track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
                 track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
                 track.radius_m = radius
                 track.last_time_s = time_s
                 track.hits += 1
                 track.points = groups[i]
-                track.history.append((time_s, float(centre[0]), float(centre[1])))
+                track.history.append((time_s, *centre))
                 if shares[k] >= p.free_share:
                     track.free_seen_s = time_s
                 self._classify(track, time_s)
@@ -230,10 +230,10 @@ class MoverTracker:
                 self.joined[i] = track
             else:
                 covariance = (r, 0.0, 4.0)  # velocity unknown: 2 m/s either way
-                self.tracks.append(Track(self._next_ident, [float(centre[0]), float(centre[1]), 0.0, 0.0],
+                self.tracks.append(Track(self._next_ident, [*centre, 0.0, 0.0],
                                          covariance, radius,
                                          time_s, time_s, points=groups[i],
-                                         history=[(time_s, float(centre[0]), float(centre[1]))]))
+                                         history=[(time_s, *centre)]))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
         self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s]
