@@ -25,7 +25,7 @@ from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
-from testbed.sensing.estimation import ObstacleMap, nearest_in_runs
+from testbed.sensing.estimation import ObstacleMap, nearest_in_runs, run_starts
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
@@ -210,7 +210,7 @@ class PhysicsEnv(_Recording):
         if seen:
             stacked = np.vstack([m for m, *_ in seen])
             sizes = np.array([len(m) for m, *_ in seen])
-            nearest = stacked[nearest_in_runs(stacked, np.concatenate([[0], np.cumsum(sizes)[:-1]]), position)]
+            nearest = stacked[nearest_in_runs(stacked, run_starts(sizes), position)]
             offset = stacked - position
             local = np.einsum("ij,ij->i", offset, offset) <= LOCAL_RADIUS_M * LOCAL_RADIUS_M
             disc_velocities = np.array([v for _, v, *_ in seen])

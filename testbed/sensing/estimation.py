@@ -211,9 +211,8 @@ class ObstacleMap:
         per change, for the several look-ups of a scan."""
         if self._stacked is None:
             if self.tracks:
-                sizes = np.array([len(t.keys) for t in self.tracks])
                 self._stacked = (np.vstack([t.points for t in self.tracks]),
-                                 np.concatenate([[0], np.cumsum(sizes)[:-1]]))
+                                 run_starts([len(t.keys) for t in self.tracks]))
             else:
                 self._stacked = (np.zeros((0, 2)), np.zeros(0, dtype=np.int64))
         return self._stacked
@@ -234,6 +233,11 @@ class ObstacleMap:
         if not self.tracks:
             return np.zeros((0, 2)), np.zeros(0)
         return np.array([t.centre for t in self.tracks]), np.array([t.radius for t in self.tracks])
+
+
+def run_starts(sizes: list[int] | np.ndarray) -> np.ndarray:
+    """The row each run of rows begins at, runs of these sizes laid end to end."""
+    return np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
 
 
 def nearest_in_runs(points: np.ndarray, starts: np.ndarray, position: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.sensing.estimation import ObstacleMap
+from testbed.sensing.estimation import ObstacleMap, run_starts
 from testbed.sim.simulation import LidarScan
 
 
@@ -245,7 +245,7 @@ class MoverTracker:
             return np.zeros(len(clusters))
         beyond = _ray_beyond(np.vstack(clusters), earlier, self.params.clear_margin_m).astype(float)
         sizes = np.array([len(c) for c in clusters])
-        return np.add.reduceat(beyond, np.concatenate([[0], np.cumsum(sizes)[:-1]])) / sizes
+        return np.add.reduceat(beyond, run_starts(sizes)) / sizes
 
     def _window_speed(self, track: Track, time_s: float) -> tuple[float, float, float]:
         """(speed, displacement over the window, residual RMS) of the straight line through the window's centres."""
