@@ -110,6 +110,21 @@ def test_a_fast_mover_hits_a_robot_that_stands_still_and_is_at_fault(tmp_path):
     env.close()
 
 
+def test_both_clearances_at_once_are_each_querys_own(tmp_path):
+    """The static part and the movers queried once each give clearance_m() and mover_clearance_m() to the bit,
+    near (exact queries) and far (bounding circles) alike."""
+    world = _world(tmp_path, CROSSING)
+    seen = set()
+    with Simulation(world, get_robot("compact")) as sim:
+        sim.drive(0.6, 0.3)
+        for _ in range(120):
+            sim.step(6, check_contacts=False)
+            both, movers = sim.clearances_m()
+            assert (both, movers) == (sim.clearance_m(), sim.mover_clearance_m())
+            seen.add((movers < 2.0, both < movers))
+    assert seen >= {(True, False), (False, True)}  # a mover near; the static box the nearer
+
+
 def test_who_moved_into_whom():
     def contact(robot, obstacle, moving=True):
         return Contact(obstacle=0, time_s=1.0, robot_velocity_m_s=robot, obstacle_velocity_m_s=obstacle,

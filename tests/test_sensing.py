@@ -195,6 +195,80 @@ def test_planar_rays_against_a_naive_ray_march():
         assert np.max(np.abs(ours[finite] - reference[finite])) < 2e-3
 
 
+def _pair_circles(origin, directions, centres, radii):
+    """The numpy expression the compiled caster replaced: entry distance of ray k into circle k, inf where it misses."""
+    offset = centres - origin
+    along = np.einsum("ij,ij->i", directions, offset)
+    inside_sq = radii**2 - (np.einsum("ij,ij->i", offset, offset) - along * along)
+    with np.errstate(invalid="ignore"):
+        t = along - np.sqrt(inside_sq)
+    return np.where((inside_sq >= 0) & (t >= 0), t, np.inf)
+
+
+def _pair_boxes(origin, directions, centres, half, cos, sin):
+    """... and into box k: the slab test in the box's frame."""
+    rel = origin[None, :] - centres
+    o = np.column_stack([cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]])
+    d = np.column_stack([cos * directions[:, 0] + sin * directions[:, 1],
+                         -sin * directions[:, 0] + cos * directions[:, 1]])
+    t_near, t_far = np.full(len(o), -np.inf), np.full(len(o), np.inf)
+    for axis in range(2):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-half[:, axis] - o[:, axis]) / d[:, axis]
+            t2 = (half[:, axis] - o[:, axis]) / d[:, axis]
+        parallel = np.abs(d[:, axis]) < 1e-15
+        inside = np.abs(o[:, axis]) <= half[:, axis]
+        t_near = np.maximum(t_near, np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2)))
+        t_far = np.minimum(t_far, np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2)))
+    return np.where((t_near <= t_far) & (t_near >= 0), t_near, np.inf)
+
+
+def test_compiled_planar_rays_give_the_numpy_expressions_ranges_to_the_bit():
+    """Every ray against every shape by the numpy pair expressions, the least per ray: the caster's compiled runs
+    (only the rays each shape's bounding circle subtends) give the same floats, axis-parallel rays included."""
+    from planners.geometry import Circle, Rectangle
+    from testbed.sim.raycast import PlanarRayCaster
+
+    rng = np.random.default_rng(11)
+    rays = 0
+    for _ in range(60):
+        shapes = [Circle(tuple(rng.uniform(-8, 8, 2)), float(rng.uniform(0.1, 1.0))) if rng.random() < 0.5 else
+                  Rectangle(tuple(rng.uniform(-8, 8, 2)), tuple(rng.uniform(0.05, 1.5, 2)),
+                            float(rng.choice([0.0, rng.uniform(-3, 3)]))) for _ in range(rng.integers(1, 25))]
+        origin = rng.uniform(-3, 3, 2)
+        angles = np.linspace(-math.pi, math.pi, int(rng.choice([360, 720])), endpoint=False)
+        angles = angles + float(rng.choice([0.0, rng.uniform(-3, 3)]))  # 0: rays along the axes, exactly
+        ours = PlanarRayCaster(shapes).ranges(origin, angles, 10.0)
+        directions = np.column_stack([np.cos(angles), np.sin(angles)])
+        best = np.full(len(angles), np.inf)
+        for shape in shapes:
+            each = np.repeat(np.array([shape.centre], dtype=float), len(angles), axis=0)
+            if isinstance(shape, Circle):
+                t = _pair_circles(origin, directions, each, np.full(len(angles), shape.radius))
+            else:
+                t = _pair_boxes(origin, directions, each, np.repeat(np.array([shape.half_extents]), len(angles), axis=0),
+                                np.full(len(angles), math.cos(shape.yaw)), np.full(len(angles), math.sin(shape.yaw)))
+            best = np.minimum(best, t)
+        best[best > 10.0] = np.inf
+        assert np.array_equal(ours, best)
+        rays += int(np.isfinite(best).sum())
+    assert rays > 5000
+
+
+def test_a_translated_caster_casts_as_one_built_from_the_moved_shapes():
+    from planners.geometry import Circle, Rectangle
+    from testbed.scenario.motion import moved
+    from testbed.sim.raycast import PlanarRayCaster
+
+    shapes = [Rectangle((2.0, 1.0), (0.4, 0.2), 0.3), Circle((3.0, -1.0), 0.5), Circle((-2.0, 0.0), 0.3)]
+    offsets = np.array([[0.5, -0.25], [-1.0, 0.75], [0.0, 2.0]])
+    angles = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    rebuilt = PlanarRayCaster([moved(s, dx, dy) for s, (dx, dy) in zip(shapes, offsets.tolist())])
+    translated = PlanarRayCaster(shapes).translated(offsets)
+    assert np.array_equal(translated.ranges(np.zeros(2), angles, 10.0), rebuilt.ranges(np.zeros(2), angles, 10.0))
+    assert np.isfinite(translated.ranges(np.zeros(2), angles, 10.0)).sum() > 50
+
+
 def test_planar_rays_find_a_shape_straddling_a_full_circle_lidars_seam():
     """The first ray points at -pi: a shape just behind the robot spans both ends of the scan."""
     from planners.geometry import Circle

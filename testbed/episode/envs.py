@@ -166,10 +166,12 @@ class PhysicsEnv(_Recording):
                          - self._circle_radii[None])
             self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
-        self._last_clearance = self.sim.clearance_m()
-        self._clearance = min(self._clearance, self._last_clearance)
         if self.world.movers:
-            self._mover_clearances.append(self.sim.mover_clearance_m())
+            self._last_clearance, mover_clearance = self.sim.clearances_m()
+            self._mover_clearances.append(mover_clearance)
+        else:
+            self._last_clearance = self.sim.clearance_m()
+        self._clearance = min(self._clearance, self._last_clearance)
         t3 = time.perf_counter()
         self.cost_s["scan"] += t1 - t0
         self.cost_s["estimate"] += t2 - t1
@@ -254,9 +256,12 @@ class PhysicsEnv(_Recording):
         return Transition(obs, terminated, truncated, info)
 
     def _judge_tracking(self, movers: list[Track]) -> None:
-        motions = self.world.motions
-        velocities = {i: motions[i].velocity(self.time_s) for i in self.world.movers}  # type: ignore[union-attr]
-        self.tracking.observe(self.time_s, shapes_at(self.world, self.time_s, self._shapes), velocities,
+        motions, time_s = self.world.motions, self.time_s
+
+        def velocity_of(i: int) -> tuple[float, float]:
+            return motions[i].velocity(time_s)  # type: ignore[union-attr]
+
+        self.tracking.observe(self.time_s, shapes_at(self.world, self.time_s, self._shapes), velocity_of,
                               self.last_hits, [(t.position, t.velocity) for t in movers],
                               lambda: np.vstack([self.map.surface_points(), *self._mover_surface]))
 

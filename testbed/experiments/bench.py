@@ -129,12 +129,14 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
     from planners.field import load_kernels as load_field_kernels
     from testbed.sensing.estimation import load_kernels as load_estimator_kernels
     from testbed.sensing.tracking import load_kernels as load_tracker_kernels
+    from testbed.sim.raycast import load_kernels as load_caster_kernels
 
     spec = get_robot(robot)
     started = time.perf_counter()
     load_field_kernels()  # a process's one-off cost, reported apart: never in a control step's figures
     load_estimator_kernels()
     load_tracker_kernels()
+    load_caster_kernels()
     kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
     shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)

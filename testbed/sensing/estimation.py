@@ -124,8 +124,11 @@ class TrackedObstacle:
         self._points = None
         self._circle = None
         points = self.points
-        self.box = ((float(points[:, 0].min()), float(points[:, 1].min()), float(points[:, 0].max()),
-                     float(points[:, 1].max())) if len(points) else (np.inf, np.inf, -np.inf, -np.inf))
+        if len(points):
+            (lo_x, lo_y), (hi_x, hi_y) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
+            self.box = (lo_x, lo_y, hi_x, hi_y)
+        else:
+            self.box = (np.inf, np.inf, -np.inf, -np.inf)
 
     def merge(self, other: TrackedObstacle) -> None:
         self._absorb(other.keys, other.sums, other.counts, other.box)
@@ -147,6 +150,7 @@ class ObstacleMap:
         self.params = params
         self.tracks: list[TrackedObstacle] = []  # changed only by add_group and forget: they drop _stacked
         self._stacked: tuple[np.ndarray, np.ndarray] | None = None  # every sample, and where each track's begin
+        self._spacing: tuple[np.ndarray, float] | None = None  # the scans' angles and their mean spacing
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
@@ -157,7 +161,9 @@ class ObstacleMap:
         ranges = scan.ranges_m[hit]
         index = np.flatnonzero(hit)
         angles = scan.angles_rad
-        spacing = float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0
+        if self._spacing is None or self._spacing[0] is not angles:  # a simulation's scans share one array
+            self._spacing = (angles, float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0)
+        spacing = self._spacing[1]
         gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
         breaks = np.flatnonzero((np.diff(index) != 1) | (gap > self._breakpoint(ranges[:-1], spacing))) + 1
         edges = [0, *breaks.tolist(), len(points)]
@@ -199,10 +205,10 @@ class ObstacleMap:
         """Drop the samples where `cleared` (one flag per row of `surface_points()`) is true, and the
         obstacles left with none."""
         _, starts = self._stack()
-        for track, start in zip(self.tracks, starts.tolist()):
-            mine = cleared[start:start + len(track.keys)]
-            if mine.any():
-                track.keep(~mine)
+        touched = np.add.reduceat(cleared.astype(np.int64), starts) > 0 if len(starts) else np.zeros(0, dtype=bool)
+        for k in np.flatnonzero(touched).tolist():  # only the obstacles that lose a sample
+            track, start = self.tracks[k], int(starts[k])
+            track.keep(~cleared[start:start + len(track.keys)])
         self.tracks = [t for t in self.tracks if len(t.keys)]
         self._stacked = None
 

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from planners.geometry import GrownSet, GrownShape, Shape, signed_distance
+from planners.geometry import Circle, GrownSet, GrownShape, Shape, signed_distance
 
 SURFACE_SPACING_M = 0.05  # the true surface is sampled this finely
 COVERED_M = 0.1  # a true surface sample is covered by an estimate sample this close
@@ -103,30 +103,52 @@ class TrackingQuality:
         self.phantom_shares: list[float] = []
         self._scans = 0
 
-    def observe(self, time_s: float, shapes: Sequence[Shape], velocities: dict[int, tuple[float, float]],
+    def observe(self, time_s: float, shapes: Sequence[Shape], velocity_of: Callable[[int], tuple[float, float]],
                 hits: np.ndarray, tracks: Sequence[tuple[np.ndarray, np.ndarray]],
                 surface: Callable[[], np.ndarray]) -> None:
-        """`shapes`: every true obstacle at time_s; `velocities`: each mover's; `tracks`: (position, velocity)
-        of each moving track; `surface()`: the whole estimated surface (asked for only when counted)."""
-        for i in self.movers:
-            if i not in self.first_hit_s and len(hits):
-                if np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M):
-                    self.first_hit_s[i] = time_s
-            if i in self.first_hit_s and i not in self.confirmed_s:
-                if any(np.linalg.norm(position - np.asarray(shapes[i].centre)) < MATCH_M for position, _ in tracks):
-                    self.confirmed_s[i] = time_s
+        """`shapes`: every true obstacle at time_s; `velocity_of(i)`: mover i's (asked for only where a track is
+        taken for it); `tracks`: (position, velocity) of each moving track; `surface()`: the whole estimated
+        surface (asked for only when counted)."""
+        if len(hits):
+            for i in self._hit_now([i for i in self.movers if i not in self.first_hit_s], shapes, hits):
+                self.first_hit_s[i] = time_s
         centres = np.array([shapes[i].centre for i in self.movers], dtype=float).reshape(-1, 2)
-        for position, velocity in tracks:
-            gaps = np.linalg.norm(centres - position, axis=1)
-            if len(gaps) and gaps.min() < MATCH_M:
-                truth = velocities[self.movers[int(np.argmin(gaps))]]
-                self.velocity_errors.append(float(np.linalg.norm(velocity - np.asarray(truth))))
+        if tracks and len(centres):
+            positions = np.array([position for position, _ in tracks], dtype=float).reshape(-1, 2)
+            pending = [k for k, i in enumerate(self.movers) if i in self.first_hit_s and i not in self.confirmed_s]
+            if pending:  # a moving track near a mover hit before: it is tracked from now
+                near = np.linalg.norm(positions[None, :, :] - centres[pending][:, None, :], axis=-1) < MATCH_M
+                for k, tracked in zip(pending, near.any(axis=1)):
+                    if tracked:
+                        self.confirmed_s[self.movers[k]] = time_s
+            gaps = np.linalg.norm(positions[:, None, :] - centres[None, :, :], axis=-1)  # (tracks, movers)
+            closest = np.argmin(gaps, axis=1)
+            matched = gaps[np.arange(len(positions)), closest] < MATCH_M
+            if matched.any():
+                truth = np.array([velocity_of(self.movers[j]) for j in closest[matched].tolist()], dtype=float)
+                estimated = np.array([velocity for velocity, taken in zip((v for _, v in tracks), matched) if taken],
+                                     dtype=float)
+                self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):
                 nearest = np.min([np.abs(signed_distance(s, estimate)) for s in shapes], axis=0)
                 self.phantom_shares.append(float(np.mean(nearest > PHANTOM_M)))
         self._scans += 1
+
+    @staticmethod
+    def _hit_now(movers: list[int], shapes: Sequence[Shape], hits: np.ndarray) -> list[int]:
+        """The movers among `movers` that one of `hits` lies on (within PHANTOM_M of its boundary): the discs
+        at once, each distance as `signed_distance` gives it; any other shape on its own."""
+        discs = [i for i in movers if isinstance(shapes[i], Circle)]
+        hit = {i for i in movers
+               if i not in set(discs) and np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M)}
+        if discs:
+            centres = np.array([shapes[i].centre for i in discs], dtype=float)
+            radii = np.array([shapes[i].radius for i in discs])  # type: ignore[union-attr]
+            gaps = np.linalg.norm(hits[None, :, :] - centres[:, None, :], axis=-1) - radii[:, None]
+            hit |= {i for i, on in zip(discs, np.any(np.abs(gaps) < PHANTOM_M, axis=1)) if on}
+        return [i for i in movers if i in hit]
 
     def figures(self) -> dict[str, float | int | None]:
         latencies = [self.confirmed_s[i] - self.first_hit_s[i] for i in self.confirmed_s]

@@ -9,7 +9,10 @@ those are cast here in closed form; anything else (a URDF's own geometry) still 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import copy
+import math
+from collections.abc import Callable, Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +25,8 @@ class PlanarRayCaster:
     def __init__(self, shapes: Sequence[Shape]) -> None:
         circles = [s for s in shapes if isinstance(s, Circle)]
         boxes = [s for s in shapes if isinstance(s, Rectangle)]
+        self._circle_rows = np.array([i for i, s in enumerate(shapes) if isinstance(s, Circle)], dtype=np.int64)
+        self._box_rows = np.array([i for i, s in enumerate(shapes) if isinstance(s, Rectangle)], dtype=np.int64)
         self.centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self.radii = np.array([c.radius for c in circles], dtype=float)
         self.box_centres = np.array([b.centre for b in boxes], dtype=float).reshape(-1, 2)
@@ -35,6 +40,15 @@ class PlanarRayCaster:
     def __len__(self) -> int:
         return len(self.radii) + len(self.box_half)
 
+    def translated(self, offsets: np.ndarray) -> PlanarRayCaster:
+        """The same shapes, each moved by its row of `offsets` (N, 2), in the order they were given:
+        a mover's shape where it is now, without building the caster again."""
+        out = copy.copy(self)
+        out.centres = self.centres + offsets[self._circle_rows].reshape(-1, 2)
+        out.box_centres = self.box_centres + offsets[self._box_rows].reshape(-1, 2)
+        out.bound_centres = np.vstack([out.centres, out.box_centres])
+        return out
+
     def ranges(self, origin: np.ndarray, angles_rad: np.ndarray, max_range_m: float) -> np.ndarray:
         """Distance along each ray (world-frame angles) to the first surface; inf where none within range.
 
@@ -47,26 +61,17 @@ class PlanarRayCaster:
         offset = self.bound_centres - origin
         distance = np.linalg.norm(offset, axis=1)
         reach = distance - self.bound_radii <= max_range_m
-        rays, shapes = self._pairs(angles_rad, offset, distance, reach)
-        if len(rays):
-            directions = np.column_stack([np.cos(angles_rad[rays]), np.sin(angles_rad[rays])])
-            n_circles = len(self.radii)
-            circle = shapes < n_circles
-            t = np.full(len(rays), np.inf)
-            if circle.any():
-                t[circle] = _pair_circles(origin, directions[circle], self.centres[shapes[circle]],
-                                          self.radii[shapes[circle]])
-            if (~circle).any():
-                b = shapes[~circle] - n_circles
-                t[~circle] = _pair_boxes(origin, directions[~circle], self.box_centres[b], self.box_half[b],
-                                         self.box_cos[b], self.box_sin[b])
-            np.minimum.at(best, rays, t)
+        shapes, first, last = self._intervals(angles_rad, offset, distance, reach)
+        if len(shapes):
+            _kernels()(float(origin[0]), float(origin[1]), np.cos(angles_rad), np.sin(angles_rad), shapes, first,
+                       last, self.centres, self.radii, self.box_centres, self.box_half, self.box_cos, self.box_sin,
+                       best)
         best[best > max_range_m] = np.inf
         return best
 
-    def _pairs(self, angles: np.ndarray, offset: np.ndarray, distance: np.ndarray,
-               reach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(ray index, shape index) of every ray that can meet a shape's bounding circle."""
+    def _intervals(self, angles: np.ndarray, offset: np.ndarray, distance: np.ndarray,
+                   reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(shape index, first ray, last ray) of every run of rays that can meet a shape's bounding circle."""
         count = len(angles)
         spacing = float(angles[1] - angles[0]) if count > 1 else 1.0
         uniform = count > 1 and spacing > 0 and np.allclose(np.diff(angles), spacing, rtol=0, atol=1e-9)
@@ -75,52 +80,77 @@ class PlanarRayCaster:
         everywhere = np.flatnonzero(within)  # inside a box's bounding circle: any ray may meet the box
         index = np.flatnonzero(reach & (distance > self.bound_radii))
         if not uniform:  # any angles: every ray against every shape in range
-            index = np.concatenate([index, everywhere])
-            return np.repeat(np.arange(count), len(index)), np.tile(index, count)
-        half = np.arcsin(np.clip(self.bound_radii[index] / distance[index], 0.0, 1.0))
-        relative = np.mod(np.arctan2(offset[index, 1], offset[index, 0]) - angles[0], 2 * np.pi)
-        rays_out, shapes_out = [], []
-        for shift in (-2 * np.pi, 0.0, 2 * np.pi):  # intervals that straddle the first ray's angle, either way
-            lo = np.maximum(np.ceil((relative + shift - half) / spacing - 1e-9).astype(np.int64), 0)
-            hi = np.minimum(np.floor((relative + shift + half) / spacing + 1e-9).astype(np.int64), count - 1)
-            lengths = np.maximum(hi - lo + 1, 0)
-            total = int(lengths.sum())
-            if total:
-                shapes_out.append(np.repeat(index, lengths))
-                rays_out.append(np.repeat(lo - np.cumsum(lengths) + lengths, lengths) + np.arange(total))
-        if len(everywhere):
-            rays_out.append(np.repeat(np.arange(count), len(everywhere)))
-            shapes_out.append(np.tile(everywhere, count))
-        if not rays_out:
-            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        return np.concatenate(rays_out), np.concatenate(shapes_out)
+            everywhere = np.concatenate([index, everywhere])
+            index = index[:0]
+        shapes_out, first_out, last_out = [], [], []
+        if len(index):
+            half = np.arcsin(np.clip(self.bound_radii[index] / distance[index], 0.0, 1.0))
+            relative = np.mod(np.arctan2(offset[index, 1], offset[index, 0]) - angles[0], 2 * np.pi)
+            for shift in (-2 * np.pi, 0.0, 2 * np.pi):  # intervals that straddle the first ray's angle, either way
+                lo = np.maximum(np.ceil((relative + shift - half) / spacing - 1e-9).astype(np.int64), 0)
+                hi = np.minimum(np.floor((relative + shift + half) / spacing + 1e-9).astype(np.int64), count - 1)
+                some = hi >= lo
+                shapes_out.append(index[some])
+                first_out.append(lo[some])
+                last_out.append(hi[some])
+        shapes_out.append(everywhere)
+        first_out.append(np.zeros(len(everywhere), dtype=np.int64))
+        last_out.append(np.full(len(everywhere), count - 1, dtype=np.int64))
+        return (np.concatenate(shapes_out).astype(np.int64), np.concatenate(first_out).astype(np.int64),
+                np.concatenate(last_out).astype(np.int64))
 
 
-def _pair_circles(origin: np.ndarray, directions: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Entry distance of ray k into circle k (rows paired), inf where it misses."""
-    offset = centres - origin
-    along = np.einsum("ij,ij->i", directions, offset)
-    inside_sq = radii**2 - (np.einsum("ij,ij->i", offset, offset) - along * along)
-    with np.errstate(invalid="ignore"):
-        t = along - np.sqrt(inside_sq)
-    return np.where((inside_sq >= 0) & (t >= 0), t, np.inf)
+def _cast_runs(ox: float, oy: float, cos_rays: np.ndarray, sin_rays: np.ndarray, shapes: np.ndarray,
+               first: np.ndarray, last: np.ndarray, centres: np.ndarray, radii: np.ndarray, box_centres: np.ndarray,
+               box_half: np.ndarray, box_cos: np.ndarray, box_sin: np.ndarray, best: np.ndarray) -> None:
+    """Lowers `best[ray]` to the entry distance into shape `shapes[k]` of each ray `first[k]..last[k]`
+    (compiled): the circle's quadratic, the box's slab test in its own frame. `tests/test_sensing.py` holds it
+    to the numpy expressions it replaced, to the bit."""
+    n_circles = len(radii)
+    for k in range(len(shapes)):
+        s = shapes[k]
+        if s < n_circles:
+            cx, cy = centres[s, 0] - ox, centres[s, 1] - oy
+            radius_sq = radii[s] * radii[s]
+            offset_sq = cx * cx + cy * cy
+            for ray in range(first[k], last[k] + 1):
+                along = cos_rays[ray] * cx + sin_rays[ray] * cy
+                inside_sq = radius_sq - (offset_sq - along * along)
+                if inside_sq >= 0:
+                    t = along - math.sqrt(inside_sq)
+                    if t >= 0 and t < best[ray]:
+                        best[ray] = t
+            continue
+        b = s - n_circles
+        c, sn = box_cos[b], box_sin[b]
+        rx, ry = ox - box_centres[b, 0], oy - box_centres[b, 1]
+        o = (c * rx + sn * ry, -sn * rx + c * ry)
+        for ray in range(first[k], last[k] + 1):
+            dx, dy = cos_rays[ray], sin_rays[ray]
+            d = (c * dx + sn * dy, -sn * dx + c * dy)
+            t_near, t_far = -math.inf, math.inf
+            for axis in range(2):
+                h, oa, da = box_half[b, axis], o[axis], d[axis]
+                if abs(da) < 1e-15:  # parallel to this slab: inside it for good, or never
+                    if abs(oa) > h:
+                        t_near, t_far = math.inf, -math.inf
+                    continue
+                t1, t2 = (-h - oa) / da, (h - oa) / da
+                t_near = max(t_near, min(t1, t2))
+                t_far = min(t_far, max(t1, t2))
+            if t_near <= t_far and t_near >= 0 and t_near < best[ray]:
+                best[ray] = t_near
 
 
-def _pair_boxes(origin: np.ndarray, directions: np.ndarray, centres: np.ndarray, half: np.ndarray,
-                cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
-    """Entry distance of ray k into box k (rows paired): the slab test in the box's frame."""
-    rel = origin[None, :] - centres
-    o = np.column_stack([cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]])
-    d = np.column_stack([cos * directions[:, 0] + sin * directions[:, 1],
-                         -sin * directions[:, 0] + cos * directions[:, 1]])
-    t_near = np.full(len(o), -np.inf)
-    t_far = np.full(len(o), np.inf)
-    for axis in range(2):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (-half[:, axis] - o[:, axis]) / d[:, axis]
-            t2 = (half[:, axis] - o[:, axis]) / d[:, axis]
-        parallel = np.abs(d[:, axis]) < 1e-15
-        inside = np.abs(o[:, axis]) <= half[:, axis]
-        t_near = np.maximum(t_near, np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2)))
-        t_far = np.minimum(t_far, np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2)))
-    return np.where((t_near <= t_far) & (t_near >= 0), t_near, np.inf)
+@lru_cache(maxsize=1)
+def _kernels() -> Callable[..., None]:
+    """`_cast_runs` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_cast_runs)
+
+
+def load_kernels() -> None:
+    """Compile (or load from the disk cache) now: a process's one-off cost, not a scan's."""
+    PlanarRayCaster([Circle((1.0, 0.0), 0.2), Rectangle((0.0, 1.0), (0.2, 0.1), 0.3)]).ranges(
+        np.zeros(2), np.linspace(-math.pi, math.pi, 8, endpoint=False), 5.0)

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from testbed.errors import WorldError
-from testbed.scenario.motion import moved
 from testbed.scenario.obstacles import Obstacle
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.world import World
@@ -81,7 +81,12 @@ class LidarScan:
     max_range_m: float
 
     def hit_points(self) -> np.ndarray:
-        """World-frame (x, y) of every ray that hit something, (M, 2)."""
+        """World-frame (x, y) of every ray that hit something, (M, 2): computed once a scan, one array for every
+        caller (the segments are views of it), never to be written."""
+        return self._hit_points
+
+    @cached_property
+    def _hit_points(self) -> np.ndarray:
         hit = np.isfinite(self.ranges_m)
         world_angles = self.angles_rad[hit] + self.origin.yaw
         r = self.ranges_m[hit]
@@ -139,17 +144,30 @@ class Simulation:
         # Movers: their bodies, their shapes at t = 0 (for the closed-form rays) and their AABB centres' offsets.
         self._movers = tuple(self.world.movers)
         self._mover_prisms = tuple(i for i in self._movers if planar[i])
-        self._mover_shapes = {i: self.world.obstacles[i].shape() for i in self._mover_prisms}
+        # The movers' prisms as cast at t = 0, moved to where they are at each scan (`_mover_rays`).
+        self._mover_caster = PlanarRayCaster([self.world.obstacles[i].shape() for i in self._mover_prisms])
+        self._mover_prism_xy = np.array([self.world.obstacles[i].xy for i in self._mover_prisms]).reshape(-1, 2)
+        self._placed_xy: np.ndarray | None = None  # each mover's xy as last placed, in self._movers' order
+        self._prism_rows = np.array([self._movers.index(i) for i in self._mover_prisms], dtype=np.int64)
+        self._placed_at = -1  # ... at this physics step
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
         self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
+        self._static_rows = np.array([i for i in range(len(self._obstacle_ids)) if i not in set(self._movers)],
+                                     dtype=np.int64)
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
         self._physics_steps = 0  # since the episode's clock started
 
         r = self.robot
+        lidar = r.lidar
+        if lidar.fov_rad >= 2 * math.pi - 1e-9:
+            self._scan_angles = np.linspace(-math.pi, math.pi, lidar.ray_count, endpoint=False)
+        else:
+            self._scan_angles = np.linspace(-lidar.fov_rad / 2, lidar.fov_rad / 2, lidar.ray_count)
+        # (every scan's angles in the robot frame: one array, shared by the scans, never written)
         start = [self.world.start[0], self.world.start[1], r.spawn_height_m]
         orientation = c.getQuaternionFromEuler([0, 0, self.world.start_yaw])
         self._robot_id = c.loadURDF(r.urdf_path(), start, orientation, flags=c.URDF_USE_IMPLICIT_CYLINDER)
@@ -233,7 +251,8 @@ class Simulation:
             x, y = motion.position(time_s)
             reset(body, [x, y, 0.0], orientation)
             placed.append((x, y))
-        self._centres[self._mover_rows] = np.array(placed) + self._mover_offset_rows
+        self._placed_xy, self._placed_at = np.array(placed).reshape(-1, 2), self._physics_steps
+        self._centres[self._mover_rows] = self._placed_xy + self._mover_offset_rows
 
     def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
         """Advance the physics (movers first, to where they are at each step's end); the first contact
@@ -299,10 +318,7 @@ class Simulation:
         """Cast the lidar's rays from its mount; the robot's own body is never reported as a hit."""
         lidar = self.robot.lidar
         pose = self.pose()
-        if lidar.fov_rad >= 2 * math.pi - 1e-9:
-            angles = np.linspace(-math.pi, math.pi, lidar.ray_count, endpoint=False)
-        else:
-            angles = np.linspace(-lidar.fov_rad / 2, lidar.fov_rad / 2, lidar.ray_count)
+        angles = self._scan_angles
         world_angles = angles + pose.yaw
         z = lidar.mount_height_m
         starts = np.column_stack([np.full_like(angles, pose.x), np.full_like(angles, pose.y), np.full_like(angles, z)])
@@ -321,17 +337,21 @@ class Simulation:
         if len(self._planar_rays):
             ranges = np.minimum(ranges, self._planar_rays.ranges(pose.xy, world_angles, lidar.range_m))
         if self._mover_prisms:  # where each is at this instant
-            movers = PlanarRayCaster([self._mover_shape(i) for i in self._mover_prisms])
-            ranges = np.minimum(ranges, movers.ranges(pose.xy, world_angles, lidar.range_m))
+            ranges = np.minimum(ranges, self._mover_rays().ranges(pose.xy, world_angles, lidar.range_m))
         if lidar.noise_std_m > 0:
             hit = np.isfinite(ranges)
             noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
             ranges[hit] = np.clip(noisy, 0.0, lidar.range_m)
         return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m)
 
-    def _mover_shape(self, index: int) -> Any:
-        (x0, y0), (x, y) = self.world.obstacles[index].xy, self.world.obstacle_xy(index, self.time_s)
-        return moved(self._mover_shapes[index], x - x0, y - y0)
+    def _mover_rays(self) -> PlanarRayCaster:
+        """The movers' prisms where they are at this instant: as placed at this step, or (before the first
+        step) where their motions say."""
+        if self._placed_xy is not None and self._placed_at == self._physics_steps:
+            now = self._placed_xy[self._prism_rows]
+        else:
+            now = np.array([self.world.obstacle_xy(i, self.time_s) for i in self._mover_prisms]).reshape(-1, 2)
+        return self._mover_caster.translated(now - self._mover_prism_xy)
 
     def clearance_m(self) -> float:
         """True distance from the robot's collision shapes to the nearest obstacle.
@@ -342,7 +362,14 @@ class Simulation:
 
     def mover_clearance_m(self) -> float:
         """As `clearance_m`, to the nearest mover only (inf where nothing moves)."""
-        return self._clearance_to(np.array(self._movers, dtype=np.int64))
+        return self._clearance_to(self._mover_rows)
+
+    def clearances_m(self) -> tuple[float, float]:
+        """`clearance_m()` and `mover_clearance_m()` at once, each obstacle queried once: the least over all
+        obstacles is the lesser of the least over the static ones and the least over the movers (each part's
+        bound skips only obstacles no nearer than what it has found), so the two are those methods' values."""
+        movers = self._clearance_to(self._mover_rows)
+        return min(self._clearance_to(self._static_rows), movers), movers
 
     def _clearance_to(self, among: np.ndarray) -> float:
         if not len(among):
