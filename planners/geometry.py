@@ -12,8 +12,9 @@ holds the accelerated ones behind the same interface.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol, Union
 
 import numpy as np
@@ -218,9 +219,44 @@ def footprint_clearance(poses: np.ndarray, points: np.ndarray, footprint: RobotF
     if footprint.half_extents_m is None:
         offset = points[None, :, :] - flat[:, None, :2]  # (P, M, 2)
         distance = np.sqrt(np.einsum("pmi,pmi->pm", offset, offset)) - footprint.footprint_radius_m
-    else:
-        distance = footprint_distances(flat, points, footprint.half_extents_m, hypot=True)
-    return distance.min(axis=1).reshape(shape)
+        return distance.min(axis=1).reshape(shape)
+    h = footprint.half_extents_m
+    nearest = _footprint_kernel()(np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]),
+                                  np.cos(flat[:, 2]), np.sin(flat[:, 2]), np.ascontiguousarray(points),
+                                  float(h[0]), float(h[1]))
+    return nearest.reshape(shape)
+
+
+def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray,
+                       half_x: float, half_y: float) -> np.ndarray:
+    """Per pose, the least of `footprint_distances(..., hypot=True)` over the points, pose by pose and point
+    by point without the (P, M) arrays (compiled): the same floats, `tests/test_geometry.py` checks."""
+    out = np.empty(len(xs))
+    for k in range(len(xs)):
+        c, s = cos[k], sin[k]
+        least = math.inf
+        for m in range(len(points)):
+            ox, oy = points[m, 0] - xs[k], points[m, 1] - ys[k]
+            qx = abs(c * ox + s * oy) - half_x
+            qy = abs(-s * ox + c * oy) - half_y
+            distance = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
+            if distance < least:
+                least = distance
+        out[k] = least
+    return out
+
+
+@lru_cache(maxsize=1)
+def _footprint_kernel() -> Callable[..., np.ndarray]:
+    """`_footprint_nearest` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_footprint_nearest)
+
+
+def load_kernels() -> None:
+    """Compile the footprint's loop, or load it compiled from the disk cache, now rather than at the first step."""
+    _footprint_kernel()(np.zeros(1), np.zeros(1), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1)
 
 
 def outline_samples(half_extents_m: Sequence[float], spacing_m: float = 0.01) -> np.ndarray:

@@ -3,6 +3,10 @@ velocities (constant, over a short horizon), each mover a disc and the robot its
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from functools import lru_cache
+
 import numpy as np
 
 from planners.base import Movers
@@ -14,11 +18,45 @@ def predicted_gaps(poses: np.ndarray, times_s: np.ndarray, movers: Movers, footp
     poses = np.asarray(poses, dtype=float)
     if not len(movers.disc_radii_m):
         return np.full(poses.shape[:-1], np.inf)
-    centres = movers.disc_centres_m[None, :, :] + np.asarray(times_s, dtype=float)[:, None, None] \
-        * movers.disc_velocities_m_s[None, :, :]  # (T, D, 2)
-    offset = poses[..., None, :2] - centres[None]  # (K, T, D, 2)
-    distance = np.sqrt(np.einsum("ktdi,ktdi->ktd", offset, offset))
-    return (distance - movers.disc_radii_m - footprint_radius_m).min(axis=-1)
+    times = np.asarray(times_s, dtype=float)
+    flat = poses.reshape(-1, times.shape[0], poses.shape[-1])
+    gaps = _gaps_kernel()(np.ascontiguousarray(flat[..., 0]), np.ascontiguousarray(flat[..., 1]), times,
+                          np.ascontiguousarray(movers.disc_centres_m, dtype=float),
+                          np.ascontiguousarray(movers.disc_velocities_m_s, dtype=float),
+                          np.ascontiguousarray(movers.disc_radii_m, dtype=float), float(footprint_radius_m))
+    return gaps.reshape(np.broadcast_shapes(poses.shape[:-1] + (1,), (1, len(times), 1))[:-1])  # numpy's shape
+
+
+def _nearest_gaps(xs: np.ndarray, ys: np.ndarray, times: np.ndarray, centres: np.ndarray, velocities: np.ndarray,
+                  radii: np.ndarray, footprint_radius_m: float) -> np.ndarray:
+    """`predicted_gaps` pose by pose and disc by disc (compiled), without the (K, T, D, 2) offsets: the numpy
+    expression's floats (`tests/test_predict.py` checks)."""
+    out = np.empty(xs.shape)
+    for k in range(xs.shape[0]):
+        for j in range(xs.shape[1]):
+            t = times[j]
+            least = math.inf
+            for d in range(len(radii)):
+                ox = xs[k, j] - (centres[d, 0] + t * velocities[d, 0])
+                oy = ys[k, j] - (centres[d, 1] + t * velocities[d, 1])
+                gap = math.sqrt(ox * ox + oy * oy) - radii[d] - footprint_radius_m
+                if gap < least:
+                    least = gap
+            out[k, j] = least
+    return out
+
+
+@lru_cache(maxsize=1)
+def _gaps_kernel() -> Callable[..., np.ndarray]:
+    """`_nearest_gaps` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_nearest_gaps)
+
+
+def load_kernels() -> None:
+    """Compile the gaps' loop, or load it compiled from the disk cache, now rather than at the first step."""
+    _gaps_kernel()(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), 0.1)
 
 
 def on_movers(points_m: np.ndarray, movers: Movers | None, slack_m: float) -> np.ndarray:

@@ -179,3 +179,23 @@ def test_the_point_index_answers_as_the_exact_footprint_clearance(footprint):
     exact = np.minimum(footprint_clearance(poses, points, footprint), cap).reshape(10, 100)
     assert fast == pytest.approx(exact, abs=1e-12)
     assert 0.1 < (exact < cap).mean() < 0.9
+
+
+def test_the_compiled_footprint_clearance_is_the_numpy_expressions_to_the_bit():
+    """Pose by pose and point by point, compiled: the least of footprint_distances(hypot=True) over the points,
+    the same floats (poses at any heading, points inside and outside the rectangle)."""
+    from planners.geometry import footprint_clearance, footprint_distances
+    from testbed.scenario.robots import get_robot
+
+    rng = np.random.default_rng(5)
+    limits = get_robot("compact").limits()
+    inside = 0
+    for _ in range(300):
+        poses = np.column_stack([rng.uniform(-1, 1, 12), rng.uniform(-1, 1, 12), rng.uniform(-7, 7, 12)])
+        points = rng.uniform(-2, 2, (int(rng.integers(1, 200)), 2))
+        reference = footprint_distances(poses, points, limits.half_extents_m, hypot=True).min(axis=1)
+        ours = footprint_clearance(poses, points, limits)
+        assert np.array_equal(ours, reference)
+        inside += int((reference < 0).sum())
+    assert inside > 100
+    assert footprint_clearance(np.zeros(3), np.array([[1.0, 0.0]]), limits) == 1.0 - limits.half_extents_m[0]

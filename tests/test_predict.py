@@ -111,3 +111,19 @@ def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short()
     fast_straight = (scored["v"] > 0.9) & (np.abs(scored["w"]) < 0.2)
     assert fast_straight.any() and without[fast_straight].all()
     assert not with_movers[fast_straight].any()
+
+
+def test_the_compiled_gaps_are_the_numpy_expressions_to_the_bit():
+    """predicted_gaps pose by pose and disc by disc: the floats (and the shape) of the numpy expression it replaced."""
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        discs, options, samples = (int(n) for n in rng.integers(1, 25, 3))
+        movers = Movers(np.zeros((0, 2)), np.zeros((0, 2)), rng.uniform(-8, 8, (discs, 2)),
+                        rng.normal(0.0, 1.3, (discs, 2)), rng.uniform(0.1, 0.8, discs))
+        poses = np.concatenate([rng.uniform(-3, 3, (options, samples, 2)), rng.uniform(-3, 3, (options, samples, 1))],
+                               axis=-1)
+        times = np.sort(rng.uniform(0.0, 2.0, samples))
+        centres = movers.disc_centres_m[None] + times[:, None, None] * movers.disc_velocities_m_s[None]
+        offset = poses[..., None, :2] - centres[None]
+        reference = (np.sqrt(np.einsum("ktdi,ktdi->ktd", offset, offset)) - movers.disc_radii_m - 0.33).min(axis=-1)
+        assert np.array_equal(predicted_gaps(poses, times, movers, 0.33), reference)

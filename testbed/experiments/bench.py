@@ -127,6 +127,8 @@ def apf_step_ms(obstacles: int = 100, safety: str = "off", steps: int = 200) -> 
 
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
     from planners.field import load_kernels as load_field_kernels
+    from planners.geometry import load_kernels as load_footprint_kernels
+    from planners.movers import load_kernels as load_gaps_kernels
     from testbed.sensing.estimation import load_kernels as load_estimator_kernels
     from testbed.sensing.tracking import load_kernels as load_tracker_kernels
     from testbed.sim.raycast import load_kernels as load_caster_kernels
@@ -137,6 +139,8 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
     load_estimator_kernels()
     load_tracker_kernels()
     load_caster_kernels()
+    load_footprint_kernels()
+    load_gaps_kernels()
     kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
     shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
