@@ -535,3 +535,47 @@ def test_nearest_in_runs_is_each_runs_first_nearest_row():
     runs = np.split(points, starts[1:])
     expected = [start + int(np.argmin(np.sum((run - here) ** 2, axis=1))) for start, run in zip(starts, runs)]
     assert nearest_in_runs(points, starts, here).tolist() == expected
+
+
+def test_keeping_cells_gives_what_indexing_dividing_and_reducing_gave():
+    """TrackedObstacle.keep in one compiled pass: the cells, their points and box as numpy's expressions give them."""
+    from testbed.sensing.estimation import TrackedObstacle
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        track = TrackedObstacle(1.0)
+        points = rng.uniform(-3, 3, (int(rng.integers(1, 80)), 2))
+        track.add_points(points, (*points.min(axis=0).tolist(), *points.max(axis=0).tolist()))
+        mask = rng.random(len(track.keys)) < float(rng.choice([0.0, 0.5, 1.0]))
+        keys, sums, counts = track.keys[mask], track.sums[mask], track.counts[mask]
+        track.keep(mask)
+        assert np.array_equal(track.keys, keys) and np.array_equal(track.sums, sums)
+        assert np.array_equal(track.counts, counts) and np.array_equal(track.points, sums / counts[:, None])
+        if mask.any():
+            mine = sums / counts[:, None]
+            assert track.box == (*mine.min(axis=0).tolist(), *mine.max(axis=0).tolist())
+        else:
+            assert track.box == (np.inf, np.inf, -np.inf, -np.inf)
+
+
+def test_forgetting_leaves_the_stack_that_building_it_again_gives():
+    """ObstacleMap.forget carries the stacked samples on (the kept rows, the kept tracks' starts): the same arrays
+    as stacking the tracks afresh, down to a map with nothing left."""
+    from testbed.sensing.estimation import run_starts
+
+    rng = np.random.default_rng(8)
+    estimate = ObstacleMap()
+    for _ in range(4):
+        estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5), ((2.5, -2.0), 0.4)],
+                                    360, 2 * math.pi, 0.0))
+    assert len(estimate.tracks) == 3
+    for share in (0.3, 0.5, 1.0):
+        cleared = rng.random(len(estimate.surface_points())) < share
+        if share == 1.0:
+            cleared[:] = True
+        estimate.forget(cleared)
+        carried, carried_starts = estimate._stack()
+        estimate._stacked = None
+        rebuilt, starts = estimate._stack()
+        assert np.array_equal(carried, rebuilt) and np.array_equal(carried_starts, starts)
+    assert not estimate.tracks and np.array_equal(estimate._stack()[1], run_starts([])[:0])

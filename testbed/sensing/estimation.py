@@ -120,15 +120,10 @@ class TrackedObstacle:
 
     def keep(self, mask: np.ndarray) -> None:
         """Only the cells where `mask` is true (free space seen where the others were)."""
-        self.keys, self.sums, self.counts = self.keys[mask], self.sums[mask], self.counts[mask]
-        self._points = None
+        self.keys, self.sums, self.counts, self._points, lo_x, lo_y, hi_x, hi_y = _kernels().kept(
+            self.keys, self.sums, self.counts, mask)
         self._circle = None
-        points = self.points
-        if len(points):
-            (lo_x, lo_y), (hi_x, hi_y) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
-            self.box = (lo_x, lo_y, hi_x, hi_y)
-        else:
-            self.box = (np.inf, np.inf, -np.inf, -np.inf)
+        self.box = (float(lo_x), float(lo_y), float(hi_x), float(hi_y))
 
     def merge(self, other: TrackedObstacle) -> None:
         self._absorb(other.keys, other.sums, other.counts, other.box)
@@ -186,7 +181,7 @@ class ObstacleMap:
     def add_group(self, group: np.ndarray) -> None:
         """The group joins the obstacles it touches (merged into the earliest), or starts a new one."""
         reach = self.params.association_m
-        (lo_x, lo_y), (hi_x, hi_y) = group.min(axis=0).tolist(), group.max(axis=0).tolist()
+        lo_x, lo_y, hi_x, hi_y = _kernels().bounds(group)
         within_reach = (lo_x - reach, lo_y - reach, hi_x + reach, hi_y + reach)
         joined = [i for i, track in enumerate(self.tracks) if track.overlaps(within_reach)
                   and (track.is_near(group, reach) or track.is_on_circle(group, reach / 2))]
@@ -204,13 +199,15 @@ class ObstacleMap:
     def forget(self, cleared: np.ndarray) -> None:
         """Drop the samples where `cleared` (one flag per row of `surface_points()`) is true, and the
         obstacles left with none."""
-        _, starts = self._stack()
+        points, starts = self._stack()
         touched = np.add.reduceat(cleared.astype(np.int64), starts) > 0 if len(starts) else np.zeros(0, dtype=bool)
         for k in np.flatnonzero(touched).tolist():  # only the obstacles that lose a sample
             track, start = self.tracks[k], int(starts[k])
             track.keep(~cleared[start:start + len(track.keys)])
         self.tracks = [t for t in self.tracks if len(t.keys)]
-        self._stacked = None
+        # The stack without the cleared rows is the kept tracks' points laid end to end (keep keeps the order).
+        self._stacked = ((points[~cleared], run_starts([len(t.keys) for t in self.tracks])) if self.tracks
+                         else None)
 
     def _stack(self) -> tuple[np.ndarray, np.ndarray]:
         """Every tracked obstacle's samples in one array, and the row each obstacle's begin at: built once
@@ -338,6 +335,36 @@ def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np
     return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy()
 
 
+def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
+    """The points' box: low x, low y, high x, high y (what min and max along the rows give)."""
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    for i in range(len(points)):
+        x, y = points[i, 0], points[i, 1]
+        lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+    return lo_x, lo_y, hi_x, hi_y
+
+
+def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, mask: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float, float]:
+    """The cells where `mask` is true, their points (sums / counts) and the points' box (low x, low y, high x,
+    high y; inf, inf, -inf, -inf for none): one pass for what indexing, dividing and four reductions gave."""
+    n = 0
+    for i in range(len(mask)):
+        n += 1 if mask[i] else 0
+    out_keys, out_sums, out_counts = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
+    points = np.empty((n, 2))
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    j = 0
+    for i in range(len(mask)):
+        if mask[i]:
+            out_keys[j], out_sums[j, 0], out_sums[j, 1], out_counts[j] = keys[i], sums[i, 0], sums[i, 1], counts[i]
+            x, y = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
+            points[j, 0], points[j, 1] = x, y
+            lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+            j += 1
+    return out_keys, out_sums, out_counts, points, lo_x, lo_y, hi_x, hi_y
+
+
 @dataclass(frozen=True)
 class _Kernels:
     cell_keys: Callable[..., Any]
@@ -345,6 +372,8 @@ class _Kernels:
     any_on_circle: Callable[..., Any]
     absorb: Callable[..., Any]
     nearest_per_run: Callable[..., Any]
+    kept: Callable[..., Any]
+    bounds: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -356,7 +385,8 @@ def _kernels() -> _Kernels:
         return numba.njit(cache=True)(function)
 
     return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
-                    compile(_nearest_per_run))
+                    compile(_nearest_per_run), compile(_kept),
+                    compile(_bounds))
 
 
 def load_kernels() -> None:
@@ -365,4 +395,6 @@ def load_kernels() -> None:
     track.add_points(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), (0.0, 0.0, 0.1, 0.1))
     track.is_near(np.zeros((1, 2)), 0.2)
     track.is_on_circle(np.zeros((1, 2)), 0.1)
+    track.keep(np.array([True, False, True]))
+    _kernels().bounds(np.zeros((1, 2)))
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)

@@ -250,16 +250,20 @@ class MoverTracker:
     def _window_speed(self, track: Track, time_s: float) -> tuple[float, float, float]:
         """(speed, displacement over the window, residual RMS) of the straight line through the window's centres."""
         h = np.array(track.history)
-        if len(h) < 3:
+        n = len(h)
+        if n < 3:
             return 0.0, 0.0, math.inf
-        t = h[:, 0] - h[:, 0].mean()
+        # Means as np.mean takes them (the sum's reduction, over the count), without its wrapper's cost.
+        add = np.add.reduce
+        t = h[:, 0] - add(h[:, 0]) / n
         span = float(t @ t)
         if span <= 0:
             return 0.0, 0.0, math.inf
-        slope = (t @ (h[:, 1:] - h[:, 1:].mean(axis=0))) / span
-        residual = h[:, 1:] - h[:, 1:].mean(axis=0) - t[:, None] * slope[None]
-        speed = float(np.linalg.norm(slope))
-        return speed, speed * float(t[-1] - t[0]), float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
+        centred = h[:, 1:] - add(h[:, 1:], axis=0) / n
+        slope = (t @ centred) / span
+        residual = centred - t[:, None] * slope[None]
+        speed = math.sqrt(float(slope.dot(slope)))  # as np.linalg.norm takes it
+        return speed, speed * float(t[-1] - t[0]), math.sqrt(float(add(add(residual * residual, axis=1))) / n)
 
     def _classify(self, track: Track, time_s: float) -> None:
         p = self.params
