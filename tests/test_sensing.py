@@ -558,24 +558,32 @@ def test_keeping_cells_gives_what_indexing_dividing_and_reducing_gave():
             assert track.box == (np.inf, np.inf, -np.inf, -np.inf)
 
 
-def test_forgetting_leaves_the_stack_that_building_it_again_gives():
+def test_forgetting_carries_the_stack_on_as_building_it_again_gives():
     """ObstacleMap.forget carries the stacked samples on (the kept rows, the kept tracks' starts): the same arrays
-    as stacking the tracks afresh, down to a map with nothing left."""
-    from testbed.sensing.estimation import run_starts
-
+    as stacking the tracks afresh, after new scans, a whole track dropped and every one."""
     rng = np.random.default_rng(8)
     estimate = ObstacleMap()
+    scene = [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5), ((2.5, -2.0), 0.4)]
     for _ in range(4):
-        estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5), ((2.5, -2.0), 0.4)],
-                                    360, 2 * math.pi, 0.0))
+        estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), scene, 360, 2 * math.pi, 0.0))
     assert len(estimate.tracks) == 3
-    for share in (0.3, 0.5, 1.0):
-        cleared = rng.random(len(estimate.surface_points())) < share
-        if share == 1.0:
-            cleared[:] = True
-        estimate.forget(cleared)
+
+    def as_built_again() -> None:
         carried, carried_starts = estimate._stack()
         estimate._stacked = None
         rebuilt, starts = estimate._stack()
         assert np.array_equal(carried, rebuilt) and np.array_equal(carried_starts, starts)
-    assert not estimate.tracks and np.array_equal(estimate._stack()[1], run_starts([])[:0])
+
+    for share in (0.3, 0.5):
+        estimate.forget(rng.random(len(estimate.surface_points())) < share)
+        as_built_again()
+        estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [*scene, ((3.0, 3.0), 0.4)], 360, 2 * math.pi, 0.0))
+        as_built_again()
+    first = np.zeros(len(estimate.surface_points()), dtype=bool)
+    first[: len(estimate.tracks[0].keys)] = True
+    count = len(estimate.tracks)
+    estimate.forget(first)
+    assert len(estimate.tracks) == count - 1
+    as_built_again()
+    estimate.forget(np.ones(len(estimate.surface_points()), dtype=bool))
+    assert not estimate.tracks and len(estimate._stack()[1]) == 0
