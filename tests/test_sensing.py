@@ -587,3 +587,32 @@ def test_forgetting_carries_the_stack_on_as_building_it_again_gives():
     as_built_again()
     estimate.forget(np.ones(len(estimate.surface_points()), dtype=bool))
     assert not estimate.tracks and len(estimate._stack()[1]) == 0
+
+
+def test_segment_splits_where_the_numpy_expression_did():
+    """The groups' edges in one compiled pass: where the gap between neighbouring hits passes the breakpoint
+    at the first one's range, or a ray between them saw nothing, as the numpy expression put them."""
+    rng = np.random.default_rng(3)
+    estimate, groups = ObstacleMap(), 0
+    p = estimate.params
+    for _ in range(200):
+        count = int(rng.choice([360, 720]))
+        angles = np.linspace(-math.pi, math.pi, count, endpoint=False)
+        base = 3 + 1.5 * np.sin(angles * rng.integers(1, 8)) + np.repeat(rng.uniform(0, 3, count // 20), 20)
+        ranges = np.where(rng.random(count) < 0.05, np.inf, base + rng.normal(0, 0.01, count))
+        scan = LidarScan(Pose2D(*rng.uniform(-2, 2, 2), float(rng.uniform(-3, 3))), angles, ranges, 30.0)
+        hit = np.isfinite(ranges)
+        points, index, spacing = scan.hit_points(), np.flatnonzero(hit), float(np.mean(np.diff(angles)))
+        breakpoint_m = np.maximum(p.split_distance_m, ranges[hit][:-1] * np.sin(spacing)
+                                  / np.sin(p.worst_incidence_rad - spacing) + 3 * p.range_noise_m)
+        gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        breaks = np.flatnonzero((np.diff(index) != 1) | (gap > breakpoint_m)) + 1
+        expected = np.split(points, breaks)
+        seam_m = max(p.split_distance_m, ranges[hit][-1] * np.sin(spacing) / np.sin(p.worst_incidence_rad - spacing)
+                     + 3 * p.range_noise_m)
+        if hit[0] and hit[-1] and len(expected) > 1 and np.linalg.norm(points[0] - points[-1]) <= seam_m:
+            expected[0] = np.concatenate([expected.pop(), expected[0]])  # one group across the seam
+        ours = estimate.segment(scan)
+        assert len(ours) == len(expected) and all(np.array_equal(a, b) for a, b in zip(ours, expected))
+        groups += len(ours)
+    assert groups > 2000

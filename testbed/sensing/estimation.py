@@ -159,9 +159,10 @@ class ObstacleMap:
         if self._spacing is None or self._spacing[0] is not angles:  # a simulation's scans share one array
             self._spacing = (angles, float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0)
         spacing = self._spacing[1]
-        gap = np.linalg.norm(np.diff(points, axis=0), axis=1)
-        breaks = np.flatnonzero((np.diff(index) != 1) | (gap > self._breakpoint(ranges[:-1], spacing))) + 1
-        edges = [0, *breaks.tolist(), len(points)]
+        p = self.params
+        edges = _kernels().edges(points, index, ranges, float(np.sin(spacing)),
+                                 float(np.sin(p.worst_incidence_rad - spacing)), 3 * p.range_noise_m,
+                                 p.split_distance_m).tolist()
         groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
         full_circle = abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6
         if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
@@ -335,6 +336,23 @@ def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np
     return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy()
 
 
+def _edges(points: np.ndarray, index: np.ndarray, ranges: np.ndarray, sin_spacing: float, sin_incidence: float,
+           noise_m: float, split_m: float) -> np.ndarray:
+    """Where the groups of hits begin and the last ends: 0, each hit farther from the one before than the
+    breakpoint (`_breakpoint` at that one's range) or not on the next ray, and the count; in one pass."""
+    edges = np.empty(len(points) + 1, dtype=np.int64)
+    edges[0] = 0
+    n = 1
+    for i in range(len(points) - 1):
+        dx, dy = points[i + 1, 0] - points[i, 0], points[i + 1, 1] - points[i, 1]
+        breakpoint_m = max(split_m, ranges[i] * sin_spacing / sin_incidence + noise_m)
+        if index[i + 1] - index[i] != 1 or np.sqrt(dx * dx + dy * dy) > breakpoint_m:
+            edges[n] = i + 1
+            n += 1
+    edges[n] = len(points)
+    return edges[:n + 1]
+
+
 def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
     """The points' box: low x, low y, high x, high y (what min and max along the rows give)."""
     lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
@@ -374,6 +392,7 @@ class _Kernels:
     nearest_per_run: Callable[..., Any]
     kept: Callable[..., Any]
     bounds: Callable[..., Any]
+    edges: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -386,7 +405,7 @@ def _kernels() -> _Kernels:
 
     return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
                     compile(_nearest_per_run), compile(_kept),
-                    compile(_bounds))
+                    compile(_bounds), compile(_edges))
 
 
 def load_kernels() -> None:
@@ -397,4 +416,5 @@ def load_kernels() -> None:
     track.is_on_circle(np.zeros((1, 2)), 0.1)
     track.keep(np.array([True, False, True]))
     _kernels().bounds(np.zeros((1, 2)))
+    _kernels().edges(np.zeros((2, 2)), np.arange(2), np.ones(2), 0.1, 0.2, 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)
