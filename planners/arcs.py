@@ -9,6 +9,9 @@ clearance at the arc's poses: planners.geometry.footprint_clearance). Arcs are i
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from functools import lru_cache
 from typing import overload
 
 import numpy as np
@@ -20,16 +23,41 @@ def rollout(pose: tuple[float, float, float], linear_m_s: np.ndarray, angular_ra
             times_s: np.ndarray) -> np.ndarray:
     """Poses (K, T, 3) reached after `times_s` (T,) under each of K constant commands."""
     x, y, yaw = pose
-    v = np.asarray(linear_m_s, dtype=float).reshape(-1, 1)
-    w = np.asarray(angular_rad_s, dtype=float).reshape(-1, 1)
-    t = np.asarray(times_s, dtype=float).reshape(1, -1)
-    heading = yaw + w * t
-    straight = np.abs(w) < 1e-9
-    safe_w = np.where(straight, 1.0, w)
-    # On a circle of radius v/w; straight lines where w is (nearly) zero.
-    dx = np.where(straight, v * t * np.cos(yaw), v / safe_w * (np.sin(heading) - np.sin(yaw)))
-    dy = np.where(straight, v * t * np.sin(yaw), -v / safe_w * (np.cos(heading) - np.cos(yaw)))
-    return np.stack([x + dx, y + dy, np.broadcast_to(heading, dx.shape)], axis=-1)
+    v = np.asarray(linear_m_s, dtype=float).reshape(-1)
+    w = np.asarray(angular_rad_s, dtype=float).reshape(-1)
+    v, w = np.broadcast_arrays(v, w)
+    return _rollout_kernel()(float(x), float(y), float(yaw), np.ascontiguousarray(v), np.ascontiguousarray(w),
+                             np.ascontiguousarray(np.asarray(times_s, dtype=float).reshape(-1)))
+
+
+def _rollout_arcs(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """`rollout` command by command and time by time (compiled): on a circle of radius v/w, a straight line
+    where w is (nearly) zero; the floats of the numpy expression it replaced (`tests/test_safety.py` checks)."""
+    out = np.empty((len(v), len(t), 3))
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+    for k in range(len(v)):
+        for j in range(len(t)):
+            heading = yaw + w[k] * t[j]
+            if abs(w[k]) < 1e-9:
+                dx, dy = v[k] * t[j] * cos_yaw, v[k] * t[j] * sin_yaw
+            else:
+                dx = v[k] / w[k] * (math.sin(heading) - sin_yaw)
+                dy = -v[k] / w[k] * (math.cos(heading) - cos_yaw)
+            out[k, j, 0], out[k, j, 1], out[k, j, 2] = x + dx, y + dy, heading
+    return out
+
+
+@lru_cache(maxsize=1)
+def _rollout_kernel() -> Callable[..., np.ndarray]:
+    """`_rollout_arcs` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_rollout_arcs)
+
+
+def load_kernels() -> None:
+    """Compile the rollout's loop, or load it compiled from the disk cache, now rather than at the first step."""
+    rollout((0.0, 0.0, 0.0), np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.linspace(0.0, 1.0, 3))
 
 
 def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:

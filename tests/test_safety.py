@@ -196,3 +196,23 @@ def test_a_variant_runs_the_raw_method_beside_the_plain_one(tmp_path):
         resolve_planner("apf-tangential@safty=off")
     with pytest.raises(UsageError, match="unknown planner"):
         resolve_planner("apf-tangentail@safety=off")
+
+
+def test_the_compiled_rollout_is_the_numpy_expressions_to_the_bit():
+    """Command by command and time by time: the poses the numpy expression gave, straight lines included."""
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        pose = tuple(rng.uniform(-10, 10, 3).tolist())
+        v = rng.uniform(-2, 2, 10)
+        w = np.where(rng.random(10) < 0.3, rng.choice([0.0, 1e-10, -2e-9]), rng.uniform(-3, 3, 10))
+        t = np.linspace(0.0, 2.0, 21)
+        x, y, yaw = pose
+        vv, ww, tt = v.reshape(-1, 1), w.reshape(-1, 1), t.reshape(1, -1)
+        heading = yaw + ww * tt
+        straight = np.abs(ww) < 1e-9
+        safe_w = np.where(straight, 1.0, ww)
+        dx = np.where(straight, vv * tt * np.cos(yaw), vv / safe_w * (np.sin(heading) - np.sin(yaw)))
+        dy = np.where(straight, vv * tt * np.sin(yaw), -vv / safe_w * (np.cos(heading) - np.cos(yaw)))
+        expected = np.stack([x + dx, y + dy, np.broadcast_to(heading, dx.shape)], axis=-1)
+        assert np.array_equal(rollout(pose, v, w, t), expected)
+    assert rollout((0.0, 0.0, 0.0), 1.0, 0.0, [0.5]).tolist() == [[[0.5, 0.0, 0.0]]]

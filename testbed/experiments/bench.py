@@ -126,6 +126,7 @@ def apf_step_ms(obstacles: int = 100, safety: str = "off", steps: int = 200) -> 
 
 
 def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
+    from planners.arcs import load_kernels as load_rollout_kernels
     from planners.field import load_kernels as load_field_kernels
     from planners.geometry import load_kernels as load_footprint_kernels
     from planners.movers import load_kernels as load_gaps_kernels
@@ -141,6 +142,7 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
     load_caster_kernels()
     load_footprint_kernels()
     load_gaps_kernels()
+    load_rollout_kernels()
     kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
     shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
