@@ -166,11 +166,9 @@ class PhysicsEnv(_Recording):
                          - self._circle_radii[None])
             self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
+        self._last_clearance, mover_clearance = self.sim.clearances_m()
         if self.world.movers:
-            self._last_clearance, mover_clearance = self.sim.clearances_m()
             self._mover_clearances.append(mover_clearance)
-        else:
-            self._last_clearance = self.sim.clearance_m()
         self._clearance = min(self._clearance, self._last_clearance)
         t3 = time.perf_counter()
         self.cost_s["scan"] += t1 - t0

@@ -136,13 +136,9 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
 
     spec = get_robot(robot)
     started = time.perf_counter()
-    load_field_kernels()  # a process's one-off cost, reported apart: never in a control step's figures
-    load_estimator_kernels()
-    load_tracker_kernels()
-    load_caster_kernels()
-    load_footprint_kernels()
-    load_gaps_kernels()
-    load_rollout_kernels()
+    for load in (load_field_kernels, load_estimator_kernels, load_tracker_kernels, load_caster_kernels,
+                 load_footprint_kernels, load_gaps_kernels, load_rollout_kernels):
+        load()  # a process's one-off cost, reported apart: never in a control step's figures
     kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
     shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)

@@ -120,10 +120,10 @@ class TrackedObstacle:
 
     def keep(self, mask: np.ndarray) -> None:
         """Only the cells where `mask` is true (free space seen where the others were)."""
-        self.keys, self.sums, self.counts, self._points, lo_x, lo_y, hi_x, hi_y = _kernels().kept(
-            self.keys, self.sums, self.counts, mask)
+        kernels = _kernels()
+        self.keys, self.sums, self.counts, self._points = kernels.kept(self.keys, self.sums, self.counts, mask)
         self._circle = None
-        self.box = (float(lo_x), float(lo_y), float(hi_x), float(hi_y))
+        self.box = kernels.bounds(self._points)  # inf, inf, -inf, -inf where none is left
 
     def merge(self, other: TrackedObstacle) -> None:
         self._absorb(other.keys, other.sums, other.counts, other.box)
@@ -145,7 +145,6 @@ class ObstacleMap:
         self.params = params
         self.tracks: list[TrackedObstacle] = []  # changed only by add_group and forget: they drop _stacked
         self._stacked: tuple[np.ndarray, np.ndarray] | None = None  # every sample, and where each track's begin
-        self._spacing: tuple[np.ndarray, float] | None = None  # the scans' angles and their mean spacing
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
@@ -156,13 +155,8 @@ class ObstacleMap:
         ranges = scan.ranges_m[hit]
         index = np.flatnonzero(hit)
         angles = scan.angles_rad
-        if self._spacing is None or self._spacing[0] is not angles:  # a simulation's scans share one array
-            self._spacing = (angles, float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0)
-        spacing = self._spacing[1]
-        p = self.params
-        edges = _kernels().edges(points, index, ranges, float(np.sin(spacing)),
-                                 float(np.sin(p.worst_incidence_rad - spacing)), 3 * p.range_noise_m,
-                                 p.split_distance_m).tolist()
+        spacing = float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0
+        edges = _kernels().edges(points, index, self._breakpoint(ranges[:-1], spacing)).tolist()
         groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
         full_circle = abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6
         if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
@@ -336,17 +330,15 @@ def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np
     return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy()
 
 
-def _edges(points: np.ndarray, index: np.ndarray, ranges: np.ndarray, sin_spacing: float, sin_incidence: float,
-           noise_m: float, split_m: float) -> np.ndarray:
-    """Where the groups of hits begin and the last ends: 0, each hit farther from the one before than the
-    breakpoint (`_breakpoint` at that one's range) or not on the next ray, and the count; in one pass."""
+def _edges(points: np.ndarray, index: np.ndarray, breakpoints_m: np.ndarray) -> np.ndarray:
+    """Where the groups of hits begin and the last ends: 0, each hit farther from the one before than that one's
+    breakpoint or not on the next ray, and the count; in one pass."""
     edges = np.empty(len(points) + 1, dtype=np.int64)
     edges[0] = 0
     n = 1
     for i in range(len(points) - 1):
         dx, dy = points[i + 1, 0] - points[i, 0], points[i + 1, 1] - points[i, 1]
-        breakpoint_m = max(split_m, ranges[i] * sin_spacing / sin_incidence + noise_m)
-        if index[i + 1] - index[i] != 1 or np.sqrt(dx * dx + dy * dy) > breakpoint_m:
+        if index[i + 1] - index[i] != 1 or np.sqrt(dx * dx + dy * dy) > breakpoints_m[i]:
             edges[n] = i + 1
             n += 1
     edges[n] = len(points)
@@ -354,7 +346,8 @@ def _edges(points: np.ndarray, index: np.ndarray, ranges: np.ndarray, sin_spacin
 
 
 def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
-    """The points' box: low x, low y, high x, high y (what min and max along the rows give)."""
+    """The points' box: low x, low y, high x, high y (what min and max along the rows give; inf, inf, -inf,
+    -inf for no points)."""
     lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     for i in range(len(points)):
         x, y = points[i, 0], points[i, 1]
@@ -363,24 +356,21 @@ def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, mask: np.ndarray) -> tuple[
-        np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, float, float]:
-    """The cells where `mask` is true, their points (sums / counts) and the points' box (low x, low y, high x,
-    high y; inf, inf, -inf, -inf for none): one pass for what indexing, dividing and four reductions gave."""
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The cells where `mask` is true and their points (sums / counts): one pass for what indexing and
+    dividing gave."""
     n = 0
     for i in range(len(mask)):
         n += 1 if mask[i] else 0
     out_keys, out_sums, out_counts = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
     points = np.empty((n, 2))
-    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     j = 0
     for i in range(len(mask)):
         if mask[i]:
             out_keys[j], out_sums[j, 0], out_sums[j, 1], out_counts[j] = keys[i], sums[i, 0], sums[i, 1], counts[i]
-            x, y = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
-            points[j, 0], points[j, 1] = x, y
-            lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+            points[j, 0], points[j, 1] = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
             j += 1
-    return out_keys, out_sums, out_counts, points, lo_x, lo_y, hi_x, hi_y
+    return out_keys, out_sums, out_counts, points
 
 
 @dataclass(frozen=True)
@@ -416,5 +406,5 @@ def load_kernels() -> None:
     track.is_on_circle(np.zeros((1, 2)), 0.1)
     track.keep(np.array([True, False, True]))
     _kernels().bounds(np.zeros((1, 2)))
-    _kernels().edges(np.zeros((2, 2)), np.arange(2), np.ones(2), 0.1, 0.2, 0.03, 0.2)
+    _kernels().edges(np.zeros((2, 2)), np.arange(2), np.ones(1))
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)

@@ -126,8 +126,7 @@ class TrackingQuality:
             matched = gaps[np.arange(len(positions)), closest] < MATCH_M
             if matched.any():
                 truth = np.array([velocity_of(self.movers[j]) for j in closest[matched].tolist()], dtype=float)
-                estimated = np.array([velocity for velocity, taken in zip((v for _, v in tracks), matched) if taken],
-                                     dtype=float)
+                estimated = np.array([velocity for _, velocity in tracks], dtype=float).reshape(-1, 2)[matched]
                 self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
@@ -141,8 +140,8 @@ class TrackingQuality:
         """The movers among `movers` that one of `hits` lies on (within PHANTOM_M of its boundary): the discs
         at once, each distance as `signed_distance` gives it; any other shape on its own."""
         discs = [i for i in movers if isinstance(shapes[i], Circle)]
-        hit = {i for i in movers
-               if i not in set(discs) and np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M)}
+        hit = {i for i in movers if not isinstance(shapes[i], Circle)
+               and np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M)}
         if discs:
             centres = np.array([shapes[i].centre for i in discs], dtype=float)
             radii = np.array([shapes[i].radius for i in discs])  # type: ignore[union-attr]

@@ -147,15 +147,13 @@ class Simulation:
         # The movers' prisms as cast at t = 0, moved to where they are at each scan (`_mover_rays`).
         self._mover_caster = PlanarRayCaster([self.world.obstacles[i].shape() for i in self._mover_prisms])
         self._mover_prism_xy = np.array([self.world.obstacles[i].xy for i in self._mover_prisms]).reshape(-1, 2)
-        self._placed_xy: np.ndarray | None = None  # each mover's xy as last placed, in self._movers' order
+        self._placed_xy: np.ndarray | None = None  # each mover's xy as placed at this step, in self._movers' order
         self._prism_rows = np.array([self._movers.index(i) for i in self._mover_prisms], dtype=np.int64)
-        self._placed_at = -1  # ... at this physics step
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
         self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
-        self._static_rows = np.array([i for i in range(len(self._obstacle_ids)) if i not in set(self._movers)],
-                                     dtype=np.int64)
+        self._static_rows = np.array([i for i in range(len(self._obstacle_ids)) if i not in moving], dtype=np.int64)
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
@@ -251,7 +249,7 @@ class Simulation:
             x, y = motion.position(time_s)
             reset(body, [x, y, 0.0], orientation)
             placed.append((x, y))
-        self._placed_xy, self._placed_at = np.array(placed).reshape(-1, 2), self._physics_steps
+        self._placed_xy = np.array(placed).reshape(-1, 2)
         self._centres[self._mover_rows] = self._placed_xy + self._mover_offset_rows
 
     def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
@@ -345,9 +343,9 @@ class Simulation:
         return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m)
 
     def _mover_rays(self) -> PlanarRayCaster:
-        """The movers' prisms where they are at this instant: as placed at this step, or (before the first
-        step) where their motions say."""
-        if self._placed_xy is not None and self._placed_at == self._physics_steps:
+        """The movers' prisms where they are at this instant: as placed at this step (every physics step places
+        them), or, before the first step, where their motions say."""
+        if self._placed_xy is not None:
             now = self._placed_xy[self._prism_rows]
         else:
             now = np.array([self.world.obstacle_xy(i, self.time_s) for i in self._mover_prisms]).reshape(-1, 2)
