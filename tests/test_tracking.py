@@ -15,7 +15,7 @@ from testbed.scenario.library import resolve_world
 from testbed.scenario.robots import get_robot
 from testbed.scenario.world import load_world
 from testbed.sensing.estimation import ObstacleMap, fit_circle
-from testbed.sensing.tracking import MoverTracker, _cluster_fit, clear_seen_free
+from testbed.sensing.tracking import MoverTracker, _associate, _cluster_fits, _kernels, clear_seen_free
 from testbed.sim.raycast import PlanarRayCaster
 from testbed.sim.simulation import LidarScan, Pose2D, Simulation
 
@@ -37,6 +37,10 @@ def _step(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan, time_s: f
     return withheld
 
 
+def _cluster_fit(points: np.ndarray, max_radius_m: float) -> tuple[float, float, float, float]:
+    return tuple(_cluster_fits(points, np.array([0]), np.array([len(points)]), max_radius_m)[0])
+
+
 def test_the_cluster_fit_is_the_least_squares_circle():
     angles = np.linspace(-0.9, 1.4, 25)
     arc = np.column_stack([3.0 + 0.4 * np.cos(angles), -1.0 + 0.4 * np.sin(angles)])
@@ -46,6 +50,49 @@ def test_the_cluster_fit_is_the_least_squares_circle():
     assert extent == pytest.approx(np.linalg.norm(arc.max(axis=0) - arc.min(axis=0)))
     line = np.column_stack([np.linspace(0, 1, 10), np.zeros(10)])  # no circle: the box's centre
     assert _cluster_fit(line, 1.4)[1:3] == pytest.approx((0.5, 0.0))
+
+
+def test_the_clusters_fitted_at_once_are_each_fitted_alone():
+    """The compiled pass over a scan's clusters, laid end to end, gives each cluster's own fit to the bit."""
+    rng = np.random.default_rng(7)
+    clusters = [rng.normal(size=(n, 2)) * rng.uniform(0.05, 1.0) + rng.uniform(-5, 5, 2)
+                for n in rng.integers(1, 30, 40)]
+    clusters += [np.column_stack([np.linspace(0, 1, 5), np.zeros(5)]), np.zeros((2, 2))]  # a line, a point twice
+    sizes = np.array([len(c) for c in clusters])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    together = _cluster_fits(np.concatenate(clusters), starts, starts + sizes, 1.4)
+    alone = np.array([_kernels().cluster_fits(c, np.array([0]), np.array([len(c)]), 1.4)[0] for c in clusters])
+    assert np.array_equal(together, alone)
+    assert np.array_equal(_kernels().cluster_fits(np.concatenate(clusters), starts, starts + sizes, 1.4), together)
+
+
+def _associate_reference(measured: np.ndarray, expected: np.ndarray, gate_m: float) -> dict[int, int]:
+    """The numpy expression the compiled association replaced: every pair's distance, sorted stably, taken
+    greedily while within the gate."""
+    distance = np.linalg.norm(measured[:, None, :] - expected[None, :, :], axis=2)
+    order = np.argsort(distance, axis=None, kind="stable")
+    assigned: dict[int, int] = {}
+    taken: set[int] = set()
+    for flat in order[: int(np.count_nonzero(distance <= gate_m))]:
+        k, j = divmod(int(flat), len(expected))
+        if k in assigned or j in taken:
+            continue
+        assigned[k] = j
+        taken.add(j)
+    return assigned
+
+
+def test_the_association_takes_the_nearest_pairs_first_as_the_numpy_expression_did():
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        measured = rng.uniform(0, 3, (int(rng.integers(1, 15)), 2))
+        expected = rng.uniform(0, 3, (int(rng.integers(1, 15)), 2))
+        if trial % 3 == 0:  # ties: a measurement on a track, the same distance to two tracks
+            expected[0] = measured[0]
+            expected = np.vstack([expected, 2 * measured[-1] - expected[-1]])
+        for associate in (_associate, _kernels().associate):
+            joins = associate(measured, expected, 0.6)
+            assert {k: j for k, j in enumerate(joins.tolist()) if j >= 0} == _associate_reference(measured, expected, 0.6)
 
 
 def test_a_mover_gets_a_moving_track_with_its_velocity_and_leaves_no_smear():

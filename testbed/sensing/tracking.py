@@ -38,7 +38,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -92,62 +92,100 @@ class Track:
         return np.array(self.state[2:])
 
 
-def _cluster_fit(points: np.ndarray, max_radius_m: float) -> tuple[float, float, float, float]:
-    """(extent, centre x, centre y, radius) of a cluster: its bounding box's diagonal, and the Kasa circle by
-    its 3x3 normal equations (about the mean: x, y sum to 0), or the box's centre and half diagonal where that
-    is no circle of radius 0.03..max_radius_m."""
-    n = len(points)
-    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
-    mx, my = 0.0, 0.0
-    for i in range(n):
-        x, y = points[i, 0], points[i, 1]
-        lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
-        mx += x
-        my += y
-    mx, my = mx / n, my / n
-    extent = np.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2)
-    if n >= 3:
-        sxx = sxy = syy = sxz = syz = sz = 0.0
-        for i in range(n):
-            x, y = points[i, 0] - mx, points[i, 1] - my
-            z = x * x + y * y
-            sxx += x * x
-            sxy += x * y
-            syy += y * y
-            sxz += x * z
-            syz += y * z
-            sz += z
-        # [[sxx, sxy, 0], [sxy, syy, 0], [0, 0, n]] (a, b, c) = (sxz, syz, sz): the x, y sums vanish about the mean
-        det = sxx * syy - sxy * sxy
-        if abs(det) > 1e-12:
-            a = (sxz * syy - syz * sxy) / det
-            b = (syz * sxx - sxz * sxy) / det
-            c = sz / n
-            cx, cy = a / 2, b / 2
-            radius_sq = c + cx * cx + cy * cy
-            if 0.03**2 < radius_sq <= max_radius_m**2:
-                return extent, mx + cx, my + cy, np.sqrt(radius_sq)
-    return extent, (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, max(extent / 2, 0.03)
+def _cluster_fits(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, max_radius_m: float) -> np.ndarray:
+    """Per cluster (rows starts[k]..stops[k] of `points`): extent, centre x, centre y, radius, as rows. The
+    extent is its bounding box's diagonal; the centre and radius the Kasa circle's by its 3x3 normal equations
+    (about the mean: x, y sum to 0), or the box's centre and half diagonal where that is no circle of radius
+    0.03..max_radius_m."""
+    out = np.empty((len(starts), 4))
+    for k in range(len(starts)):
+        start, stop = starts[k], stops[k]
+        n = stop - start
+        lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+        mx, my = 0.0, 0.0
+        for i in range(start, stop):
+            x, y = points[i, 0], points[i, 1]
+            lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+            mx += x
+            my += y
+        mx, my = mx / n, my / n
+        extent = np.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2)
+        out[k, 0] = extent
+        out[k, 1], out[k, 2], out[k, 3] = (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, max(extent / 2, 0.03)
+        if n >= 3:
+            sxx = sxy = syy = sxz = syz = sz = 0.0
+            for i in range(start, stop):
+                x, y = points[i, 0] - mx, points[i, 1] - my
+                z = x * x + y * y
+                sxx += x * x
+                sxy += x * y
+                syy += y * y
+                sxz += x * z
+                syz += y * z
+                sz += z
+            # [[sxx, sxy, 0], [sxy, syy, 0], [0, 0, n]] (a, b, c) = (sxz, syz, sz): the x, y sums vanish about the mean
+            det = sxx * syy - sxy * sxy
+            if abs(det) > 1e-12:
+                a = (sxz * syy - syz * sxy) / det
+                b = (syz * sxx - sxz * sxy) / det
+                c = sz / n
+                cx, cy = a / 2, b / 2
+                radius_sq = c + cx * cx + cy * cy
+                if 0.03**2 < radius_sq <= max_radius_m**2:
+                    out[k, 1], out[k, 2], out[k, 3] = mx + cx, my + cy, np.sqrt(radius_sq)
+    return out
+
+
+def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float) -> np.ndarray:
+    """Per measurement, the track it joins (-1: none): the nearest pairs first (ties in row order), each
+    measurement and each track taken once, none farther apart than `gate_m`."""
+    count_m, count_t = len(measured), len(expected)
+    distance = np.empty(count_m * count_t)
+    for k in range(count_m):
+        for j in range(count_t):
+            dx, dy = measured[k, 0] - expected[j, 0], measured[k, 1] - expected[j, 1]
+            distance[k * count_t + j] = np.sqrt(dx * dx + dy * dy)
+    within = np.flatnonzero(distance <= gate_m)
+    order = within[np.argsort(distance[within], kind="mergesort")]  # stable: the flat order among ties
+    assigned = np.full(count_m, -1, dtype=np.int64)
+    taken = np.zeros(count_t, dtype=np.bool_)
+    for flat in order:
+        k, j = flat // count_t, flat % count_t
+        if assigned[k] < 0 and not taken[j]:
+            assigned[k] = j
+            taken[j] = True
+    return assigned
+
+
+class _Kernels(NamedTuple):
+    cluster_fits: Callable[..., np.ndarray]
+    associate: Callable[..., np.ndarray]
+    ray_beyond: Callable[..., np.ndarray]
 
 
 @lru_cache(maxsize=1)
-def _fit_kernel() -> Callable[..., Any]:
-    """`_cluster_fit` compiled by numba (cached on disk beside this module), on first use: not at import."""
+def _kernels() -> _Kernels:
+    """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
     import numba
 
-    return numba.njit(cache=True)(_cluster_fit)
+    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
+        return numba.njit(cache=True)(function)
+
+    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop))
 
 
 def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
-    """Centre and radius of a cluster (see `_cluster_fit`)."""
-    _, cx, cy, radius = _fit_kernel()(points, max_radius_m)
+    """Centre and radius of a cluster (see `_cluster_fits`)."""
+    _, cx, cy, radius = _kernels().cluster_fits(points, np.zeros(1, dtype=np.int64),
+                                                np.full(1, len(points), dtype=np.int64), max_radius_m)[0]
     return np.array([cx, cy]), float(radius)
 
 
 def load_kernels() -> None:
     """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
-    _fit_kernel()(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
-    _beyond_kernel()(np.zeros((1, 2)), 0.0, 0.0, 0.0, np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
+    cluster_centre(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
+    _kernels().associate(np.zeros((1, 2)), np.zeros((1, 2)), 0.5)
+    _kernels().ray_beyond(np.zeros((1, 2)), 0.0, 0.0, 0.0, np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
 
 
 class MoverTracker:
@@ -180,33 +218,23 @@ class MoverTracker:
         self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
         earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
         self._scans.append((time_s, scan))
-        fit = _fit_kernel()
-        ox, oy = scan.origin.x, scan.origin.y
-        candidates: list[tuple[int, tuple[float, float], float]] = []
-        for i, group in enumerate(groups):
-            dx, dy = group[0, 0] - ox, group[0, 1] - oy  # as numpy squares: x * x, not pow
-            if dx * dx + dy * dy > p.range_m ** 2:
-                continue
-            extent, cx, cy, radius = fit(group, p.max_extent_m)
-            if extent <= p.max_extent_m:
-                candidates.append((i, (float(cx), float(cy)), float(radius)))
+        kernels = _kernels()
+        sizes = np.array([len(g) for g in groups], dtype=np.int64)
+        stacked = np.concatenate(groups) if groups else np.zeros((0, 2))
+        starts = run_starts(sizes) if groups else np.zeros(0, dtype=np.int64)
+        fits = kernels.cluster_fits(stacked, starts, starts + sizes, p.max_extent_m)
+        first = stacked[starts] - np.array([scan.origin.x, scan.origin.y])
+        near = first[:, 0] * first[:, 0] + first[:, 1] * first[:, 1] <= p.range_m ** 2  # numpy's squares: not pow
+        chosen = np.flatnonzero(near & (fits[:, 0] <= p.max_extent_m))
+        candidates = [(i, (cx, cy), radius) for i, (cx, cy, radius) in zip(chosen.tolist(), fits[chosen, 1:].tolist())]
         predicted = [self._predict(t, time_s - t.last_time_s) for t in self.tracks]
         assigned: dict[int, int] = {}
         if candidates and predicted:
-            measured = np.array([c for _, c, _ in candidates])
-            expected = np.array([state[:2] for state, _ in predicted])
-            distance = np.linalg.norm(measured[:, None, :] - expected[None, :, :], axis=2)
-            order = np.argsort(distance, axis=None, kind="stable")
-            taken_track: set[int] = set()
-            for flat in order[: int(np.count_nonzero(distance <= p.gate_m))]:
-                k, j = divmod(int(flat), len(predicted))
-                if k in assigned or j in taken_track:
-                    continue
-                assigned[k] = j
-                taken_track.add(j)
+            joins = kernels.associate(fits[chosen, 1:3], np.array([state[:2] for state, _ in predicted]), p.gate_m)
+            assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
-        shares = self._free_shares([groups[i] for i, _, _ in candidates], earlier)
+        shares = self._free_shares(stacked, starts, sizes, chosen, earlier)
         r = p.measurement_std_m ** 2
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         for k, (i, centre, radius) in enumerate(candidates):
@@ -239,13 +267,14 @@ class MoverTracker:
         self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s]
         return withheld
 
-    def _free_shares(self, clusters: list[np.ndarray], earlier: LidarScan | None) -> np.ndarray:
-        """Per cluster, the share of its points where the `earlier` scan saw free space (0 without one)."""
-        if earlier is None or not clusters:
-            return np.zeros(len(clusters))
-        beyond = _ray_beyond(np.vstack(clusters), earlier, self.params.clear_margin_m).astype(float)
-        sizes = np.array([len(c) for c in clusters])
-        return np.add.reduceat(beyond, run_starts(sizes)) / sizes
+    def _free_shares(self, stacked: np.ndarray, starts: np.ndarray, sizes: np.ndarray, chosen: np.ndarray,
+                     earlier: LidarScan | None) -> np.ndarray:
+        """Per chosen group (rows starts..starts + sizes of `stacked`), the share of its points where the
+        `earlier` scan saw free space (0 without one)."""
+        if earlier is None or not len(chosen):
+            return np.zeros(len(chosen))
+        beyond = _ray_beyond(stacked, earlier, self.params.clear_margin_m).astype(float)
+        return np.add.reduceat(beyond, starts)[chosen] / sizes[chosen]
 
     def _window_speed(self, track: Track, time_s: float) -> tuple[float, float, float]:
         """(speed, displacement over the window, residual RMS) of the straight line through the window's centres."""
@@ -296,9 +325,8 @@ def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndar
     (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
     angles = scan.angles_rad
     spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 1.0
-    reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
-    return _beyond_kernel()(np.ascontiguousarray(points, dtype=float), scan.origin.x, scan.origin.y,
-                            scan.origin.yaw, angles, spacing, reach, RAY_LATERAL_M, margin_m)
+    return _kernels().ray_beyond(np.ascontiguousarray(points, dtype=float), scan.origin.x, scan.origin.y,
+                                 scan.origin.yaw, angles, spacing, scan.reach_m, RAY_LATERAL_M, margin_m)
 
 
 def _ray_beyond_loop(points: np.ndarray, ox: float, oy: float, yaw: float, angles: np.ndarray, spacing: float,
@@ -319,13 +347,6 @@ def _ray_beyond_loop(points: np.ndarray, ox: float, oy: float, yaw: float, angle
         lateral = distance * abs(math.sin(bearing - angles[ray]))
         out[i] = lateral <= lateral_m and least >= distance + margin_m
     return out
-
-
-@lru_cache(maxsize=1)
-def _beyond_kernel() -> Callable[..., Any]:
-    import numba
-
-    return numba.njit(cache=True)(_ray_beyond_loop)
 
 
 def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan) -> int:

@@ -86,6 +86,11 @@ class LidarScan:
         return self._hit_points
 
     @cached_property
+    def reach_m(self) -> np.ndarray:
+        """How far each ray went: its range, or the maximum range where it hit nothing (computed once a scan)."""
+        return np.where(np.isfinite(self.ranges_m), self.ranges_m, self.max_range_m)
+
+    @cached_property
     def _hit_points(self) -> np.ndarray:
         hit = np.isfinite(self.ranges_m)
         world_angles = self.angles_rad[hit] + self.origin.yaw
