@@ -26,11 +26,15 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    command they give is then checked against the movers where their velocities take them over the
    horizon (each a disc, the robot its circumscribed disc: `planners.movers`). If that comes within
    the margin, standing still is no refuge: the layer takes, of the method's command, stopping,
-   backing straight (at `reverse_m_s` or half the top speed), turning in place either way, and the
+   backing straight (at `reverse_m_s` or half the top speed), turning in place either way, the
    forward arcs at half the top speed turning left or right (at half or all of the escape turn
-   rate), the one that keeps the largest predicted clearance to the movers over the horizon while
-   staying clear of the static surface (no closer than the margin, or than it already is) and inside
-   the world's bounds; the method's own command wherever it does as well. State "evading".
+   rate) and at the top speed straight or turning (at half the escape rate: a mover from behind is
+   outrun, not waited for), the one whose first predicted conflict with a mover (a gap under the
+   margin) comes latest over `mover_horizon_s`, or, of those with none, the one that keeps the largest
+   predicted clearance; while staying clear of the static surface over the horizon (no closer than the
+   margin, or than it already is) and inside the world's bounds; the method's own command wherever it
+   does as well. State "evading". (Over the short horizon alone, backing slowly from a mover that
+   comes on faster looked best until the moment it was hit.)
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -62,6 +66,7 @@ class SafetyParams:
     safety_slow_clearance_m: float = 0.6  # proximity regulation: full speed beyond this clearance
     safety_min_speed_m_s: float = 0.15  # the proximity cap never goes below this (the arc check still may)
     safety_horizon_s: float = 1.0  # how far ahead the commanded arc is checked
+    safety_mover_horizon_s: float = 2.0  # how far ahead the ways out are compared, against the movers
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
@@ -78,6 +83,8 @@ class SafetyParams:
             raise ValueError("safety_margin_m must be non-negative and below safety_slow_clearance_m")
         if self.safety_horizon_s <= 0 or self.safety_samples < 2 or self.safety_turn_check_rad <= 0:
             raise ValueError("safety_horizon_s and safety_turn_check_rad must be positive, safety_samples at least 2")
+        if self.safety_mover_horizon_s < self.safety_horizon_s:
+            raise ValueError("safety_mover_horizon_s must be at least safety_horizon_s")
         if self.safety_recover_gain_m < 0 or not 0 <= self.safety_inside_floor_m <= self.safety_margin_m:
             raise ValueError("safety_recover_gain_m must be non-negative, safety_inside_floor_m within "
                              "[0, safety_margin_m]")
@@ -129,18 +136,26 @@ class SafetyLayer:
         """6 of the module's rules: the command kept if the movers' predicted discs leave it the margin."""
         p, limits = self.params, self.limits
         pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
-        times = np.linspace(0.0, p.safety_horizon_s, p.safety_samples + 1)
+        samples = int(round(p.safety_samples * p.safety_mover_horizon_s / p.safety_horizon_s))
+        times = np.linspace(0.0, p.safety_mover_horizon_s, samples + 1)
+        near = times[1:] <= p.safety_horizon_s + 1e-9  # the static check's horizon, within the movers'
         turn = min(limits.max_yaw_rate_rad_s, p.safety_escape_turn_rate_rad_s)
-        half = 0.5 * limits.max_speed_m_s
+        half, top = 0.5 * limits.max_speed_m_s, limits.max_speed_m_s
         options = np.array([(safe.linear_m_s, safe.angular_rad_s), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0),
                             (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
-                            (half, turn), (half, -turn)])
+                            (half, turn), (half, -turn), (top, 0.0), (top, turn / 2), (top, -turn / 2)])
         options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
-        poses = rollout(pose, options[:, 0], options[:, 1], times)  # (O, T, 3)
+        poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
         # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
-        gaps = predicted_gaps(poses[:, 1:], times[1:], movers, limits.footprint_radius_m).min(axis=1)
-        if gaps[0] >= p.safety_margin_m:
+        gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
+        if gaps[0, near].min() >= p.safety_margin_m:
             return safe
+        # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
+        # with the largest least gap (scored above any conflict's time).
+        conflict = gaps < p.safety_margin_m
+        least = gaps.min(axis=1)
+        scores = np.where(conflict.any(axis=1), times[1:][np.argmax(conflict, axis=1)],
+                          p.safety_mover_horizon_s + 1.0 + least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
             xmin, ymin, xmax, ymax = self.bounds
             r = limits.footprint_radius_m
@@ -150,21 +165,21 @@ class SafetyLayer:
 
             now = float(inside(np.array(pose[0]), np.array(pose[1])))
             # An option may not take the footprint out, nor, where it is out already, further out.
-            leaves = inside(poses[:, 1:, 0], poses[:, 1:, 1]).min(axis=1) < min(now, 0.0) - 1e-9
-            gaps = np.where(leaves & (np.arange(len(gaps)) > 0), -np.inf, gaps)
+            leaves = inside(poses[:, near, 0], poses[:, near, 1]).min(axis=1) < min(now, 0.0) - 1e-9
+            scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
         points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
                              + limits.footprint_radius_m + p.safety_slow_clearance_m)
         here = float(footprint_clearance(np.array(pose), points, limits))
         best = 0  # the layer's own command already answers for the static surface
-        for k in np.argsort(-gaps, kind="stable"):  # the largest predicted gap first: the static check only as needed
-            if gaps[k] <= gaps[0] + 1e-9:
+        for k in np.argsort(-scores, kind="stable"):  # the best first: the static check only as needed
+            if scores[k] <= scores[0] + 1e-9:
                 break
-            if float(footprint_clearance(poses[k, 1:], points, limits).min()) >= min(p.safety_margin_m, here):
+            if float(footprint_clearance(poses[k, near], points, limits).min()) >= min(p.safety_margin_m, here):
                 best = int(k)
                 break
         v, w = options[best]
         info = dict(safe.info)
-        info.update(safety="evading", mover_gap_m=float(gaps[best]))
+        info.update(safety="evading", mover_gap_m=float(least[best]))
         return Command(safe.direction, float(v), float(w), info)
 
     def _filter(self, obs: Observation, command: Command, surface: np.ndarray) -> Command:

@@ -74,7 +74,8 @@ def test_the_safety_layer_gets_out_of_the_way_of_a_mover_coming_at_a_standing_ro
 def test_the_evasion_stays_inside_the_worlds_bounds():
     # A mover coming head on at a robot standing 0.5 m inside the bounds' left edge, facing +x: without bounds
     # the layer backs away, out of the world (x < -0.5 + 0.34 within its horizon); given them, it takes an
-    # option that keeps the footprint inside, still more clearance to the mover than standing.
+    # option that keeps the footprint inside, whose predicted conflict with the mover comes no sooner than
+    # standing's.
     from planners.arcs import rollout
 
     stand = Command(np.zeros(2), 0.0, 0.0)
@@ -87,15 +88,32 @@ def test_the_evasion_stays_inside_the_worlds_bounds():
     times = np.linspace(0.0, 1.0, 21)
     path = rollout((0.0, 0.0, 0.0), np.array([kept.linear_m_s]), np.array([kept.angular_rad_s]), times)[0]
     assert path[:, 0].min() >= bounds[0] + LIMITS.footprint_radius_m
-    standing = rollout((0.0, 0.0, 0.0), np.array([0.0]), np.array([0.0]), times)
-    assert predicted_gaps(path[None], times, coming.movers, 0.34).min() > predicted_gaps(
-        standing, times, coming.movers, 0.34).min()
-    # A footprint already over the edge (bound at -0.2: 0.14 m out) may still evade, but not further out.
+    long = np.linspace(0.0, 2.0, 41)
+    kept_path = rollout((0.0, 0.0, 0.0), np.array([kept.linear_m_s]), np.array([kept.angular_rad_s]), long)
+    standing = rollout((0.0, 0.0, 0.0), np.array([0.0]), np.array([0.0]), long)
+
+    def first_conflict_s(poses: np.ndarray) -> float:
+        return float(long[np.argmax(predicted_gaps(poses, long, coming.movers, 0.34)[0] < 0.05)])
+
+    assert first_conflict_s(kept_path) >= first_conflict_s(standing) == pytest.approx(0.6)  # (0.76 - 0.05) / 1.2
+    # A footprint already over the edge (bound at -0.2: 0.14 m out) may still evade, but not further out: from a
+    # mover coming down on it from the side, it drives on along the edge.
     over = (-0.2, -5.0, 10.0, 5.0)
-    moved = SafetyLayer(LIMITS, SafetyParams(), bounds=over).filter(coming, stand)
+    side = _obs(np.array([[3.0, 3.0]]), (0.0, 1.4), (0.0, -1.2))
+    moved = SafetyLayer(LIMITS, SafetyParams(), bounds=over).filter(side, stand)
     assert moved.info["safety"] == "evading" and (moved.linear_m_s, moved.angular_rad_s) != (0.0, 0.0)
     path = rollout((0.0, 0.0, 0.0), np.array([moved.linear_m_s]), np.array([moved.angular_rad_s]), times)[0]
     assert path[:, 0].min() >= -0.2 + LIMITS.footprint_radius_m - 0.14 - 1e-9
+
+
+def test_a_mover_coming_from_behind_faster_than_half_speed_is_outrun():
+    # 1.2 m behind a robot that drives on at 1 m/s, a mover comes on at 1.6 m/s: at the method's speed, or at half
+    # the top speed, it catches up within the 2 s compared (gap 1.2 - 0.64 = 0.56 closing at 0.6 m/s: under the
+    # margin at 0.85 s); at the top speed it falls behind, so the layer goes straight on at that speed.
+    layer = SafetyLayer(LIMITS, SafetyParams())
+    behind = _obs(np.array([[0.0, 6.0]]), (-1.2, 0.0), (1.6, 0.0))
+    out = layer.filter(behind, Command(np.array([1.0, 0.0]), 1.0, 0.0))
+    assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) == (LIMITS.max_speed_m_s, 0.0)
 
 
 def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short():

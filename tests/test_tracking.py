@@ -15,7 +15,7 @@ from testbed.scenario.library import resolve_world
 from testbed.scenario.robots import get_robot
 from testbed.scenario.world import load_world
 from testbed.sensing.estimation import ObstacleMap, fit_circle
-from testbed.sensing.tracking import MoverTracker, _associate, _cluster_fits, _kernels, clear_seen_free
+from testbed.sensing.tracking import MoverTracker, TrackerParams, _associate, _cluster_fits, _kernels, clear_seen_free
 from testbed.sim.raycast import PlanarRayCaster
 from testbed.sim.simulation import LidarScan, Pose2D, Simulation
 
@@ -125,6 +125,59 @@ def test_a_mover_that_stops_is_static_again():
         if k == 39:
             assert tracker.movers
     assert not tracker.movers
+
+
+def test_a_mover_that_starts_is_classed_from_its_recent_centres():
+    """It stands 1 s, then moves at 1 m/s: the whole window bends until it has forgotten the standing centres,
+    but the latest recent_s keep to a line half a window earlier."""
+    def confirmed(params: TrackerParams) -> float | None:
+        static, tracker = ObstacleMap(), MoverTracker(params)
+        for k in range(60):
+            t = 0.05 * k
+            _step(static, tracker, _scan([Circle((-1.0 + max(t - 1.0, 0.0), 4.0), 0.3)]), t)
+            if tracker.movers:
+                return t
+        return None
+
+    recent = confirmed(TrackerParams())
+    whole = confirmed(TrackerParams(recent_s=0.0))
+    assert recent is not None and whole is not None
+    assert 1.0 + 0.4 <= recent <= 1.0 + 0.6 < whole  # recent_s's worth of motion (its 0.4 m displacement)
+
+
+FOV_ANGLES = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 541)  # 270 degrees, as the robots' lidars
+
+
+def test_a_mover_behind_the_sensor_is_carried_on_and_one_gone_in_view_is_dropped():
+    """Out of the field of view a moving track goes on by its velocity for hidden_forget_s; a mover that
+    vanishes where the rays look is dropped after forget_s."""
+    p = TrackerParams()
+    static, tracker = ObstacleMap(), MoverTracker(p)
+    velocity = np.array([-1.0, 0.0])
+    left_view_s = None
+    for k in range(130):  # 6.5 s: its centre passes the view's edge (bearing 135 degrees) at x = -3, t = 4 s
+        t = 0.05 * k
+        centre = np.array([1.0, 3.0]) + velocity * t
+        ranges = PlanarRayCaster([Circle(tuple(centre), 0.3)]).ranges(np.zeros(2), FOV_ANGLES, 30.0)
+        _step(static, tracker, LidarScan(Pose2D(0.0, 0.0, 0.0), FOV_ANGLES, ranges, 30.0), t)
+        if left_view_s is None and not np.isfinite(ranges).any():
+            left_view_s = t
+        if left_view_s is not None and t - left_view_s < p.hidden_forget_s - 0.1:
+            (track,) = tracker.movers  # unseen, carried on
+            ahead = t - track.last_time_s
+            assert np.linalg.norm(track.position + track.velocity * ahead - centre) < 0.2
+    # Wholly out once the centre is its radius beyond the edge ray: 0.3 = (t - 4) sin 45 deg, t = 4.42 (scans 0.05 s)
+    assert left_view_s == pytest.approx(4.45)
+    assert not tracker.tracks  # dropped hidden_forget_s after it was last seen
+    static, tracker = ObstacleMap(), MoverTracker(p)
+    for k in range(60):
+        t = 0.05 * k
+        shapes = [Circle((-1.0 + 1.0 * t, 4.0), 0.3)] if t < 2.0 else []  # gone at 2 s, in full view
+        _step(static, tracker, _scan(shapes), t)
+        if k == 39:
+            assert tracker.movers
+        if t >= 2.0 + p.forget_s + 0.01:
+            assert not tracker.tracks
 
 
 def _driven_scans(world_name: str, robot: str, steps: int):

@@ -9,16 +9,24 @@ Per scan, after `ObstacleMap.segment`:
 2. **Tracks.** Each track is a constant-velocity Kalman filter (state x, y, vx, vy; white-acceleration
    process noise; the two axes are independent and share one 2x2 covariance, so it is written out in
    scalars). Measurements join the track whose predicted centre is nearest, within the gate;
-   the others start tracks. A track unseen for `forget_s` is dropped.
+   the others start tracks. A track unseen for `forget_s` is dropped; a moving one that the scan could not
+   have seen (predicted out of the field of view, out of range, or behind what the ray towards it hit) is
+   carried on by its velocity for up to `hidden_forget_s` (a mover that passed behind the robot, where a
+   270-degree lidar is blind, comes on from there). A group cut by the edge of the field of view keeps
+   its track going, but is no measurement of its centre (the fit of a sliver is off towards the part in
+   view, and would bend the velocity as the mover leaves the view): the prediction stands.
 3. **Moving or static.** The centres measured over the last `window_s` are fitted by a straight line in
    time (least squares). A track is classed moving when that window holds at least `confirm_hits`
    measurements, the line's speed is above `moving_speed_m_s`, it carries the centre more than
    `moving_displacement_m` over the window, and the centres keep to it (residual RMS under
-   `consistency_m`): a static obstacle's fitted centre jumps about as its visible part changes, a
-   mover's drifts steadily. And its points must stand where a scan `evidence_lag_s` earlier saw free
-   space (at least `free_share` of them, at least once in the window: that scan's ray towards a point
-   went `clear_margin_m` beyond it). No earlier ray passes through a static surface, so the static
-   obstacles whose fitted centres drift with the view (neighbours seen as one group, a box's corner)
+   `consistency_m`): a static obstacle's fitted centre jumps about as its visible part changes, a mover's
+   drifts steadily. Where the whole window fails those tests, its latest `recent_s` (again at least
+   `confirm_hits` measurements) may pass them: a track whose first centres were something else's (a mover
+   seen first as one group with a neighbour) is classed once its recent centres keep to a line, not only
+   when the window has forgotten the old ones. And its points must stand where a scan `evidence_lag_s`
+   earlier saw free space (at least `free_share` of them, at least once in the window: that scan's ray
+   towards a point went `clear_margin_m` beyond it). No earlier ray passes through a static surface, so the
+   static obstacles whose fitted centres drift with the view (neighbours seen as one group, a box's corner)
    are not taken for movers. It stays moving until that speed has been under half the threshold for
    `forget_s`.
 4. **The static map.** A group that joined a moving track is not added to the static map (it is the
@@ -61,6 +69,8 @@ class TrackerParams:
     fresh_share: float = 0.6  # a cluster's points this much where free space was: withheld from the static map
     fresh_points: int = 5  # (a cluster of at least this many points; a static world's reach 0.36 at most)
     forget_s: float = 0.5  # unseen this long: the track is dropped
+    hidden_forget_s: float = 2.0  # ... unless it moves and the scan could not have seen it: dropped this late
+    recent_s: float = 0.5  # the latest part of the window, tried on its own where the whole window fails
     measurement_std_m: float = 0.05
     acceleration_std_m_s2: float = 2.0  # the constant-velocity model's white acceleration
     clear_margin_m: float = 0.2  # a ray clears a static sample it passed at least this far beyond
@@ -236,10 +246,19 @@ class MoverTracker:
         self.joined = {}  # group index -> the track it joined or started, this scan
         shares = self._free_shares(stacked, starts, sizes, chosen, earlier)
         r = p.measurement_std_m ** 2
+        cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         for k, (i, centre, radius) in enumerate(candidates):
             withheld[i] = seen_motion and len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
-            if k in assigned:
+            if k in assigned and i in cut:  # seen, but its centre not measured: the prediction stands
+                track = self.tracks[assigned[k]]
+                state, track.covariance = predicted[assigned[k]]
+                track.state = list(state)
+                track.last_time_s = time_s
+                track.points = groups[i]
+                self.joined[i] = track
+                withheld[i] = withheld[i] or track.moving
+            elif k in assigned:
                 track = self.tracks[assigned[k]]
                 (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
                 gain_p, gain_v = a / (a + r), b / (a + r)
@@ -264,7 +283,8 @@ class MoverTracker:
                                          history=[(time_s, *centre)]))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
-        self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s]
+        self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s
+                       or (t.moving and time_s - t.last_time_s <= p.hidden_forget_s and _hidden(t, time_s, scan))]
         return withheld
 
     def _free_shares(self, stacked: np.ndarray, starts: np.ndarray, sizes: np.ndarray, chosen: np.ndarray,
@@ -276,9 +296,10 @@ class MoverTracker:
         beyond = _ray_beyond(stacked, earlier, self.params.clear_margin_m).astype(float)
         return np.add.reduceat(beyond, starts)[chosen] / sizes[chosen]
 
-    def _window_speed(self, track: Track, time_s: float) -> tuple[float, float, float]:
-        """(speed, displacement over the window, residual RMS) of the straight line through the window's centres."""
-        h = np.array(track.history)
+    @staticmethod
+    def _window_speed(history: list[tuple[float, float, float]]) -> tuple[float, float, float]:
+        """(speed, displacement over the history, residual RMS) of the straight line through its centres."""
+        h = np.array(history)
         n = len(h)
         if n < 3:
             return 0.0, 0.0, math.inf
@@ -294,6 +315,13 @@ class MoverTracker:
         speed = math.sqrt(float(slope.dot(slope)))  # as np.linalg.norm takes it
         return speed, speed * float(t[-1] - t[0]), math.sqrt(float(add(add(residual * residual, axis=1))) / n)
 
+    def _moves_along_a_line(self, history: list[tuple[float, float, float]]) -> bool:
+        p = self.params
+        if len(history) < p.confirm_hits:
+            return False
+        speed, displaced, residual = self._window_speed(history)
+        return speed > p.moving_speed_m_s and displaced > p.moving_displacement_m and residual < p.consistency_m
+
     def _classify(self, track: Track, time_s: float) -> None:
         p = self.params
         while track.history and track.history[0][0] < time_s - p.window_s - 1e-9:
@@ -301,10 +329,8 @@ class MoverTracker:
         if not track.moving:
             if len(track.history) < p.confirm_hits or time_s - track.free_seen_s > p.window_s:
                 return
-            speed, displaced, residual = self._window_speed(track, time_s)
-            if (speed > p.moving_speed_m_s
-                    and displaced > p.moving_displacement_m and residual < p.consistency_m
-                    and time_s - track.free_seen_s <= p.window_s):
+            if self._moves_along_a_line(track.history) or self._moves_along_a_line(
+                    [h for h in track.history if h[0] >= time_s - p.recent_s - 1e-9]):
                 track.moving, track.slow_since_s = True, math.nan
                 self.confirmations.append((track.ident, track.first_time_s, time_s))
         elif math.sqrt(track.state[2] * track.state[2] + track.state[3] * track.state[3]) < p.moving_speed_m_s / 2:
@@ -314,6 +340,34 @@ class MoverTracker:
                 track.moving = False
         else:
             track.slow_since_s = math.nan
+
+
+def _cut_by_the_view(groups: list[np.ndarray], scan: LidarScan) -> set[int]:
+    """The groups (in scan order) that run to the edge of a field of view narrower than a full circle: only
+    part of what they are seen of, their fitted centres are off towards the part in view."""
+    angles, ranges = scan.angles_rad, scan.ranges_m
+    if not groups or len(angles) < 2 or abs(len(angles) * (angles[1] - angles[0]) - 2 * math.pi) < 1e-6:
+        return set()
+    return ({0} if math.isfinite(ranges[0]) else set()) | ({len(groups) - 1} if math.isfinite(ranges[-1]) else set())
+
+
+def _hidden(track: Track, time_s: float, scan: LidarScan) -> bool:
+    """Could the scan not have seen the track where its velocity has taken it: out of range, out of the
+    field of view, or behind what the ray nearest its bearing hit?"""
+    dt = time_s - track.last_time_s
+    dx = track.state[0] + track.state[2] * dt - scan.origin.x
+    dy = track.state[1] + track.state[3] * dt - scan.origin.y
+    near_side = math.sqrt(dx * dx + dy * dy) - track.radius_m
+    if near_side >= scan.max_range_m:
+        return True
+    angles = scan.angles_rad
+    spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 2 * math.pi
+    ray = round(((math.atan2(dy, dx) - scan.origin.yaw - angles[0]) % (2 * math.pi)) / spacing)
+    if ray >= len(angles):
+        if abs(len(angles) * spacing - 2 * math.pi) > 1e-6:
+            return True  # behind the sensor, where no ray goes
+        ray = 0  # a full circle: just short of the first ray is the first ray
+    return bool(scan.reach_m[ray] < near_side)
 
 
 RAY_LATERAL_M = 0.02  # a ray passing farther from a sample than this tells nothing of it (a thin pole between rays)
