@@ -158,8 +158,7 @@ class ObstacleMap:
         spacing = float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0
         edges = _kernels().edges(points, index, self._breakpoint(ranges[:-1], spacing)).tolist()
         groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
-        full_circle = abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6
-        if full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
+        if scan.full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
             if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
                 groups[0] = np.concatenate([groups.pop(), groups[0]])  # one group across the seam
         return groups

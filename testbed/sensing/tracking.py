@@ -345,8 +345,8 @@ class MoverTracker:
 def _cut_by_the_view(groups: list[np.ndarray], scan: LidarScan) -> set[int]:
     """The groups (in scan order) that run to the edge of a field of view narrower than a full circle: only
     part of what they are seen of, their fitted centres are off towards the part in view."""
-    angles, ranges = scan.angles_rad, scan.ranges_m
-    if not groups or len(angles) < 2 or abs(len(angles) * (angles[1] - angles[0]) - 2 * math.pi) < 1e-6:
+    ranges = scan.ranges_m
+    if not groups or scan.full_circle:
         return set()
     return ({0} if math.isfinite(ranges[0]) else set()) | ({len(groups) - 1} if math.isfinite(ranges[-1]) else set())
 
@@ -364,7 +364,7 @@ def _hidden(track: Track, time_s: float, scan: LidarScan) -> bool:
     spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 2 * math.pi
     ray = round(((math.atan2(dy, dx) - scan.origin.yaw - angles[0]) % (2 * math.pi)) / spacing)
     if ray >= len(angles):
-        if abs(len(angles) * spacing - 2 * math.pi) > 1e-6:
+        if not scan.full_circle:
             return True  # behind the sensor, where no ray goes
         ray = 0  # a full circle: just short of the first ray is the first ray
     return bool(scan.reach_m[ray] < near_side)

@@ -86,6 +86,15 @@ class LidarScan:
         return self._hit_points
 
     @cached_property
+    def full_circle(self) -> bool:
+        """Do the rays go all the way round (no edge to the field of view)?"""
+        angles = self.angles_rad
+        if len(angles) < 2:
+            return False
+        spacing = float(np.mean(np.diff(angles)))
+        return bool(abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6)
+
+    @cached_property
     def reach_m(self) -> np.ndarray:
         """How far each ray went: its range, or the maximum range where it hit nothing (computed once a scan)."""
         return np.where(np.isfinite(self.ranges_m), self.ranges_m, self.max_range_m)
