@@ -47,28 +47,6 @@ def _rollout_arcs(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, 
     return out
 
 
-def ramped_rollout(pose: tuple[float, float, float], speed_m_s: float, linear_m_s: np.ndarray,
-                   angular_rad_s: np.ndarray, times_s: np.ndarray, accel_m_s2: float,
-                   step_s: float = 0.01) -> np.ndarray:
-    """Poses (K, T, 3) reached after `times_s` (T,) under each of K commands, from a base now moving at
-    `speed_m_s`: its speed goes to each command's at `accel_m_s2` (a base rolling on at 1.5 m/s does not back
-    away at once), its turn rate is the command's at once. Integrated by the midpoint rule in `step_s` steps."""
-    x, y, yaw = pose
-    v_target = np.asarray(linear_m_s, dtype=float).reshape(-1, 1)
-    w = np.asarray(angular_rad_s, dtype=float).reshape(-1, 1)
-    times = np.asarray(times_s, dtype=float).reshape(-1)
-    count = int(math.ceil(float(times.max(initial=0.0)) / step_s - 1e-9))
-    mid = (np.arange(count) + 0.5) * step_s  # (N,) the middle of each step
-    change = v_target - speed_m_s
-    v = speed_m_s + np.sign(change) * np.minimum(accel_m_s2 * mid, np.abs(change))  # (K, N)
-    heading = yaw + w * mid
-    xs = x + np.concatenate([np.zeros((len(v), 1)), np.cumsum(v * np.cos(heading), axis=1) * step_s], axis=1)
-    ys = y + np.concatenate([np.zeros((len(v), 1)), np.cumsum(v * np.sin(heading), axis=1) * step_s], axis=1)
-    # Each time on the step grid (times between steps taken from the step before, at most step_s short).
-    at = np.minimum(np.floor(times / step_s + 1e-9).astype(int), count)
-    return np.stack([xs[:, at], ys[:, at], np.broadcast_to(yaw + w * times, (len(v), len(times)))], axis=-1)
-
-
 @lru_cache(maxsize=1)
 def _rollout_kernel() -> Callable[..., np.ndarray]:
     """`_rollout_arcs` compiled by numba (cached on disk beside this module), on first use: not at import."""

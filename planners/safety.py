@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.arcs import near_points, ramped_rollout, rim_limited, rollout, turn_in_place_poses
+from planners.arcs import near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
 from planners.geometry import footprint_clearance
 from planners.movers import predicted_gaps
@@ -145,12 +145,7 @@ class SafetyLayer:
                             (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
                             (half, turn), (half, -turn), (top, 0.0), (top, turn / 2), (top, -turn / 2)])
         options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
-        for k in (np.flatnonzero(options[1:, 0] > 0) + 1).tolist():  # forward: as the static rules let it go
-            forward = self._filter(obs, Command(safe.direction, float(options[k, 0]), float(options[k, 1])), static)
-            options[k] = forward.linear_m_s, forward.angular_rad_s
-        # From the speed the base has now (it takes a moment to stop, or to back away).
-        poses = ramped_rollout(pose, self.measured_speed_m_s(obs), options[:, 0], options[:, 1], times,
-                               limits.max_accel_m_s2)[:, 1:]  # (O, T, 3)
+        poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
         # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
         gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
         if gaps[0, near].min() >= p.safety_margin_m:

@@ -116,38 +116,6 @@ def test_a_mover_coming_from_behind_faster_than_half_speed_is_outrun():
     assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) == (LIMITS.max_speed_m_s, 0.0)
 
 
-def test_a_base_rolling_on_is_not_credited_with_backing_away_at_once():
-    # The robot rolls at 1.5 m/s towards where a mover will cross its line (x = 1, coming down at 1.5 m/s). Backing
-    # at half speed, taken as instant, looks the best way out; from 1.5 m/s the base first rolls on 0.375 m (at
-    # 3 m/s2). The layer compares the ways out on paths that brake first, and what it takes keeps more clearance on
-    # such a path than backing does.
-    from planners.arcs import ramped_rollout
-
-    def observe(x: float, time_s: float, mover_at: tuple[float, float]) -> Observation:
-        surface = _circle(mover_at)
-        movers = Movers(surface, np.tile((0.0, -1.5), (len(surface), 1)), np.array([mover_at]),
-                        np.array([(0.0, -1.5)]), np.array([0.3]))
-        static = np.array([[x, 6.0]])
-        return Observation(np.array([x, 0.0]), 0.0, time_s, np.vstack([static, surface[:1]]),
-                           np.vstack([static, surface]), movers=movers)
-
-    times = np.linspace(0.0, 1.0, 21)
-    for mover_y in (1.5, 1.8):
-        layer = SafetyLayer(LIMITS, SafetyParams())
-        go = Command(np.array([1.0, 0.0]), 1.5, 0.0)
-        layer.filter(observe(-0.075, 0.95, (1.0, mover_y + 0.075)), go)  # 0.075 m in 0.05 s: 1.5 m/s
-        out = layer.filter(observe(0.0, 1.0, (1.0, mover_y)), go)
-        mover = Movers(np.zeros((0, 2)), np.zeros((0, 2)), np.array([(1.0, mover_y)]), np.array([(0.0, -1.5)]),
-                       np.array([0.3]))
-
-        def least_gap(v: float, w: float, mover: Movers = mover) -> float:
-            path = ramped_rollout((0.0, 0.0, 0.0), 1.5, np.array([v]), np.array([w]), times, LIMITS.max_accel_m_s2)
-            return float(predicted_gaps(path, times, mover, 0.34).min())
-
-        assert out.info["safety"] == "evading"
-        assert least_gap(out.linear_m_s, out.angular_rad_s) > least_gap(-0.5 * LIMITS.max_speed_m_s, 0.0) + 0.03
-
-
 def test_dwa_refuses_the_arcs_that_meet_a_mover_even_where_it_could_stop_short():
     planner = Dwa(DwaParams())
     planner.reset(Task((0.0, 0.0), (8.0, 0.0), (-5.0, -5.0, 10.0, 5.0), 0.3, LIMITS, 0))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planners.apf import TangentialApf, TangentialParams
-from planners.arcs import ramped_rollout, rim_limited, rollout
+from planners.arcs import rim_limited, rollout
 from planners.base import Command, Observation, RobotLimits, Task
 from planners.geometry import footprint_clearance
 from planners.safety import SafetyLayer, SafetyParams
@@ -216,19 +216,3 @@ def test_the_compiled_rollout_is_the_numpy_expressions_to_the_bit():
         expected = np.stack([x + dx, y + dy, np.broadcast_to(heading, dx.shape)], axis=-1)
         assert np.array_equal(rollout(pose, v, w, t), expected)
     assert rollout((0.0, 0.0, 0.0), 1.0, 0.0, [0.5]).tolist() == [[[0.5, 0.0, 0.0]]]
-
-
-def test_the_ramped_rollout_is_the_arc_at_its_speed_and_brakes_by_hand():
-    times = np.linspace(0.0, 2.0, 41)
-    commands = (np.array([1.0, 1.0, 2.0, -0.5]), np.array([0.0, 1.5, -0.7, 0.4]))
-    # Already at each command's speed: the closed-form arcs, within the midpoint rule's error.
-    for k in range(4):
-        ramped = ramped_rollout((1.0, 2.0, 0.3), float(commands[0][k]), commands[0][k:k + 1], commands[1][k:k + 1],
-                                times, 2.0)
-        exact = rollout((1.0, 2.0, 0.3), commands[0][k:k + 1], commands[1][k:k + 1], times)
-        assert ramped == pytest.approx(exact, abs=1e-4)
-    # From 1.5 m/s forward, backing at 1 m/s with 3 m/s2: 0.375 m on until it stops at 0.5 s (1.5^2 / 6), then
-    # 1/3 s of speeding up backwards (1/6 m) and 1 m/s back: at 1 s, 0.375 - 1/6 - 1/6 m from the start.
-    braking = ramped_rollout((0.0, 0.0, 0.0), 1.5, np.array([-1.0]), np.array([0.0]), np.array([0.5, 1.0]), 3.0)
-    assert braking[0, :, 0] == pytest.approx([0.375, 0.375 - 1 / 3], abs=1e-4)
-    assert np.array_equal(braking[0, :, 1:], np.zeros((2, 2)))
