@@ -154,8 +154,7 @@ class ObstacleMap:
         points = scan.hit_points()
         ranges = scan.ranges_m[hit]
         index = np.flatnonzero(hit)
-        angles = scan.angles_rad
-        spacing = float(np.mean(np.diff(angles))) if len(angles) > 1 else 0.0
+        spacing = scan.spacing_rad
         edges = _kernels().edges(points, index, self._breakpoint(ranges[:-1], spacing)).tolist()
         groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
         if scan.full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:

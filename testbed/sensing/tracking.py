@@ -244,35 +244,31 @@ class MoverTracker:
             assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
-        shares = self._free_shares(stacked, starts, sizes, chosen, earlier)
+        shares = self._free_shares([groups[i] for i in chosen.tolist()], earlier)
         r = p.measurement_std_m ** 2
         cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         for k, (i, centre, radius) in enumerate(candidates):
             withheld[i] = seen_motion and len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
-            if k in assigned and i in cut:  # seen, but its centre not measured: the prediction stands
+            if k in assigned:
                 track = self.tracks[assigned[k]]
-                state, track.covariance = predicted[assigned[k]]
-                track.state = list(state)
+                if i in cut:  # seen, but its centre not measured: the prediction stands
+                    state, track.covariance = predicted[assigned[k]]
+                    track.state = list(state)
+                else:
+                    (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
+                    gain_p, gain_v = a / (a + r), b / (a + r)
+                    ex, ey = centre[0] - x, centre[1] - y
+                    track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
+                    track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
+                    track.radius_m = radius
+                    track.hits += 1
+                    track.history.append((time_s, *centre))
+                    if shares[k] >= p.free_share:
+                        track.free_seen_s = time_s
+                    self._classify(track, time_s)
                 track.last_time_s = time_s
                 track.points = groups[i]
-                self.joined[i] = track
-                withheld[i] = withheld[i] or track.moving
-            elif k in assigned:
-                track = self.tracks[assigned[k]]
-                (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
-                gain_p, gain_v = a / (a + r), b / (a + r)
-                ex, ey = centre[0] - x, centre[1] - y
-                track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
-                track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
-                track.radius_m = radius
-                track.last_time_s = time_s
-                track.hits += 1
-                track.points = groups[i]
-                track.history.append((time_s, *centre))
-                if shares[k] >= p.free_share:
-                    track.free_seen_s = time_s
-                self._classify(track, time_s)
                 withheld[i] = withheld[i] or track.moving
                 self.joined[i] = track
             else:
@@ -287,14 +283,13 @@ class MoverTracker:
                        or (t.moving and time_s - t.last_time_s <= p.hidden_forget_s and _hidden(t, time_s, scan))]
         return withheld
 
-    def _free_shares(self, stacked: np.ndarray, starts: np.ndarray, sizes: np.ndarray, chosen: np.ndarray,
-                     earlier: LidarScan | None) -> np.ndarray:
-        """Per chosen group (rows starts..starts + sizes of `stacked`), the share of its points where the
-        `earlier` scan saw free space (0 without one)."""
-        if earlier is None or not len(chosen):
-            return np.zeros(len(chosen))
-        beyond = _ray_beyond(stacked, earlier, self.params.clear_margin_m).astype(float)
-        return np.add.reduceat(beyond, starts)[chosen] / sizes[chosen]
+    def _free_shares(self, clusters: list[np.ndarray], earlier: LidarScan | None) -> np.ndarray:
+        """Per cluster, the share of its points where the `earlier` scan saw free space (0 without one)."""
+        if earlier is None or not clusters:
+            return np.zeros(len(clusters))
+        beyond = _ray_beyond(np.concatenate(clusters), earlier, self.params.clear_margin_m).astype(float)
+        sizes = np.array([len(c) for c in clusters])
+        return np.add.reduceat(beyond, run_starts(sizes)) / sizes
 
     @staticmethod
     def _window_speed(history: list[tuple[float, float, float]]) -> tuple[float, float, float]:

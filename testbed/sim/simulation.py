@@ -86,13 +86,15 @@ class LidarScan:
         return self._hit_points
 
     @cached_property
+    def spacing_rad(self) -> float:
+        """The mean angle between neighbouring rays (0 for a single ray)."""
+        return float(np.mean(np.diff(self.angles_rad))) if len(self.angles_rad) > 1 else 0.0
+
+    @cached_property
     def full_circle(self) -> bool:
         """Do the rays go all the way round (no edge to the field of view)?"""
         angles = self.angles_rad
-        if len(angles) < 2:
-            return False
-        spacing = float(np.mean(np.diff(angles)))
-        return bool(abs(angles[-1] - angles[0] + spacing - 2 * np.pi) < 1e-6)
+        return len(angles) > 1 and bool(abs(angles[-1] - angles[0] + self.spacing_rad - 2 * np.pi) < 1e-6)
 
     @cached_property
     def reach_m(self) -> np.ndarray:
