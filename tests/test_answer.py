@@ -86,15 +86,16 @@ def test_moving_worlds_are_their_own_suite_with_collisions_split_by_who_moved(tm
     rows = [_row(world, "apf-tangential", "collision", seed=0, end=(4.0, 3.2, 0.0)),
             _row(world, "apf-tangential", "goal", seed=1, end=(9.0, 9.8, 0.0)),
             _row(world, "rrtstar", "collision", seed=0, end=(2.0, 3.0, -2.0))]
-    rows[0].update(collision_by="obstacle", time_in_danger=0.1)
-    rows[1].update(collision_by=None, time_in_danger=0.0)
-    rows[2].update(collision_by="robot", time_in_danger=0.3)
+    rows[0].update(collision_by="obstacle", collision_robot_motion="away", time_in_danger=0.1)
+    rows[1].update(collision_by=None, collision_robot_motion=None, time_in_danger=0.0)
+    rows[2].update(collision_by="robot", collision_robot_motion="towards", time_in_danger=0.3)
     groups = grouped(rows, [world])
     assert list(groups) == ["moving worlds"]
     text = " ".join(answer_sentences(groups, ["apf-tangential", "rrtstar"]))
-    assert ("Collisions (who moved into whom): apf-tangential 0 by the robot and 1 by a mover, 5% of its time in "
-            "danger; rrtstar 1 by the robot and 0 by a mover, 30% of its time in danger") in text
-    assert failure_words(rows[0], world).endswith(", a mover moving into the robot")
+    assert ("Collisions (who moved into whom): apf-tangential 0 by the robot and 1 by a mover (1 with the robot still "
+            "or moving away), 5% of its time in danger; rrtstar 1 by the robot and 0 by a mover, 30% of its time in "
+            "danger") in text
+    assert failure_words(rows[0], world).endswith(", a mover moving into the robot moving away from it")
     assert failure_words(rows[2], world).endswith(", the robot moving into it")
     # By hand: at t = 4 s the mover is at (4, 0), the robot's last row at (3.2, 0): its centre 0.3 m from the surface.
     assert mover_meeting(rows[0], world) == "closest to a mover at t=4.0 s at (3.2, 0.0): the robot's centre 0.30 m " \

@@ -178,14 +178,15 @@ def test_the_answer_and_the_report_take_each_difficulty_class_apart():
 
     easy, hard = load_world(resolve_world("dynabarn:0")), load_world(resolve_world("dynabarn:45"))
 
-    def row(world, planner, outcome, by=None, danger=0.0, score=None):
+    def row(world, planner, outcome, by=None, danger=0.0, score=None, motion=None):
         return {"world": world.name, "world_sha256": world.content_sha256, "planner": planner, "seed": 0,
                 "map": "none", "outcome": outcome, "success": outcome == "goal", "collision_by": by,
+                "collision_robot_motion": motion,
                 "time_in_danger": danger, "barn_score": score, "barn_score_2022": None if score is None else score / 2,
                 "spl": 0.9 if outcome == "goal" else 0.0, "trajectory": None, "message": ""}
 
-    rows = [row(easy, "apf", "goal", score=0.4), row(easy, "dwa", "collision", by="obstacle", danger=0.2),
-            row(hard, "apf", "collision", by="robot", danger=0.1), row(hard, "dwa", "stuck", danger=0.3)]
+    rows = [row(easy, "apf", "goal", score=0.4), row(easy, "dwa", "collision", by="obstacle", danger=0.2, motion="still"),
+            row(hard, "apf", "collision", by="robot", danger=0.1, motion="towards"), row(hard, "dwa", "stuck", danger=0.3)]
     groups = grouped(rows, [easy, hard])
     assert list(groups) == ["DynaBARN easy", "DynaBARN hard"]
     text = " ".join(answer_sentences(groups, ["apf", "dwa"]))
@@ -195,9 +196,13 @@ def test_the_answer_and_the_report_take_each_difficulty_class_apart():
     html = "".join(_dynabarn_section(rows, {w.content_sha256: w.benchmark for w in (easy, hard)}, ["apf", "dwa"]))
     assert html.index("<h3>easy</h3>") < html.index("<h3>hard</h3>") and "<h3>medium</h3>" not in html
     easy_table = html[html.index("<h3>easy</h3>"):html.index("<h3>hard</h3>")]
-    # dwa on the easy world: 1 episode, success 0, 0 by the robot, 1 by a mover, no other failure, danger 0.200
-    assert "dwa</td><td>none</td><td>1</td><td>0.000</td><td>0–79%</td><td>0</td><td>1</td><td>0</td><td>0.200</td>" \
-        in easy_table
+    # dwa on the easy world: 1 episode, success 0, 0 by the robot, 1 by a mover (standing still), no other failure,
+    # danger 0.200
+    assert "dwa</td><td>none</td><td>1</td><td>0.000</td><td>0–79%</td><td>0</td><td>1</td><td>1</td><td>0</td>" \
+        "<td>0.200</td>" in easy_table
+    rows[1]["collision_robot_motion"] = None  # a row from before the column: not known
+    html = "".join(_dynabarn_section(rows, {w.content_sha256: w.benchmark for w in (easy, hard)}, ["apf", "dwa"]))
+    assert "<td>0</td><td>1</td><td>-</td><td>0</td><td>0.200</td>" in html
     assert "apf</td><td>none</td><td>1</td><td>1.000</td>" in easy_table and "<td>0.2000</td><td>0.4000</td>" in \
         easy_table
     assert "<video" not in html

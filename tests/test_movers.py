@@ -101,7 +101,7 @@ def test_a_fast_mover_hits_a_robot_that_stands_still_and_is_at_fault(tmp_path):
         if terminated or truncated:
             break
     assert info["outcome"] == "collision"
-    assert env.collision_by == "obstacle"
+    assert env.collision_by == "obstacle" and env.collision_robot_motion == "still"
     # Found at the first control step at which robot and mover touch: the skipped checks counted the mover's speed.
     assert first_overlap is not None and env.time_s <= first_overlap + 1e-9
     # By hand: the mover's front reaches the robot's front (x = half length) at (11 - 0.3 - x) / 3 s.
@@ -140,6 +140,19 @@ def test_who_moved_into_whom():
     assert contact((0.5, 0.0), (-0.5, 0.0)).by == "robot"  # a tie is the robot's
 
 
+def test_what_the_robot_was_doing_at_a_contact():
+    def motion(robot):  # the normal points from the robot at the obstacle, along +x
+        return Contact(obstacle=0, time_s=1.0, robot_velocity_m_s=robot, obstacle_velocity_m_s=(-1.0, 0.0),
+                       normal=(1.0, 0.0), moving_obstacle=True).robot_motion
+
+    assert motion((0.0, 0.0)) == "still"
+    assert motion((0.03, 0.03)) == "still"  # 0.042 m/s: under the 0.05 m/s of standing still
+    assert motion((-0.5, 0.0)) == "away"  # backing away
+    assert motion((-0.1, 0.9)) == "away"  # turning away: the gap opens, however slowly
+    assert motion((0.0, 0.9)) == "towards"  # across the normal: the gap does not open
+    assert motion((0.5, 0.0)) == "towards"
+
+
 def test_a_static_world_simulates_as_before(tmp_path):
     """No mover: no body is moved and the contact bound is the robot's alone (rows stay those of before)."""
     world = _world(tmp_path, CROSSING.split("  - {type: cylinder, radius: 0.4")[0])
@@ -169,6 +182,7 @@ def test_the_particle_model_moves_the_obstacles_too(tmp_path):
         if terminated or truncated:
             break
     assert info["outcome"] == "collision" and env.collision_by == "obstacle"
+    assert env.collision_robot_motion == "still"
     assert env.time_s == pytest.approx((11 - 0.3 - get_robot("compact").footprint_radius_m) / 3, abs=env.dt_s + 1e-9)
     assert math.isfinite(env.min_clearance_m())
 

@@ -280,13 +280,14 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        # Since then: two version columns, what the planner knew of the map, and seventeen metrics (SPL, BARN's clock
-        # and two scores, surface error, coverage, the 95th-percentile step, the late steps, who moved into whom,
-        # the time ratio, the clearance to movers, the time in danger and the four of tracking).
+        # Since then: two version columns, what the planner knew of the map, and eighteen metrics (SPL, BARN's clock
+        # and two scores, surface error, coverage, the 95th-percentile step, the late steps, who moved into whom and
+        # what the robot was doing then, the time ratio, the clearance to movers, the time in danger and the four of
+        # tracking).
         assert set(db.added_columns) == {"numpy_version", "opencv_version", "map", "spl", "barn_time_s", "barn_score",
                                          "barn_score_2022", "surface_error_mean_m", "surface_error_p95_m",
                                          "estimate_coverage", "p95_step_ms", "deadline_misses", "collision_by",
-                                         "time_ratio", "min_mover_clearance_m", "time_in_danger",
+                                         "collision_robot_motion", "time_ratio", "min_mover_clearance_m", "time_in_danger",
                                          "mover_velocity_error_m_s", "track_latency_s", "movers_tracked",
                                          "phantom_fraction"}
         assert db.keys() == {"k-old"}

@@ -68,6 +68,7 @@ class Env(Protocol):
     time_s: float
     collisions: int
     collision_by: str | None  # at the first collision, who moved into whom: "robot" or "obstacle" (Contact.by)
+    collision_robot_motion: str | None  # ... and what the robot was doing: still, away or towards (Contact's)
     stuck_window_s: float  # the no-progress rule's window and distance, in this model's terms
     stuck_progress_m: float
     goal_radius_m: float  # the goal is reached within this distance of it
@@ -130,6 +131,7 @@ class PhysicsEnv(_Recording):
         self.time_s = 0.0
         self.collisions = 0
         self.collision_by: str | None = None
+        self.collision_robot_motion: str | None = None
         self._in_contact = False
         self._rows = []
         self._mover_clearances = []
@@ -244,7 +246,7 @@ class PhysicsEnv(_Recording):
         if contact is not None and not self._in_contact:
             self.collisions += 1
             if self.collision_by is None:
-                self.collision_by = contact.by
+                self.collision_by, self.collision_robot_motion = contact.by, contact.robot_motion
         self._in_contact = touched
         obs, info = self._observe()
         terminated, truncated, outcome = judge(
@@ -390,6 +392,7 @@ class PointMassEnv(_Recording):
         self.time_s = 0.0
         self.collisions = 0
         self.collision_by: str | None = None
+        self.collision_robot_motion: str | None = None
         if self.world.movers:
             self._place(0.0)
         self._rows = [(0.0, *self.position, self.yaw)]
@@ -424,21 +427,22 @@ class PointMassEnv(_Recording):
         collided = float(self.grown.segment_clearance(previous[None], self.position[None])[0]) < 0
         self.collisions += int(collided)
         if collided and self.collision_by is None:
-            self.collision_by = self._collision_by(previous)
+            self.collision_by, self.collision_robot_motion = self._collision_by(previous)
         out_of_time = self.iterations >= self.max_iterations or self.time_s >= self.world.time_limit_s - 1e-9
         terminated, truncated, outcome = judge(obs, self.world, collided=collided,
                                                goal_radius_m=self.goal_radius_m,
                                                out_of_time=out_of_time)
         return Transition(obs, terminated, truncated, {"outcome": outcome, "touched": collided})
 
-    def _collision_by(self, previous: np.ndarray) -> str:
-        """Contact.by for the particle's step: a static obstacle it met, else the first mover it met."""
+    def _collision_by(self, previous: np.ndarray) -> tuple[str, str]:
+        """Contact.by and Contact.robot_motion for the particle's step: a static obstacle it met (moving into
+        it: it moves only by stepping), else the first mover it met."""
         movers = set(self.world.movers)
         radius = self.robot.footprint_radius_m
         met = [i for i, shape in enumerate(self.shapes)
                if GrownShape(shape, radius).segment_distance(previous, self.position)[0] < 0]
         if not movers or not met or any(i not in movers for i in met):
-            return "robot"
+            return "robot", "towards"
         index = met[0]
         motion = self.world.motions[index]
         shape = self.shapes[index]
@@ -449,7 +453,7 @@ class PointMassEnv(_Recording):
                           obstacle_velocity_m_s=motion.velocity(self.time_s) if motion else (0.0, 0.0),
                           normal=tuple(normal / norm) if norm > 1e-12 else (0.0, 0.0),
                           moving_obstacle=motion is not None)
-        return contact.by
+        return contact.by, contact.robot_motion
 
     def estimate_ms(self) -> list[float]:
         return []

@@ -151,7 +151,8 @@ def run_episode(world: World, planner: str, *, robot: str = "husky", seed: int =
                 extra.update(observer.close())
             record = EpisodeRecord(
                 outcome=outcome, trajectory=inner.trajectory(), time_s=inner.time_s, collisions=inner.collisions,
-                collision_by=inner.collision_by, mover_clearances_m=inner.mover_clearances_m(),
+                collision_by=inner.collision_by, collision_robot_motion=inner.collision_robot_motion,
+                mover_clearances_m=inner.mover_clearances_m(),
                 top_speed_m_s=spec.max_speed_m_s,
                 min_clearance_m=inner.min_clearance_m(),
                 optimal_length_m=optimal_path(world, spec.footprint_radius_m, inner.goal_radius_m).length_m,

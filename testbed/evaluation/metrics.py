@@ -88,6 +88,7 @@ class EpisodeRecord:
     render_s: float = 0.0
     benchmark_optimal_time_s: float | None = None  # a benchmark world's reference time (BARN's score)
     collision_by: str | None = None  # at the first collision: "robot" or "obstacle" (who moved into whom)
+    collision_robot_motion: str | None = None  # ... and the robot then: "still", "away" or "towards" (Contact's)
     mover_clearances_m: Sequence[float] | np.ndarray = ()  # per trajectory row, clearance to the nearest mover
     top_speed_m_s: float = math.nan  # the robot's top speed: the optimum's time is its length at this speed
 
@@ -247,6 +248,9 @@ METRICS: tuple[Metric, ...] = (
            "contact normal)", lambda r: r.collision_by, kind=str,
            choices=("robot", "obstacle"),  # rows from before movers: every obstacle stood still
            derive=lambda row: "robot" if row.get("outcome") == "collision" else None),
+    Metric("collision_robot_motion", "", "at the first collision, what the robot was doing: still (under 0.05 m/s), "
+           "away (its velocity opening the gap along the contact normal: backing or turning away) or towards",
+           lambda r: r.collision_robot_motion, kind=str, choices=("still", "away", "towards")),
     Metric("min_mover_clearance_m", "m", "where obstacles move: smallest true distance from the robot to a mover",
            lambda r: float(np.min(r.mover_clearances_m)) if len(r.mover_clearances_m) else None, "median"),
     Metric("time_in_danger", "", f"where obstacles move: the fraction of control steps with the robot closer than "

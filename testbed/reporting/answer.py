@@ -208,8 +208,12 @@ def _motion_clause(by_planner: dict[str, list[dict]]) -> str:
     parts = []
     for p, rows in by_planner.items():
         hits = Counter(r.get("collision_by") for r in rows if r["outcome"] == "collision")
+        motions = [r.get("collision_robot_motion") for r in rows
+                   if r["outcome"] == "collision" and r.get("collision_by") == "obstacle"]
+        passive = (f" ({sum(m in ('still', 'away') for m in motions)} with the robot still or moving away)"
+                   if motions and None not in motions else "")
         danger = _mean_of(rows, "time_in_danger")
-        parts.append(f"{p} {hits.get('robot', 0)} by the robot and {hits.get('obstacle', 0)} by a mover"
+        parts.append(f"{p} {hits.get('robot', 0)} by the robot and {hits.get('obstacle', 0)} by a mover{passive}"
                      + (f", {_percent(danger)} of its time in danger" if danger is not None else ""))
     return "Collisions (who moved into whom): " + "; ".join(parts)
 
@@ -261,6 +265,8 @@ def failure_words(row: dict[str, Any], world: World) -> str:
     if outcome == "collision":
         by = {"robot": ", the robot moving into it", "obstacle": ", a mover moving into the robot"}.get(
             row.get("collision_by") or "", "")
+        if row.get("collision_by") == "obstacle" and row.get("collision_robot_motion") in ("still", "away"):
+            by += {"still": " standing still", "away": " moving away from it"}[row["collision_robot_motion"]]
         return f"collision at t={t:.1f} s {where}{by}"
     if outcome == "stuck":
         return f"stuck {where} (no progress towards the goal; stopped at t={t:.1f} s)"

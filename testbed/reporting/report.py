@@ -160,6 +160,7 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
             continue
         out.append(f"<h3>{level}</h3><table><tr><th class='l'>planner</th><th>map</th><th>episodes</th>"
                    "<th>success</th><th>95% interval</th><th>collision by the robot</th><th>collision by a mover</th>"
+                   "<th>of those, the robot still or moving away</th>"
                    "<th>other failures</th><th>time in danger</th><th>mean score, 2022 rule (4x)</th>"
                    "<th>mean score, current rule (2x)</th><th>mean SPL</th></tr>")
         for p in planners:
@@ -169,11 +170,12 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
             n, k = len(group), sum(bool(r["success"]) for r in group)
             low, high = wilson_interval(k, n)
             by = Counter(r.get("collision_by") for r in group if r["outcome"] == "collision")
+            passive = _passive_hits(group)
             other = sum(r["outcome"] not in ("goal", "collision") for r in group)
             out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
                        f"{html.escape(p)}</td><td>{html.escape(map_of(group))}</td><td>{n}</td>"
                        f"<td>{k / n:.3f}</td><td>{100 * low:.0f}–{100 * high:.0f}%</td><td>{by.get('robot', 0)}</td>"
-                       f"<td>{by.get('obstacle', 0)}</td><td>{other}</td>"
+                       f"<td>{by.get('obstacle', 0)}</td><td>{passive}</td><td>{other}</td>"
                        f"<td>{_fmt(_mean([r.get('time_in_danger') for r in group]), 3)}</td>"
                        f"<td>{_fmt(_mean([r.get('barn_score_2022') for r in group]), 4)}</td>"
                        f"<td>{_fmt(_mean([r.get('barn_score') for r in group]), 4)}</td>"
@@ -186,6 +188,14 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
                    f"</video><figcaption>{html.escape(world.name)} ({level}): the planners filmed there side by side, "
                    "seed 0</figcaption></figure>")
     return out
+
+
+def _passive_hits(rows: Sequence[dict[str, Any]]) -> int | str:
+    """Collisions by a mover with the robot standing still or moving away ("-" for rows from before the column)."""
+    hits = [r for r in rows if r["outcome"] == "collision" and r.get("collision_by") == "obstacle"]
+    if any(r.get("collision_robot_motion") is None for r in hits):
+        return "-"
+    return sum(r["collision_robot_motion"] in ("still", "away") for r in hits)
 
 
 def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> str:

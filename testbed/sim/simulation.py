@@ -59,6 +59,16 @@ class Contact:
         obstacle_closing = -(self.obstacle_velocity_m_s[0] * nx + self.obstacle_velocity_m_s[1] * ny)
         return "robot" if robot_closing >= obstacle_closing else "obstacle"
 
+    @property
+    def robot_motion(self) -> str:
+        """What the robot was doing: "still" (under STANDING_STILL_M_S), "away" (its velocity opened the gap
+        along the contact normal: backing or turning away), else "towards". A mover that hits a robot standing
+        still or moving away is told apart from one that a robot failed to keep clear of."""
+        if math.hypot(*self.robot_velocity_m_s) < STANDING_STILL_M_S:
+            return "still"
+        nx, ny = self.normal
+        return "away" if self.robot_velocity_m_s[0] * nx + self.robot_velocity_m_s[1] * ny < 0 else "towards"
+
 
 @dataclass(frozen=True)
 class Pose2D:
