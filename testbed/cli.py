@@ -240,14 +240,43 @@ def _figures(args: argparse.Namespace, figures: dict[str, Any], text: str) -> in
     return 0
 
 
+def bench_lines(figures: dict[str, Any]) -> list[str]:
+    """`testbed bench`'s figures as the lines it prints (with `repeats` > 1, the timings are medians)."""
+    from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S
+
+    f, repeats = figures, figures.get("repeats", 1)
+    ratio_range, estimate_range = f.get("overhead_ratio_range"), f.get("mean_estimate_ms_range")
+    spread = f"; the median of {repeats} runs, {ratio_range[0]:.2f}-{ratio_range[1]:.2f}" if ratio_range else ""
+    estimate = f" ({estimate_range[0]:.3f}-{estimate_range[1]:.3f})" if estimate_range else ""
+    return [
+        f"{f['world']} / {f['planner']} / {f['robot']} / seed {f['seed']}: {f['outcome']} "
+        f"(physics {1 / PHYSICS_DT_S:.0f} Hz, control {1 / CONTROL_DT_S:.0f} Hz)",
+        f"  episode {f['episode_wall_s']:.3f} s wall for {f['simulated_s']:.2f} s simulated "
+        f"({f['control_steps']} control steps); bare physics {f['bare_physics_wall_s']:.3f} s",
+        f"  overhead ratio {f['overhead_ratio']:.2f} (episode less its one-off costs, over bare physics{spread})",
+        f"  one-off: setup {f['setup_s']:.3f} s, planning {f['planning_s']:.3f} s, end-of-episode evaluation "
+        f"{f['evaluation_s']:.3f} s; optimum {f['optimal_length_s']:.3f} s (uncached, not in the episode)",
+        f"  per control step{' (medians)' if repeats > 1 else ''}: scan {f['mean_scan_ms']:.3f} ms, estimate "
+        f"{f['mean_estimate_ms']:.3f} ms{estimate}, planner {f['mean_planner_ms']:.3f} ms, metrics "
+        f"{f['mean_metrics_ms']:.3f} ms, physics {f['loop_physics_s'] / max(f['control_steps'], 1) * 1e3:.3f} ms, "
+        f"other {f['other_per_step_ms']:.3f} ms",
+        f"  apf-tangential step at 100 tracked obstacles: {f['apf_step_ms_100_obstacles']:.3f} ms raw, "
+        f"{f['apf_step_ms_100_obstacles_safety_on']:.3f} ms with the safety layer",
+        f"  video: {f['render_ms_per_frame_episode']:.1f} ms a frame filming this episode at the report's size "
+        f"(top-down); a still frame: {f['render_ms_per_frame']:.1f} ms, {f['render_ms_per_frame_1280x720']:.1f} ms "
+        f"at 1280x720, {f['render_ms_per_frame_camera']:.1f} ms with PyBullet's TinyRenderer camera",
+    ]
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from testbed.episode.runner import check_seed, resolve_planner
     from testbed.experiments.bench import run_bench, run_soak
-    from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S
 
     world = _load(args.world, args.robot)
     resolve_planner(args.planner)
     check_seed(args.seed, "--seed")
+    if not 1 <= args.repeats <= 50:
+        raise UsageError(f"--repeats takes 1 to 50 runs, got {args.repeats}")
     if args.scaling is not None:
         from testbed.experiments.bench import run_scaling
 
@@ -265,28 +294,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
                         f"one process in {soak['wall_s']:.0f} s; resident memory {soak['rss_mb_start']:.1f} MiB "
                         f"after the first {soak['warm_up']}, {soak['rss_mb_end']:.1f} MiB at the end "
                         f"({soak['growth_pct']:+.1f}%)")
-    figures = run_bench(world, args.planner, args.robot, args.seed)
+    figures = run_bench(world, args.planner, args.robot, args.seed, args.repeats)
     if args.json:
         print(json.dumps(figures))
         return 0
-    print(f"{world.name} / {args.planner} / {args.robot} / seed {args.seed}: {figures['outcome']} "
-          f"(physics {1 / PHYSICS_DT_S:.0f} Hz, control {1 / CONTROL_DT_S:.0f} Hz)")
-    print(f"  episode {figures['episode_wall_s']:.3f} s wall for {figures['simulated_s']:.2f} s simulated "
-          f"({figures['control_steps']} control steps); bare physics {figures['bare_physics_wall_s']:.3f} s")
-    print(f"  overhead ratio {figures['overhead_ratio']:.2f} (episode less its one-off costs, over bare physics)")
-    print(f"  one-off: setup {figures['setup_s']:.3f} s, planning {figures['planning_s']:.3f} s, "
-          f"end-of-episode evaluation {figures['evaluation_s']:.3f} s; "
-          f"optimum {figures['optimal_length_s']:.3f} s (uncached, not in the episode)")
-    print(f"  per control step: scan {figures['mean_scan_ms']:.3f} ms, estimate {figures['mean_estimate_ms']:.3f} ms, "
-          f"planner {figures['mean_planner_ms']:.3f} ms, metrics {figures['mean_metrics_ms']:.3f} ms, "
-          f"physics {figures['loop_physics_s'] / max(figures['control_steps'], 1) * 1e3:.3f} ms, "
-          f"other {figures['other_per_step_ms']:.3f} ms")
-    print(f"  apf-tangential step at 100 tracked obstacles: {figures['apf_step_ms_100_obstacles']:.3f} ms "
-          f"raw, {figures['apf_step_ms_100_obstacles_safety_on']:.3f} ms with the safety layer")
-    print(f"  video: {figures['render_ms_per_frame_episode']:.1f} ms a frame filming this episode at the report's "
-          f"size (top-down); a still frame: {figures['render_ms_per_frame']:.1f} ms, "
-          f"{figures['render_ms_per_frame_1280x720']:.1f} ms at 1280x720, "
-          f"{figures['render_ms_per_frame_camera']:.1f} ms with PyBullet's TinyRenderer camera")
+    print("\n".join(bench_lines(figures)))
     return 0
 
 
@@ -455,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default=DEFAULT_ROBOT, type=_one_of("robot", _robot_names), help=robot_help)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--repeats", type=int, default=1, metavar="N",
+                   help="the episode and its bare replay N times in this process: each timing the median of the "
+                        "runs, with the overhead ratio's and the estimate's range")
     p.add_argument("--scaling", type=int, default=None, metavar="N",
                    help="instead: N episodes (seeds 0..N-1) with 1 worker, then with 2; episodes per second")
     p.add_argument("--soak", type=int, default=None, metavar="N",

@@ -125,26 +125,9 @@ def apf_step_ms(obstacles: int = 100, safety: str = "off", steps: int = 200) -> 
     return (time.perf_counter() - started) / steps * 1e3
 
 
-def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
-    from planners.arcs import load_kernels as load_rollout_kernels
-    from planners.field import load_kernels as load_field_kernels
-    from planners.geometry import load_kernels as load_footprint_kernels
-    from planners.movers import load_kernels as load_gaps_kernels
-    from testbed.sensing.estimation import load_kernels as load_estimator_kernels
-    from testbed.sensing.tracking import load_kernels as load_tracker_kernels
-    from testbed.sim.raycast import load_kernels as load_caster_kernels
-
+def _episode_costs(world: World, planner: str, robot: str, seed: int) -> dict[str, Any]:
+    """One episode and its bare replay, broken down (the timings of `run_bench` that a repeat measures again)."""
     spec = get_robot(robot)
-    started = time.perf_counter()
-    for load in (load_field_kernels, load_estimator_kernels, load_tracker_kernels, load_caster_kernels,
-                 load_footprint_kernels, load_gaps_kernels, load_rollout_kernels):
-        load()  # a process's one-off cost, reported apart: never in a control step's figures
-    kernels_load_s = time.perf_counter() - started
-    started = time.perf_counter()
-    shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
-    optimal_length_s = time.perf_counter() - started
-    optimal_path(world, spec.footprint_radius_m, world.goal_tolerance)  # warm: the episode's own look-up is free
-
     costs = _Costs()
     result = run_episode(world, planner, robot=robot, seed=seed, observers=[costs])
     evaluation_s = max(0.0, time.perf_counter() - costs.final_at) if costs.final_at else 0.0
@@ -166,8 +149,6 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "setup_s": cost["setup"],
         "evaluation_s": evaluation_s,
         "planning_s": result.planning_time_s,
-        "optimal_length_s": optimal_length_s,
-        "kernels_load_s": kernels_load_s,
         "loop_physics_s": cost["physics"],
         "mean_scan_ms": cost["scan"] / observations * 1e3,
         "mean_estimate_ms": cost["estimate"] / observations * 1e3,
@@ -175,6 +156,44 @@ def run_bench(world: World, planner: str, robot: str, seed: int) -> dict[str, An
         "mean_metrics_ms": cost["metrics"] / observations * 1e3,
         "other_per_step_ms": max(0.0, result.wall_time_s - one_off_s - sum(cost[p] for p in COST_PARTS)
                                  - result.mean_step_ms * control_steps / 1e3) / control_steps * 1e3,
+    }
+
+
+def run_bench(world: World, planner: str, robot: str, seed: int, repeats: int = 1) -> dict[str, Any]:
+    """The episode's costs (`repeats` times: each timing the median of the runs, with the overhead ratio's and
+    the estimate's least and greatest; one run's figures move by a quarter from run to run on a shared machine),
+    then the one-off costs, the field's step and the video's, once."""
+    from planners.arcs import load_kernels as load_rollout_kernels
+    from planners.field import load_kernels as load_field_kernels
+    from planners.geometry import load_kernels as load_footprint_kernels
+    from planners.movers import load_kernels as load_gaps_kernels
+    from testbed.sensing.estimation import load_kernels as load_estimator_kernels
+    from testbed.sensing.tracking import load_kernels as load_tracker_kernels
+    from testbed.sim.raycast import load_kernels as load_caster_kernels
+
+    spec = get_robot(robot)
+    started = time.perf_counter()
+    for load in (load_field_kernels, load_estimator_kernels, load_tracker_kernels, load_caster_kernels,
+                 load_footprint_kernels, load_gaps_kernels, load_rollout_kernels):
+        load()  # a process's one-off cost, reported apart: never in a control step's figures
+    kernels_load_s = time.perf_counter() - started
+    started = time.perf_counter()
+    shortest_path(world.start, world.goal, grown_shapes(world, spec.footprint_radius_m), world.goal_tolerance)
+    optimal_length_s = time.perf_counter() - started
+    optimal_path(world, spec.footprint_radius_m, world.goal_tolerance)  # warm: the episode's own look-up is free
+
+    runs = [_episode_costs(world, planner, robot, seed) for _ in range(repeats)]
+    figures = runs[0]
+    if repeats > 1:  # each timing the median of the runs (the episode itself is the same every time)
+        for key, value in runs[0].items():
+            values = [run[key] for run in runs]
+            if isinstance(value, float) and all(isinstance(v, float) for v in values):
+                figures[key] = float(np.median(values))
+        for key in ("overhead_ratio", "mean_estimate_ms"):
+            known = [run[key] for run in runs if run[key] is not None]
+            figures[f"{key}_range"] = [min(known), max(known)] if known else None
+    return {
+        **figures, "repeats": repeats, "optimal_length_s": optimal_length_s, "kernels_load_s": kernels_load_s,
         "apf_step_ms_100_obstacles": apf_step_ms(100, "off"),
         "apf_step_ms_100_obstacles_safety_on": apf_step_ms(100, "on"),
         "render_ms_per_frame": render_ms_per_frame(world, robot),
