@@ -203,15 +203,24 @@ def _best_of(suite: str, rates: dict[str, tuple[int, int, float, float, float]],
     return text
 
 
+def passive_hits(rows: Sequence[dict[str, Any]]) -> int | None:
+    """Collisions by a mover with the robot standing still or moving away; None where a row is from before the
+    column (`collision_robot_motion`) and so not known."""
+    motions = [r.get("collision_robot_motion") for r in rows
+               if r["outcome"] == "collision" and r.get("collision_by") == "obstacle"]
+    if None in motions:
+        return None
+    return sum(m in ("still", "away") for m in motions)
+
+
 def _motion_clause(by_planner: dict[str, list[dict]]) -> str:
     """Among movers: collisions split by who moved into whom, and the time spent within 0.2 m of a mover."""
     parts = []
     for p, rows in by_planner.items():
         hits = Counter(r.get("collision_by") for r in rows if r["outcome"] == "collision")
-        motions = [r.get("collision_robot_motion") for r in rows
-                   if r["outcome"] == "collision" and r.get("collision_by") == "obstacle"]
-        passive = (f" ({sum(m in ('still', 'away') for m in motions)} with the robot still or moving away)"
-                   if motions and None not in motions else "")
+        giving_way = passive_hits(rows)
+        passive = (f" ({giving_way} with the robot still or moving away)"
+                   if giving_way is not None and hits.get("obstacle") else "")
         danger = _mean_of(rows, "time_in_danger")
         parts.append(f"{p} {hits.get('robot', 0)} by the robot and {hits.get('obstacle', 0)} by a mover{passive}"
                      + (f", {_percent(danger)} of its time in danger" if danger is not None else ""))

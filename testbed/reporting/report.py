@@ -27,6 +27,7 @@ from testbed.reporting.answer import (
     grouped,
     map_of,
     mover_meeting,
+    passive_hits,
 )
 from testbed.results.store import VERSIONED, ResultsDB
 from testbed.scenario import dynabarn
@@ -170,7 +171,8 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
             n, k = len(group), sum(bool(r["success"]) for r in group)
             low, high = wilson_interval(k, n)
             by = Counter(r.get("collision_by") for r in group if r["outcome"] == "collision")
-            passive = _passive_hits(group)
+            giving_way = passive_hits(group)
+            passive = "-" if giving_way is None else giving_way
             other = sum(r["outcome"] not in ("goal", "collision") for r in group)
             out.append(f"<tr><td class='l'><span class='swatch' style='background:{plots.colour(p)}'></span>"
                        f"{html.escape(p)}</td><td>{html.escape(map_of(group))}</td><td>{n}</td>"
@@ -188,14 +190,6 @@ def _dynabarn_section(rows: Sequence[dict[str, Any]], benchmark_of: dict[str, An
                    f"</video><figcaption>{html.escape(world.name)} ({level}): the planners filmed there side by side, "
                    "seed 0</figcaption></figure>")
     return out
-
-
-def _passive_hits(rows: Sequence[dict[str, Any]]) -> int | str:
-    """Collisions by a mover with the robot standing still or moving away ("-" for rows from before the column)."""
-    hits = [r for r in rows if r["outcome"] == "collision" and r.get("collision_by") == "obstacle"]
-    if any(r.get("collision_robot_motion") is None for r in hits):
-        return "-"
-    return sum(r["collision_robot_motion"] in ("still", "away") for r in hits)
 
 
 def summary_table(rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> str:

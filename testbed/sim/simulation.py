@@ -52,22 +52,30 @@ class Contact:
         the contact normal (the robot on a tie), so a robot backing away from a mover is not at fault."""
         if not self.moving_obstacle:
             return "robot"
-        if math.hypot(*self.robot_velocity_m_s) < STANDING_STILL_M_S:
+        if self._robot_still:
             return "obstacle"
         nx, ny = self.normal
-        robot_closing = self.robot_velocity_m_s[0] * nx + self.robot_velocity_m_s[1] * ny
         obstacle_closing = -(self.obstacle_velocity_m_s[0] * nx + self.obstacle_velocity_m_s[1] * ny)
-        return "robot" if robot_closing >= obstacle_closing else "obstacle"
+        return "robot" if self._robot_closing_m_s >= obstacle_closing else "obstacle"
 
     @property
     def robot_motion(self) -> str:
         """What the robot was doing: "still" (under STANDING_STILL_M_S), "away" (its velocity opened the gap
         along the contact normal: backing or turning away), else "towards". A mover that hits a robot standing
         still or moving away is told apart from one that a robot failed to keep clear of."""
-        if math.hypot(*self.robot_velocity_m_s) < STANDING_STILL_M_S:
+        if self._robot_still:
             return "still"
+        return "away" if self._robot_closing_m_s < 0 else "towards"
+
+    @property
+    def _robot_still(self) -> bool:
+        return math.hypot(*self.robot_velocity_m_s) < STANDING_STILL_M_S
+
+    @property
+    def _robot_closing_m_s(self) -> float:
+        """The robot's speed towards the obstacle along the contact normal (negative: moving away)."""
         nx, ny = self.normal
-        return "away" if self.robot_velocity_m_s[0] * nx + self.robot_velocity_m_s[1] * ny < 0 else "towards"
+        return self.robot_velocity_m_s[0] * nx + self.robot_velocity_m_s[1] * ny
 
 
 @dataclass(frozen=True)
