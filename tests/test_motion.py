@@ -193,6 +193,10 @@ def test_placement_covers_the_first_seconds_for_the_robots_footprint():
     check_placement(world, 0.5, "small")  # 0.3 + 0.5 < 1.2
     with pytest.raises(Exception, match=r"obstacles\[1\].motion: comes onto the start .* at t = "):
         check_placement(world, 1.0, "large")
+    # Grown by 1.05: the centre (-1 - t, 1.2) is within 1.35 m of the start (-4, 0) once |3 - t| < 0.6185, from
+    # t = 2.3815 s; the first instant checked after it is 2.40 s, by 1.35 - sqrt(0.6^2 + 1.2^2) = 0.0084 m.
+    with pytest.raises(Exception, match=r"at t = 2\.40 s \(within larger's footprint radius 1\.05 m, by 0\.008 m\)"):
+        check_placement(world, 1.05, "larger")
 
 
 def test_motion_writes_back_as_the_same_data():

@@ -272,3 +272,45 @@ def test_the_compiled_free_space_test_is_the_numpy_expression():
         ours, theirs = _ray_beyond(points, scan, margin_m), reference(points, scan, margin_m)
         assert ours.dtype == bool and np.array_equal(ours, theirs)
         assert 100 < ours.sum() < len(points) - 100  # both answers are well represented
+
+
+def test_tracking_quality_by_hand_a_disc_and_a_box_mover():
+    """Hits on a disc mover and on a box mover mark each first hit; a moving track within 1 m of a mover hit
+    before confirms it and its velocity error is against that mover's; the box is asked for as a shape only
+    while it has not been hit, and the phantoms are counted on the first scan of every twenty."""
+    from planners.geometry import Circle, Rectangle
+    from testbed.sensing.quality import TrackingQuality
+
+    shapes = [Circle((0.0, 0.0), 1.0), Circle((5.0, 0.0), 0.5), Rectangle((0.0, 5.0), (0.5, 0.25), 0.0)]
+    quality = TrackingQuality([1, 2], shapes)
+    asked: list[float] = []
+
+    def placed(time_s: float):
+        def shapes_now():
+            asked.append(time_s)
+            return [shapes[0], Circle((5.0 + time_s, 0.0), 0.5), Rectangle((0.0, 5.0 - time_s), (0.5, 0.25), 0.0)]
+        return shapes_now
+
+    def centres(time_s: float) -> np.ndarray:
+        return np.array([[5.0 + time_s, 0.0], [0.0, 5.0 - time_s]])
+
+    velocities = {1: (1.0, 0.0), 2: (0.0, -1.0)}
+    none = np.zeros((0, 2))
+    # t = 0: a hit on the disc's boundary (5.5, 0); none on the box. The estimate: one sample on the disc, one
+    # where nothing is (10, 10): half of it phantom.
+    quality.observe(0.0, centres(0.0), placed(0.0), velocities.__getitem__, np.array([[5.5, 0.0]]), none, none,
+                    lambda: np.array([[4.5, 0.0], [10.0, 10.0]]))
+    assert quality.first_hit_s == {1: 0.0} and quality.phantom_shares == [0.5]
+    # t = 0.05: the box's lower side is at y = 4.7; a hit at (0.2, 4.72) is on it. A moving track at (5.3, 0.1)
+    # going (0.8, 0.3): within 1 m of the disc's centre (5.05, 0), so it confirms the disc, error |(-0.2, 0.3)|.
+    quality.observe(0.05, centres(0.05), placed(0.05), velocities.__getitem__, np.array([[0.2, 4.72]]),
+                    np.array([[5.3, 0.1]]), np.array([[0.8, 0.3]]), lambda: none)
+    assert quality.first_hit_s == {1: 0.0, 2: 0.05} and quality.confirmed_s == {1: 0.05}
+    assert quality.velocity_errors == pytest.approx([math.hypot(0.2, 0.3)])
+    assert asked == [0.0, 0.05]  # once a scan (t = 0: the box's hit test and the phantom count), while needed
+    quality.observe(0.1, centres(0.1), placed(0.1), velocities.__getitem__, np.array([[0.2, 4.67]]), none, none,
+                    lambda: none)
+    assert asked == [0.0, 0.05]  # both hit before, no phantom count due: the shapes are not asked for
+    figures = quality.figures()
+    assert figures["movers_tracked"] == 1 and figures["track_latency_s"] == pytest.approx(0.05)
+    assert figures["phantom_fraction"] == 0.5

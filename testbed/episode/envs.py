@@ -120,6 +120,8 @@ class PhysicsEnv(_Recording):
         circles = _isolated_circles(tuple(s for i, s in enumerate(self._shapes) if i not in moving))
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
         self._circle_radii = np.array([c.radius for c in circles], dtype=float)
+        self._mover_xy0 = np.array([world.obstacles[i].xy for i in world.movers], dtype=float).reshape(-1, 2)
+        self._mover_centres0 = np.array([self._shapes[i].centre for i in world.movers], dtype=float).reshape(-1, 2)
         self._clear(0)
 
     def _clear(self, seed: int) -> None:
@@ -127,7 +129,7 @@ class PhysicsEnv(_Recording):
         self.rng = np.random.default_rng(seed)
         self.map = ObstacleMap()
         self.tracker = MoverTracker()
-        self.tracking = TrackingQuality(self.world.movers)
+        self.tracking = TrackingQuality(self.world.movers, self._shapes)
         self.time_s = 0.0
         self.collisions = 0
         self.collision_by: str | None = None
@@ -256,13 +258,17 @@ class PhysicsEnv(_Recording):
         return Transition(obs, terminated, truncated, info)
 
     def _judge_tracking(self, movers: list[Track]) -> None:
-        motions, time_s = self.world.motions, self.time_s
+        world, time_s = self.world, self.time_s
 
         def velocity_of(i: int) -> tuple[float, float]:
-            return motions[i].velocity(time_s)  # type: ignore[union-attr]
+            return world.motions[i].velocity(time_s)  # type: ignore[union-attr]
 
-        self.tracking.observe(self.time_s, shapes_at(self.world, self.time_s, self._shapes), velocity_of,
-                              self.last_hits, [(t.position, t.velocity) for t in movers],
+        # The movers' centres as `shapes_at` places them (each its shape's centre moved with its xy), at once.
+        now = np.array([world.obstacle_xy(i, time_s) for i in world.movers], dtype=float).reshape(-1, 2)
+        states = np.array([t.state for t in movers], dtype=float).reshape(-1, 4)
+        self.tracking.observe(time_s, self._mover_centres0 + (now - self._mover_xy0),
+                              lambda: shapes_at(world, time_s, self._shapes), velocity_of, self.last_hits,
+                              states[:, :2], states[:, 2:],
                               lambda: np.vstack([self.map.surface_points(), *self._mover_surface]))
 
     def estimate_ms(self) -> list[float]:
@@ -312,17 +318,17 @@ def _mover_points(track: Track, time_s: float) -> np.ndarray:
 def _tracks(tracks: list[Track]) -> Tracks:
     if not tracks:
         return Tracks.empty()
-    return Tracks(np.array([t.position for t in tracks]), np.array([t.velocity for t in tracks]),
-                  np.array([t.radius_m for t in tracks]), np.array([t.moving for t in tracks]))
+    states = np.array([t.state for t in tracks], dtype=float)  # one array of every x, y, vx, vy
+    return Tracks(states[:, :2], states[:, 2:], np.array([t.radius_m for t in tracks]),
+                  np.array([t.moving for t in tracks]))
 
 
 def _rays(scan: LidarScan) -> Rays:
     """The scan in the world frame: each ray's end at its hit, or at the sensor's range."""
     hit = np.isfinite(scan.ranges_m)
     reach = np.where(hit, scan.ranges_m, scan.max_range_m)
-    angles = scan.angles_rad + scan.origin.yaw
     origin = np.array([scan.origin.x, scan.origin.y])
-    ends = origin + reach[:, None] * np.column_stack([np.cos(angles), np.sin(angles)])
+    ends = origin + reach[:, None] * np.column_stack(scan.directions)
     return Rays(origin, ends, hit)
 
 

@@ -73,15 +73,25 @@ def check_placement(world: World, footprint_radius_m: float, robot_name: str) ->
                     f"{list(point)} is inside obstacles[{i}] grown by the {robot_name} robot's footprint "
                     f"radius {footprint_radius_m} m (by {-distance:.3f} m)",
                 )
-    for step in range(round(PLACEMENT_WINDOW_S / PLACEMENT_STEP_S) + 1):
-        time_s = step * PLACEMENT_STEP_S
-        placed = shapes_at(world, time_s, shapes)
-        for i in sorted(moving):
-            distance = float(GrownShape(placed[i], footprint_radius_m).signed_distance(np.array(world.start)))
-            if distance < 0:
-                raise WorldError(
-                    world.source, f"obstacles[{i}].motion",
-                    f"comes onto the start {list(world.start)} at t = {time_s:.2f} s (within {robot_name}'s "
-                    f"footprint radius {footprint_radius_m} m, by {-distance:.3f} m): a mover must keep off the "
-                    f"start for the first {PLACEMENT_WINDOW_S:g} s",
-                )
+    movers = sorted(moving)
+    if not movers:
+        return
+    times_s = np.arange(round(PLACEMENT_WINDOW_S / PLACEMENT_STEP_S) + 1) * PLACEMENT_STEP_S
+    start = np.array(world.start, dtype=float)
+    # Each mover's shape where it stands at each instant, against the start: the start moved the other way
+    # against the shape where it stands at t = 0, every instant at once.
+    distances = np.empty((len(times_s), len(movers)))
+    for k, i in enumerate(movers):
+        x0, y0 = world.obstacles[i].xy
+        displaced = np.array([world.obstacle_xy(i, float(t)) for t in times_s], dtype=float) - (x0, y0)
+        distances[:, k] = GrownShape(shapes[i], footprint_radius_m).signed_distance(start - displaced)
+    onto = np.argwhere(distances < 0)  # (instant, mover) pairs in time order, movers in order at each instant
+    if len(onto):
+        step, k = onto[0]
+        time_s, i, distance = float(times_s[step]), movers[k], float(distances[step, k])
+        raise WorldError(
+            world.source, f"obstacles[{i}].motion",
+            f"comes onto the start {list(world.start)} at t = {time_s:.2f} s (within {robot_name}'s "
+            f"footprint radius {footprint_radius_m} m, by {-distance:.3f} m): a mover must keep off the "
+            f"start for the first {PLACEMENT_WINDOW_S:g} s",
+        )

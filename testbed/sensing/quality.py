@@ -95,26 +95,36 @@ class TrackingQuality:
     mover, the delay from the first hit on a mover to a moving track on it, and the share of the estimated
     surface that stands where nothing is (a mover's smear; counted every PHANTOM_EVERY scans)."""
 
-    def __init__(self, movers: Sequence[int]) -> None:
+    def __init__(self, movers: Sequence[int], shapes: Sequence[Shape]) -> None:
+        """`shapes`: every obstacle's, as the world gives it (a mover's radius is its own whatever its place)."""
         self.movers = list(movers)
+        self._disc_radii = {i: shape.radius for i in self.movers if isinstance(shape := shapes[i], Circle)}
         self.first_hit_s: dict[int, float] = {}
         self.confirmed_s: dict[int, float] = {}
         self.velocity_errors: list[float] = []
         self.phantom_shares: list[float] = []
         self._scans = 0
 
-    def observe(self, time_s: float, shapes: Sequence[Shape], velocity_of: Callable[[int], tuple[float, float]],
-                hits: np.ndarray, tracks: Sequence[tuple[np.ndarray, np.ndarray]],
-                surface: Callable[[], np.ndarray]) -> None:
-        """`shapes`: every true obstacle at time_s; `velocity_of(i)`: mover i's (asked for only where a track is
-        taken for it); `tracks`: (position, velocity) of each moving track; `surface()`: the whole estimated
-        surface (asked for only when counted)."""
+    def observe(self, time_s: float, centres: np.ndarray, shapes: Callable[[], Sequence[Shape]],
+                velocity_of: Callable[[int], tuple[float, float]], hits: np.ndarray, positions: np.ndarray,
+                velocities: np.ndarray, surface: Callable[[], np.ndarray]) -> None:
+        """`centres`: each mover's centre at time_s (M, 2); `shapes()`: every true obstacle at time_s (asked for
+        only when a shape other than a disc is to be hit or the phantoms are counted); `velocity_of(i)`: mover
+        i's (asked for only where a track is taken for it); `positions`, `velocities`: each moving track's (K, 2);
+        `surface()`: the whole estimated surface (asked for only when counted)."""
+        asked: list[Sequence[Shape]] = []
+
+        def placed() -> Sequence[Shape]:  # asked of the caller at most once a scan
+            if not asked:
+                asked.append(shapes())
+            return asked[0]
+
         if len(hits):
-            for i in self._hit_now([i for i in self.movers if i not in self.first_hit_s], shapes, hits):
+            for i in self._hit_now([i for i in self.movers if i not in self.first_hit_s], centres, placed, hits):
                 self.first_hit_s[i] = time_s
-        centres = np.array([shapes[i].centre for i in self.movers], dtype=float).reshape(-1, 2)
-        if tracks and len(centres):
-            positions = np.array([position for position, _ in tracks], dtype=float).reshape(-1, 2)
+        centres = centres.reshape(-1, 2)
+        if len(positions) and len(centres):
+            positions = positions.reshape(-1, 2)
             pending = [k for k, i in enumerate(self.movers) if i in self.first_hit_s and i not in self.confirmed_s]
             if pending:  # a moving track near a mover hit before: it is tracked from now
                 near = np.linalg.norm(positions[None, :, :] - centres[pending][:, None, :], axis=-1) < MATCH_M
@@ -126,26 +136,28 @@ class TrackingQuality:
             matched = gaps[np.arange(len(positions)), closest] < MATCH_M
             if matched.any():
                 truth = np.array([velocity_of(self.movers[j]) for j in closest[matched].tolist()], dtype=float)
-                estimated = np.array([velocity for _, velocity in tracks], dtype=float).reshape(-1, 2)[matched]
+                estimated = velocities.reshape(-1, 2)[matched]
                 self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):
-                nearest = np.min([np.abs(signed_distance(s, estimate)) for s in shapes], axis=0)
+                nearest = np.min([np.abs(signed_distance(s, estimate)) for s in placed()], axis=0)
                 self.phantom_shares.append(float(np.mean(nearest > PHANTOM_M)))
         self._scans += 1
 
-    @staticmethod
-    def _hit_now(movers: list[int], shapes: Sequence[Shape], hits: np.ndarray) -> list[int]:
+    def _hit_now(self, movers: list[int], centres: np.ndarray, shapes: Callable[[], Sequence[Shape]],
+                 hits: np.ndarray) -> list[int]:
         """The movers among `movers` that one of `hits` lies on (within PHANTOM_M of its boundary): the discs
         at once, each distance as `signed_distance` gives it; any other shape on its own."""
-        discs = [i for i in movers if isinstance(shapes[i], Circle)]
-        hit = {i for i in movers if not isinstance(shapes[i], Circle)
-               and np.any(np.abs(signed_distance(shapes[i], hits)) < PHANTOM_M)}
+        rows = {i: k for k, i in enumerate(self.movers)}
+        discs = [i for i in movers if i in self._disc_radii]
+        others = [i for i in movers if i not in self._disc_radii]
+        placed = shapes() if others else ()
+        hit = {i for i in others if np.any(np.abs(signed_distance(placed[i], hits)) < PHANTOM_M)}
         if discs:
-            centres = np.array([shapes[i].centre for i in discs], dtype=float)
-            radii = np.array([shapes[i].radius for i in discs])  # type: ignore[union-attr]
-            gaps = np.linalg.norm(hits[None, :, :] - centres[:, None, :], axis=-1) - radii[:, None]
+            disc_centres = centres[[rows[i] for i in discs]]
+            radii = np.array([self._disc_radii[i] for i in discs])
+            gaps = np.linalg.norm(hits[None, :, :] - disc_centres[:, None, :], axis=-1) - radii[:, None]
             hit |= {i for i, on in zip(discs, np.any(np.abs(gaps) < PHANTOM_M, axis=1)) if on}
         return [i for i in movers if i in hit]
 

@@ -13,6 +13,7 @@ import copy
 import math
 from collections.abc import Callable, Sequence
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -55,49 +56,63 @@ class PlanarRayCaster:
         With evenly spaced angles (a lidar's), each shape is tested only against the rays inside the
         angle its bounding circle subtends, rather than against every ray.
         """
-        origin = np.asarray(origin, dtype=float)
         angles_rad = np.asarray(angles_rad, dtype=float)
         best = np.full(len(angles_rad), np.inf)
-        offset = self.bound_centres - origin
-        distance = np.linalg.norm(offset, axis=1)
-        reach = distance - self.bound_radii <= max_range_m
-        shapes, first, last = self._intervals(angles_rad, offset, distance, reach)
-        if len(shapes):
-            _kernels()(float(origin[0]), float(origin[1]), np.cos(angles_rad), np.sin(angles_rad), shapes, first,
-                       last, self.centres, self.radii, self.box_centres, self.box_half, self.box_cos, self.box_sin,
-                       best)
+        self.lower(best, origin, angles_rad, np.cos(angles_rad), np.sin(angles_rad), max_range_m)
         best[best > max_range_m] = np.inf
         return best
 
-    def _intervals(self, angles: np.ndarray, offset: np.ndarray, distance: np.ndarray,
-                   reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(shape index, first ray, last ray) of every run of rays that can meet a shape's bounding circle."""
-        count = len(angles)
-        spacing = float(angles[1] - angles[0]) if count > 1 else 1.0
-        uniform = count > 1 and spacing > 0 and np.allclose(np.diff(angles), spacing, rtol=0, atol=1e-9)
-        within = reach & (distance <= self.bound_radii)
-        within[: len(self.radii)] = False  # a ray starting inside a circle sees nothing of it
-        everywhere = np.flatnonzero(within)  # inside a box's bounding circle: any ray may meet the box
-        index = np.flatnonzero(reach & (distance > self.bound_radii))
-        if not uniform:  # any angles: every ray against every shape in range
-            everywhere = np.concatenate([index, everywhere])
-            index = index[:0]
-        shapes_out, first_out, last_out = [], [], []
-        if len(index):
-            half = np.arcsin(np.clip(self.bound_radii[index] / distance[index], 0.0, 1.0))
-            relative = np.mod(np.arctan2(offset[index, 1], offset[index, 0]) - angles[0], 2 * np.pi)
-            for shift in (-2 * np.pi, 0.0, 2 * np.pi):  # intervals that straddle the first ray's angle, either way
-                lo = np.maximum(np.ceil((relative + shift - half) / spacing - 1e-9).astype(np.int64), 0)
-                hi = np.minimum(np.floor((relative + shift + half) / spacing + 1e-9).astype(np.int64), count - 1)
-                some = hi >= lo
-                shapes_out.append(index[some])
-                first_out.append(lo[some])
-                last_out.append(hi[some])
-        shapes_out.append(everywhere)
-        first_out.append(np.zeros(len(everywhere), dtype=np.int64))
-        last_out.append(np.full(len(everywhere), count - 1, dtype=np.int64))
-        return (np.concatenate(shapes_out).astype(np.int64), np.concatenate(first_out).astype(np.int64),
-                np.concatenate(last_out).astype(np.int64))
+    def lower(self, best: np.ndarray, origin: np.ndarray, angles_rad: np.ndarray, cos_rays: np.ndarray,
+              sin_rays: np.ndarray, max_range_m: float) -> None:
+        """`ranges` into `best`: each ray's range lowered to its first surface where that is nearer (the cosines
+        and sines of the angles given, for several casters of one scan). Beyond the range too: the caller's to drop."""
+        kernels = _kernels()
+        ox, oy = float(origin[0]), float(origin[1])
+        shapes, first, last = kernels.runs(ox, oy, np.asarray(angles_rad, dtype=float), self.bound_centres,
+                                           self.bound_radii, len(self.radii), float(max_range_m))
+        if len(shapes):
+            kernels.cast(ox, oy, cos_rays, sin_rays, shapes, first, last, self.centres, self.radii,
+                         self.box_centres, self.box_half, self.box_cos, self.box_sin, best)
+
+
+def _runs(ox: float, oy: float, angles: np.ndarray, bound_centres: np.ndarray, bound_radii: np.ndarray,
+          n_circles: int, max_range_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(shape index, first ray, last ray) of every run of rays that can meet a shape's bounding circle
+    (compiled): only shapes in range; every ray for a box whose bounding circle holds the origin (any ray may
+    meet it) and for every shape where the angles are not evenly spaced; none for a circle holding the origin (a
+    ray starting inside it sees nothing of it). A run may reach past the shape: `_cast_runs` decides each ray."""
+    count = len(angles)
+    n = len(bound_radii)
+    spacing = angles[1] - angles[0] if count > 1 else 1.0
+    uniform = count > 1 and spacing > 0
+    for i in range(count - 1):
+        if not uniform:
+            break
+        uniform = abs((angles[i + 1] - angles[i]) - spacing) <= 1e-9
+    turn = 2 * math.pi
+    shapes = np.empty(3 * n, dtype=np.int64)
+    first = np.empty(3 * n, dtype=np.int64)
+    last = np.empty(3 * n, dtype=np.int64)
+    m = 0
+    for s in range(n):
+        dx, dy = bound_centres[s, 0] - ox, bound_centres[s, 1] - oy
+        distance = math.sqrt(dx * dx + dy * dy)
+        radius = bound_radii[s]
+        if distance - radius > max_range_m or (distance <= radius and s < n_circles):
+            continue
+        if distance <= radius or not uniform:
+            shapes[m], first[m], last[m] = s, 0, count - 1
+            m += 1
+            continue
+        half = math.asin(min(radius / distance, 1.0))
+        relative = (math.atan2(dy, dx) - angles[0]) % turn
+        for shift in (-turn, 0.0, turn):  # runs that straddle the first ray's angle, either way
+            lo = max(int(math.ceil((relative + shift - half) / spacing - 1e-9)), 0)
+            hi = min(int(math.floor((relative + shift + half) / spacing + 1e-9)), count - 1)
+            if hi >= lo:
+                shapes[m], first[m], last[m] = s, lo, hi
+                m += 1
+    return shapes[:m], first[:m], last[:m]
 
 
 def _cast_runs(ox: float, oy: float, cos_rays: np.ndarray, sin_rays: np.ndarray, shapes: np.ndarray,
@@ -142,12 +157,17 @@ def _cast_runs(ox: float, oy: float, cos_rays: np.ndarray, sin_rays: np.ndarray,
                 best[ray] = t_near
 
 
+class _Kernels(NamedTuple):
+    runs: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]
+    cast: Callable[..., None]
+
+
 @lru_cache(maxsize=1)
-def _kernels() -> Callable[..., None]:
-    """`_cast_runs` compiled by numba (cached on disk beside this module), on first use: not at import."""
+def _kernels() -> _Kernels:
+    """`_runs` and `_cast_runs` compiled by numba (cached on disk beside this module), on first use: not at import."""
     import numba
 
-    return numba.njit(cache=True)(_cast_runs)
+    return _Kernels(numba.njit(cache=True)(_runs), numba.njit(cache=True)(_cast_runs))
 
 
 def load_kernels() -> None:

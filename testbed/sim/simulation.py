@@ -13,7 +13,7 @@ when the simulation is built (the robot's settling onto its suspension happens b
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -97,6 +97,16 @@ class LidarScan:
     angles_rad: np.ndarray
     ranges_m: np.ndarray
     max_range_m: float
+    # The cosines and sines of the rays' world-frame angles, where the caster has them already (else computed).
+    cast_directions: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    @cached_property
+    def directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cosine and sine of each ray's world-frame angle (computed once a scan)."""
+        if self.cast_directions is not None:
+            return self.cast_directions
+        world_angles = self.angles_rad + self.origin.yaw
+        return np.cos(world_angles), np.sin(world_angles)
 
     def hit_points(self) -> np.ndarray:
         """World-frame (x, y) of every ray that hit something, (M, 2): computed once a scan, one array for every
@@ -122,9 +132,9 @@ class LidarScan:
     @cached_property
     def _hit_points(self) -> np.ndarray:
         hit = np.isfinite(self.ranges_m)
-        world_angles = self.angles_rad[hit] + self.origin.yaw
+        cos_rays, sin_rays = self.directions
         r = self.ranges_m[hit]
-        return np.column_stack([self.origin.x + r * np.cos(world_angles), self.origin.y + r * np.sin(world_angles)])
+        return np.column_stack([self.origin.x + r * cos_rays[hit], self.origin.y + r * sin_rays[hit]])
 
 
 class Simulation:
@@ -192,6 +202,7 @@ class Simulation:
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
         self._physics_steps = 0  # since the episode's clock started
+        self._pose: tuple[int, Pose2D] | None = None  # (physics step, the robot's pose then)
 
         r = self.robot
         lidar = r.lidar
@@ -339,9 +350,12 @@ class Simulation:
     # --- queries ------------------------------------------------------------------------
 
     def pose(self) -> Pose2D:
-        position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
-        yaw = self._client.getEulerFromQuaternion(orientation)[2]
-        return Pose2D(float(position[0]), float(position[1]), float(yaw))
+        """The robot's pose now: asked of the engine once per physics step (only a step moves the robot)."""
+        if self._pose is None or self._pose[0] != self._physics_steps:
+            position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
+            yaw = self._client.getEulerFromQuaternion(orientation)[2]
+            self._pose = (self._physics_steps, Pose2D(float(position[0]), float(position[1]), float(yaw)))
+        return self._pose[1]
 
     def height_m(self) -> float:
         return float(self._client.getBasePositionAndOrientation(self._robot_id)[0][2])
@@ -352,12 +366,12 @@ class Simulation:
         pose = self.pose()
         angles = self._scan_angles
         world_angles = angles + pose.yaw
-        z = lidar.mount_height_m
-        starts = np.column_stack([np.full_like(angles, pose.x), np.full_like(angles, pose.y), np.full_like(angles, z)])
-        directions = np.column_stack([np.cos(world_angles), np.sin(world_angles), np.zeros_like(angles)])
-        ends = starts + directions * lidar.range_m
         ranges = np.full(len(angles), np.inf)
+        cos_rays, sin_rays = np.cos(world_angles), np.sin(world_angles)
         if self._engine_rays:
+            starts = np.column_stack([np.full_like(angles, pose.x), np.full_like(angles, pose.y),
+                                      np.full_like(angles, lidar.mount_height_m)])
+            ends = starts + np.column_stack([cos_rays, sin_rays, np.zeros_like(angles)]) * lidar.range_m
             results = []
             for chunk in range(0, len(angles), 16000):  # rayTestBatch takes at most 16383 rays a call
                 batch = slice(chunk, chunk + 16000)
@@ -366,15 +380,18 @@ class Simulation:
             fraction = np.fromiter((hit[2] for hit in results), dtype=float, count=len(results))
             valid = (body >= 0) & (body != self._robot_id)
             ranges[valid] = fraction[valid] * lidar.range_m
+        # The prisms' rays lower the engine's (at most the range) into the same array; beyond the range, none.
         if len(self._planar_rays):
-            ranges = np.minimum(ranges, self._planar_rays.ranges(pose.xy, world_angles, lidar.range_m))
+            self._planar_rays.lower(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m)
         if self._mover_prisms:  # where each is at this instant
-            ranges = np.minimum(ranges, self._mover_rays().ranges(pose.xy, world_angles, lidar.range_m))
+            self._mover_rays().lower(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m)
+        ranges[ranges > lidar.range_m] = np.inf
         if lidar.noise_std_m > 0:
             hit = np.isfinite(ranges)
             noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
             ranges[hit] = np.clip(noisy, 0.0, lidar.range_m)
-        return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m)
+        return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m,
+                         cast_directions=(cos_rays, sin_rays))
 
     def _mover_rays(self) -> PlanarRayCaster:
         """The movers' prisms where they are at this instant: as placed at this step (every physics step places
