@@ -25,7 +25,7 @@ from planners.base import Command, Observation, PlannerEntry, Task
 from planners.field import FieldTerms, field_terms
 from planners.pursuit import PathFollower, PursuitParams, densify
 from planners.rrtstar import PlanningError, RrtStarParams, plan_rrtstar, plan_rrtstar_sensed
-from planners.sensed import MapParams, PlanRecord, SensedMap, follow_behind, planning_charge_s
+from planners.sensed import MapParams, PlanRecord, SensedMap, UnmappedWatch, follow_behind, planning_charge_s
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,7 @@ class GuidedApf(TangentialApf):
             self.sensed = SensedMap(task, self.params.map_cell_m)
         elif task.prior_map:  # a map out of date: watch for what it leaves out
             self.sensed = SensedMap(task, self.params.map_cell_m, known=task.known_obstacles or ())
+        self._unmapped = UnmappedWatch(task.known_obstacles or ())
         self.record = PlanRecord()
         self.path = np.zeros((0, 2))
         self.follower = None
@@ -168,7 +169,8 @@ class GuidedApf(TangentialApf):
             # A path on a map that can be wrong, or among movers no map holds: behind the safety layer.
             if self.sensed is not None and self._safety is not None:
                 command = follow_behind(self.follower, self._safety, obs, self._speed_m_s)
-            elif obs.movers is not None and self._safety is not None:
+            elif self._safety is not None and (obs.movers is not None
+                                               or self._unmapped.sees(obs, self._safety.reach_m)):
                 command = self._safety.filter(obs, command)
             self._stats["path_following_steps"] += 1
             self._last_field = None  # no field drives this step: none is drawn

@@ -106,6 +106,13 @@ class SafetyLayer:
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
         self._speed_m_s = 0.0  # the speed measured at the last pose (a second command of the same step reuses it)
 
+    @property
+    def reach_m(self) -> float:
+        """How far from the robot a surface can matter to the layer: the arc's length at top speed over the
+        horizon, the footprint and the proximity regulation's reach beyond it."""
+        p, limits = self.params, self.limits
+        return limits.max_speed_m_s * p.safety_horizon_s + limits.footprint_radius_m + p.safety_slow_clearance_m
+
     def note_pose(self, obs: Observation) -> None:
         """A step not filtered (nothing to mind): its pose kept, so the next filtered step measures its speed."""
         self._last = (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
@@ -167,8 +174,7 @@ class SafetyLayer:
             # An option may not take the footprint out, nor, where it is out already, further out.
             leaves = inside(poses[:, near, 0], poses[:, near, 1]).min(axis=1) < min(now, 0.0) - 1e-9
             scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
-        points = near_points(static, obs.position_m, limits.max_speed_m_s * p.safety_horizon_s
-                             + limits.footprint_radius_m + p.safety_slow_clearance_m)
+        points = near_points(static, obs.position_m, self.reach_m)
         here = float(footprint_clearance(np.array(pose), points, limits))
         best = 0  # the layer's own command already answers for the static surface
         for k in np.argsort(-scores, kind="stable"):  # the best first: the static check only as needed
@@ -185,8 +191,7 @@ class SafetyLayer:
     def _filter(self, obs: Observation, command: Command, surface: np.ndarray) -> Command:
         p, limits = self.params, self.limits
         speed = self.measured_speed_m_s(obs)
-        reach = limits.max_speed_m_s * p.safety_horizon_s + limits.footprint_radius_m + p.safety_slow_clearance_m
-        points = near_points(surface, obs.position_m, reach)
+        points = near_points(surface, obs.position_m, self.reach_m)
         pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
         v = rim_limited(max(command.linear_m_s, 0.0), command.angular_rad_s, limits)
         w = command.angular_rad_s

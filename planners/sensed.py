@@ -229,6 +229,29 @@ def reachable_tier(sensed: SensedMap, tiers: list[Any], start_m: np.ndarray,
     return None
 
 
+UNMAPPED_M = 0.1  # a hit this far outside every known shape is not its surface (10 x the lidar's noise)
+
+
+class UnmappedWatch:
+    """Tells when a scan hits something near the robot that a complete known map does not hold: on such a map
+    only a mover can be, and until the estimate has seen it move it is one more surface in the scan."""
+
+    def __init__(self, known: Sequence[Shape]) -> None:
+        self._known = GrownSet([GrownShape(s, 0.0) for s in known]) if known else None
+
+    def sees(self, obs: Observation, reach_m: float) -> bool:
+        """Whether a ray of this scan hit, within `reach_m` of the robot, what no known shape explains (never,
+        without rays: the point mass's model gives the known obstacles' own samples)."""
+        if obs.rays is None:
+            return False
+        points = np.asarray(obs.rays.ends_m[obs.rays.hit], dtype=float).reshape(-1, 2)
+        offset = points - np.asarray(obs.position_m, dtype=float)
+        points = points[np.einsum("ij,ij->i", offset, offset) <= reach_m * reach_m]
+        if not len(points):
+            return False
+        return self._known is None or bool(np.any(self._known.point_clearance(points) > UNMAPPED_M))
+
+
 def follow_behind(follower: PathFollower, safety: SafetyLayer, obs: Observation, speed_m_s: float) -> Command:
     """The follower's command through the safety layer. Where the layer does not let the follower turn in place
     (it would brake first, the robot still moving faster than `safety_braking_speed_m_s`; or back up or stop,
@@ -326,6 +349,7 @@ class MapPathFollowing(PathFollowing):
         super().reset(task)
         self.sensed: SensedMap | None = None
         self.safety: SafetyLayer | None = None
+        self._unmapped = UnmappedWatch(task.known_obstacles or ())
         self.record = PlanRecord()
         self.progress = Progress(0.0)
         self._radius_m = task.robot.footprint_radius_m
@@ -334,7 +358,7 @@ class MapPathFollowing(PathFollowing):
             self._stats = dict(stats)
             self.follow(path, task, self.params.lookahead_time_s)
             self.record.add("first", float(stats.get("planning_time_s", 0.0)), failed=False)
-            if self.params.safety == "on":  # used where something is seen to move (never on a map's own obstacles)
+            if self.params.safety == "on":  # used where the scan shows what the map does not hold (a mover)
                 self.safety = SafetyLayer(task.robot, self.params, task.control_period_s, task.bounds)
             if not task.prior_map:
                 return  # a map known to be complete: plan once, follow, never look
@@ -351,7 +375,9 @@ class MapPathFollowing(PathFollowing):
         if self.sensed is None:
             command = super().act(obs)
             if self.safety is not None:
-                if obs.movers is not None:  # no map holds a mover: the layer minds them
+                # No map holds a mover: the layer minds them, and, before anything is seen to move, whatever the
+                # scan shows within its reach that the map does not explain (a mover not yet classed as one).
+                if obs.movers is not None or self._unmapped.sees(obs, self.safety.reach_m):
                     command = self.safety.filter(obs, command)
                     self._speed_m_s = command.linear_m_s
                 else:

@@ -326,3 +326,37 @@ def test_where_the_footprint_cannot_turn_in_place_the_follower_drives_its_arc_in
     assert drive(False) == (0.0, start)
     along, least = drive(True)
     assert along > 0.4 and least >= start - 0.002  # (the arc's first step may lose a millimetre, within the floor)
+
+
+def test_a_complete_known_map_is_watched_for_what_it_does_not_hold():
+    """Hits on a known shape (within 0.1 m: the lidar's noise) are its surface; a hit outside every known shape
+    within the layer's reach is news (on such a map only a mover); one beyond the reach, or without rays, is not."""
+    from planners.geometry import Rectangle
+    from planners.sensed import UnmappedWatch
+
+    wall = _wall_scan((0, 0), 2.0, 1.0)
+    watch = UnmappedWatch([Rectangle((2.1, 0.0), (0.1, 1.0), 0.0)])  # the wall's near face at x = 2
+    assert not watch.sees(_obs((0, 0), wall), 3.0)
+    noisy = Rays(wall.origin_m, wall.ends_m - np.array([0.09, 0.0]), wall.hit)  # 9 cm short of it: still its own
+    assert not watch.sees(_obs((0, 0), noisy), 3.0)
+    short = Rays(wall.origin_m, wall.ends_m - np.array([0.11, 0.0]), wall.hit)  # 11 cm short: something else
+    assert watch.sees(_obs((0, 0), short), 3.0)
+    assert not watch.sees(_obs((0, 0), short), 1.5)  # ... but out of reach: nearest hit 2 - 0.11 m away
+    assert UnmappedWatch([]).sees(_obs((0, 0), wall), 3.0)  # an empty map explains nothing
+    no_rays = Observation(np.zeros(2), 0.0, 0.0, np.zeros((0, 2)), short.ends_m[short.hit])
+    assert not watch.sees(no_rays, 3.0)
+
+
+@pytest.mark.parametrize("planner", ["shortest", "rrtstar"])
+def test_a_known_map_planner_stops_short_of_a_mover_it_has_not_seen_move(planner, tmp_path):
+    """A pole on the straight path, moving 5 cm/s (too slow to be classed a mover): the map (empty) does not hold
+    it, so the safety layer minds it from the first scan. Before, the layer waited for something to be seen to
+    move and the robot drove into it at 1.1 s (collision_by robot)."""
+    path = tmp_path / "pole.yaml"
+    path.write_text("name: pole\nbounds: [-2, -4, 10, 4]\nstart: [0, 0]\ngoal: [8, 0]\ntime_limit_s: 6\nobstacles:\n"
+                    "  - {type: cylinder, radius: 0.3, motion: {waypoints: [[2.5, -0.05], [2.5, 0.05]], "
+                    "speed_m_s: 0.05}}\n")
+    result = run_episode(load_world(path), planner, robot="compact", seed=0)
+    assert result.outcome == "timeout" and result.metrics["collisions"] == 0
+    assert result.metrics["min_clearance_m"] >= 0.05 - 0.02  # the margin, less the base's lag
+    assert 1.5 <= float(result.trajectory[-1, 1]) < 2.5 - 0.3  # it went on, and stopped short of the pole
