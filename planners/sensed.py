@@ -330,8 +330,8 @@ class Progress:
 
 class MapPathFollowing(PathFollowing):
     """A global planner that plans a path, on the known map in `reset` or on the sensed one after the first
-    scan (and again when due), and follows it; behind the safety layer when the map is sensed, and wherever
-    something is seen to move.
+    scan (and again when due), and follows it; behind the safety layer when the map is sensed, wherever
+    something is seen to move, and, on a complete known map, wherever the scan shows what the map does not hold.
 
     Subclasses give `plan_known(task)` and `plan_sensed(task, sensed)`, each returning (path, stats), and
     raising PlanningError where there is none.
