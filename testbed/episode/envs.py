@@ -401,7 +401,7 @@ class PointMassEnv(_Recording):
         self.collision_robot_motion: str | None = None
         if self.world.movers:
             self._place(0.0)
-        self._rows = [(0.0, *self.position, self.yaw)]
+        self._rows = [(0.0, float(self.position[0]), float(self.position[1]), self.yaw)]
         self._clearance = self._clearance_at(self.position)
         self._mover_clearances = [self._mover_clearance_at(self.position)] if self.world.movers else []
         return self._observe(), {}
@@ -425,7 +425,7 @@ class PointMassEnv(_Recording):
         self.time_s = self.iterations * self.dt_s
         if self.world.movers:
             self._place(self.time_s)
-        self._rows.append((self.time_s, *self.position, self.yaw))
+        self._rows.append((self.time_s, float(self.position[0]), float(self.position[1]), self.yaw))
         self._clearance = min(self._clearance, self._clearance_at(self.position))
         if self.world.movers:
             self._mover_clearances.append(self._mover_clearance_at(self.position))

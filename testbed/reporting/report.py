@@ -13,7 +13,7 @@ import sys
 from collections import Counter, defaultdict
 from collections.abc import Collection, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -59,21 +59,34 @@ def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
 
 
 
-def barn_summary(rows: Sequence[dict[str, Any]]) -> dict[str, float] | None:
+class BarnSummary(TypedDict):
+    episodes: int
+    success: float
+    collision: float
+    timeout: float
+    other: float
+    score: float
+    score_2022: float | None  # None: no row has it (made before the 2022 rule was recorded)
+    time_s: float | None  # None: no success
+    spl: float
+    median_length_ratio: float | None
+
+
+def barn_summary(rows: Sequence[dict[str, Any]]) -> BarnSummary | None:
     """Success, collision and timeout rates, mean score and SPL over a planner's BARN episodes."""
     barn = [r for r in rows if r.get("barn_score") is not None]
     if not barn:
         return None
     n = len(barn)
-    return {"episodes": n, "success": sum(r["success"] for r in barn) / n,
-            "collision": sum(r["outcome"] == "collision" for r in barn) / n,
-            "timeout": sum(r["outcome"] == "timeout" for r in barn) / n,
-            "other": sum(r["outcome"] not in ("goal", "collision", "timeout") for r in barn) / n,
-            "score": float(np.mean([r["barn_score"] for r in barn])),
-            "score_2022": _mean([r.get("barn_score_2022") for r in barn]),
-            "time_s": _mean([r.get("barn_time_s") for r in barn if r["success"]]),
-            "spl": float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0])),
-            "median_length_ratio": _median([r.get("length_ratio") for r in barn if r["success"]])}
+    return BarnSummary(episodes=n, success=sum(r["success"] for r in barn) / n,
+                       collision=sum(r["outcome"] == "collision" for r in barn) / n,
+                       timeout=sum(r["outcome"] == "timeout" for r in barn) / n,
+                       other=sum(r["outcome"] not in ("goal", "collision", "timeout") for r in barn) / n,
+                       score=float(np.mean([r["barn_score"] for r in barn])),
+                       score_2022=_mean([r.get("barn_score_2022") for r in barn]),
+                       time_s=_mean([r.get("barn_time_s") for r in barn if r["success"]]),
+                       spl=float(np.mean([r["spl"] for r in barn if r.get("spl") is not None] or [0.0])),
+                       median_length_ratio=_median([r.get("length_ratio") for r in barn if r["success"]]))
 
 
 def _finite(values: Sequence[Any]) -> list[float]:
