@@ -33,8 +33,15 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    margin) comes latest over `mover_horizon_s`, or, of those with none, the one that keeps the largest
    predicted clearance; while staying clear of the static surface over the horizon (no closer than the
    margin, or than it already is) and inside the world's bounds; the method's own command wherever it
-   does as well. State "evading". (Over the short horizon alone, backing slowly from a mover that
-   comes on faster looked best until the moment it was hit.)
+   does as well. Of options whose first conflict comes equally soon, the one whose gap is the larger at
+   that instant (where a mover is upon the robot whatever it does, every option conflicts at once: the
+   one that closes on it the slowest, not the method's command on to the goal, which had driven into
+   it). State
+   "evading". Having evaded at the last control step, the layer gives the method its command back only
+   once that keeps the margin over the whole of `mover_horizon_s`, not only the static horizon: between
+   the two it had gone back and forth each step, the method's command taking back what the evasion had
+   gained. (Over the short horizon alone, backing slowly from a mover that comes on faster looked best
+   until the moment it was hit.)
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -105,6 +112,7 @@ class SafetyLayer:
         self.bounds = bounds  # the world's (Task's): an evasion that would take the footprint out of them is not taken
         self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
         self._speed_m_s = 0.0  # the speed measured at the last pose (a second command of the same step reuses it)
+        self._evasion = (-math.inf, False, False)  # a step's time; whether the step before it, and it, ended evading
 
     @property
     def reach_m(self) -> float:
@@ -155,14 +163,19 @@ class SafetyLayer:
         poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
         # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
         gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
-        if gaps[0, near].min() >= p.safety_margin_m:
+        checked = slice(None) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
+        if gaps[0, checked].min() >= p.safety_margin_m:
+            self._note_evasion(obs.time_s, False)
             return safe
         # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
-        # with the largest least gap (scored above any conflict's time).
+        # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
+        # first conflict.
         conflict = gaps < p.safety_margin_m
         least = gaps.min(axis=1)
-        scores = np.where(conflict.any(axis=1), times[1:][np.argmax(conflict, axis=1)],
-                          p.safety_mover_horizon_s + 1.0 + least)
+        first = np.argmax(conflict, axis=1)
+        conflicts = conflict.any(axis=1)
+        scores = np.where(conflicts, times[1:][first], p.safety_mover_horizon_s + 1.0 + least)
+        ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
             xmin, ymin, xmax, ymax = self.bounds
             r = limits.footprint_radius_m
@@ -177,16 +190,29 @@ class SafetyLayer:
         points = near_points(static, obs.position_m, self.reach_m)
         here = float(footprint_clearance(np.array(pose), points, limits))
         best = 0  # the layer's own command already answers for the static surface
-        for k in np.argsort(-scores, kind="stable"):  # the best first: the static check only as needed
-            if scores[k] <= scores[0] + 1e-9:
-                break
+        for k in np.lexsort((-ties, -scores)):  # the best first: the static check only as needed
+            if scores[k] < scores[0] - 1e-9 or (scores[k] <= scores[0] + 1e-9 and ties[k] <= ties[0] + 1e-9):
+                break  # no better than the method's own command
             if float(footprint_clearance(poses[k, near], points, limits).min()) >= min(p.safety_margin_m, here):
                 best = int(k)
                 break
+        self._note_evasion(obs.time_s, True)
         v, w = options[best]
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(least[best]))
         return Command(safe.direction, float(v), float(w), info)
+
+    def _evaded_before(self, time_s: float) -> bool:
+        """Whether the control step just before this one ended evading (a second command of the same step is
+        judged as the first was)."""
+        at, before, last = self._evasion
+        if time_s != at:
+            before = last and time_s - at <= 1.5 * self.period_s
+            self._evasion = (time_s, before, False)
+        return before
+
+    def _note_evasion(self, time_s: float, evading: bool) -> None:
+        self._evasion = (time_s, self._evasion[1], evading)
 
     def _filter(self, obs: Observation, command: Command, surface: np.ndarray) -> Command:
         p, limits = self.params, self.limits

@@ -145,3 +145,55 @@ def test_the_compiled_gaps_are_the_numpy_expressions_to_the_bit():
         offset = poses[..., None, :2] - centres[None]
         reference = (np.sqrt(np.einsum("ktdi,ktdi->ktd", offset, offset)) - movers.disc_radii_m - 0.33).min(axis=-1)
         assert np.array_equal(predicted_gaps(poses, times, movers, 0.33), reference)
+
+
+def test_a_mover_upon_the_robot_whatever_it_does_is_met_by_the_option_that_closes_on_it_the_slowest():
+    # Head on, 0.66 m away (a gap of 0.02 m, under the margin already), closing at 1.5 m/s: every option conflicts
+    # at the first instant compared (0.05 s), so the first conflict's time ties them all. The tie goes to the
+    # option whose gap is the largest at that instant (a naive evaluation of every option): backing straight at
+    # half the top speed (0.02 - 0.05 * (1.5 - 1.0) = -0.005 m), never the method's command, which drives on into
+    # the mover (0.02 - 0.05 * 2.5 = -0.105 m).
+    from planners.arcs import rim_limited, rollout
+
+    layer = SafetyLayer(LIMITS, SafetyParams())
+    upon = _obs(np.array([[0.0, 6.0]]), (0.66, 0.0), (-1.5, 0.0))
+    out = layer.filter(upon, Command(np.array([1.0, 0.0]), 1.0, 0.0))
+    p = SafetyParams()
+    turn, half, top = 1.5, 1.0, 2.0
+    options = np.array([(1.0, 0.0), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0), (-half, 0.0), (0.0, turn), (0.0, -turn),
+                        (half, turn / 2), (half, -turn / 2), (half, turn), (half, -turn), (top, 0.0),
+                        (top, turn / 2), (top, -turn / 2)])
+    options[:, 0] = rim_limited(options[:, 0], options[:, 1], LIMITS)
+    times = np.linspace(0.0, 2.0, 41)[1:]
+    at_first = []
+    for v, w in options:
+        poses = rollout((0.0, 0.0, 0.0), np.array([v]), np.array([w]), times)
+        gaps = predicted_gaps(poses, times, upon.movers, LIMITS.footprint_radius_m)[0]
+        assert gaps[0] < p.safety_margin_m  # every one conflicts at once
+        at_first.append(gaps[0])
+    assert at_first[0] == pytest.approx(-0.105) and max(at_first) == pytest.approx(-0.005)
+    assert out.info["safety"] == "evading"
+    assert (out.linear_m_s, out.angular_rad_s) == tuple(options[int(np.argmax(at_first))]) == (-1.0, 0.0)
+
+
+def test_having_evaded_the_layer_gives_the_command_back_only_once_it_is_clear_over_the_whole_horizon():
+    # The method drives straight on at 1 m/s at a mover coming head on at 0.5 m/s. 1.44 m away, the margin is lost
+    # 0.5 s ahead: the layer evades. Next step, 2.94 m away, it would be lost only 1.5 s ahead: beyond the static
+    # horizon (1 s), within the movers' (2 s). A layer with nothing behind it gives the method its command; one
+    # that evaded at the last step keeps evading; one whose evasion was long ago does not.
+    drive = Command(np.array([1.0, 0.0]), 1.0, 0.0)
+    near = _obs(np.array([[0.0, 6.0]]), (1.44, 0.0), (-0.5, 0.0), time_s=1.0)
+    later = _obs(np.array([[0.0, 6.0]]), (2.94, 0.0), (-0.5, 0.0), time_s=1.05)
+    fresh = SafetyLayer(LIMITS, SafetyParams())
+    assert fresh.filter(later, drive).info.get("safety") != "evading"
+    layer = SafetyLayer(LIMITS, SafetyParams())
+    assert layer.filter(near, drive).info["safety"] == "evading"
+    kept = layer.filter(later, drive)
+    assert kept.info["safety"] == "evading" and (kept.linear_m_s, kept.angular_rad_s) != (1.0, 0.0)
+    again = layer.filter(later, drive)  # a second command of the same step is judged as the first
+    assert (again.linear_m_s, again.angular_rad_s, again.info["safety"]) == (kept.linear_m_s, kept.angular_rad_s,
+                                                                              "evading")
+    long_ago = SafetyLayer(LIMITS, SafetyParams())
+    assert long_ago.filter(_obs(np.array([[0.0, 6.0]]), (1.44, 0.0), (-0.5, 0.0), time_s=0.5), drive).info[
+        "safety"] == "evading"
+    assert long_ago.filter(later, drive).info.get("safety") != "evading"
