@@ -36,12 +36,11 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    does as well. Of options whose first conflict comes equally soon, the one whose gap is the larger at
    that instant (where a mover is upon the robot whatever it does, every option conflicts at once: the
    one that closes on it the slowest, not the method's command on to the goal, which had driven into
-   it). State
-   "evading". Having evaded at the last control step, the layer gives the method its command back only
-   once that keeps the margin over the whole of `mover_horizon_s`, not only the static horizon: between
-   the two it had gone back and forth each step, the method's command taking back what the evasion had
-   gained. (Over the short horizon alone, backing slowly from a mover that comes on faster looked best
-   until the moment it was hit.)
+   it). State "evading". Having evaded at the last control step, the layer gives the method its command
+   back only once that keeps the margin over the whole of `mover_horizon_s`, not only the static
+   horizon: between the two it had gone back and forth each step, the method's command taking back what
+   the evasion had gained. (Over the short horizon alone, backing slowly from a mover that comes on
+   faster looked best until the moment it was hit.)
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
