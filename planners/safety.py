@@ -29,18 +29,21 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    backing straight (at `reverse_m_s` or half the top speed), turning in place either way, the
    forward arcs at half the top speed turning left or right (at half or all of the escape turn
    rate) and at the top speed straight or turning (at half the escape rate: a mover from behind is
-   outrun, not waited for), the one whose first predicted conflict with a mover (a gap under the
-   margin) comes latest over `mover_horizon_s`, or, of those with none, the one that keeps the largest
-   predicted clearance; while staying clear of the static surface over the horizon (no closer than the
-   margin, or than it already is) and inside the world's bounds; the method's own command wherever it
-   does as well. Of options whose first conflict comes equally soon, the one whose gap is the larger at
-   that instant (where a mover is upon the robot whatever it does, every option conflicts at once: the
-   one that closes on it the slowest, not the method's command on to the goal, which had driven into
-   it). State "evading". Having evaded at the last control step, the layer gives the method its command
-   back only once that keeps the margin over the whole of `mover_horizon_s`, not only the static
-   horizon: between the two it had gone back and forth each step, the method's command taking back what
-   the evasion had gained. (Over the short horizon alone, backing slowly from a mover that comes on
-   faster looked best until the moment it was hit.)
+   outrun, not waited for) and the method's own at half and a quarter of its speed, the one whose first
+   predicted conflict with a mover (a gap under the margin, which grows by `mover_spread_m_s` for every
+   second ahead: a mover's predicted place is off by its velocity's error times the time) comes latest over
+   `mover_horizon_s`; of those with none, the least change (the method's way at half, then a quarter of its
+   speed: yielding to a mover that crosses ahead; then standing still), else the one that keeps the largest
+   predicted clearance (it had backed away at speed from a mover that would pass ahead); while staying
+   clear of the static surface over the horizon (no closer than the margin, or than it already is) and
+   inside the world's bounds; the method's own command wherever it does as well. Of options whose first
+   conflict comes equally soon, the one whose gap is the larger at that instant (where a mover is upon the
+   robot whatever it does, every option conflicts at once: the one that closes on it the slowest, not the
+   method's command on to the goal, which had driven into it). State "evading". Having evaded at the last
+   control step, the layer gives the method its command back only once that keeps the margin over the whole
+   of `mover_horizon_s`, not only the static horizon: between the two it had gone back and forth each step,
+   the method's command taking back what the evasion had gained. (Over the short horizon alone, backing
+   slowly from a mover that comes on faster looked best until the moment it was hit.)
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -73,6 +76,9 @@ class SafetyParams:
     safety_min_speed_m_s: float = 0.15  # the proximity cap never goes below this (the arc check still may)
     safety_horizon_s: float = 1.0  # how far ahead the commanded arc is checked
     safety_mover_horizon_s: float = 2.0  # how far ahead the ways out are compared, against the movers
+    # The margin to a mover grows by this much per second ahead: its predicted place is off by the error of its
+    # estimated velocity times the time (the tracker's is 0.3 m/s on the tuning worlds).
+    safety_mover_spread_m_s: float = 0.3
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
@@ -94,8 +100,8 @@ class SafetyParams:
         if self.safety_recover_gain_m < 0 or not 0 <= self.safety_inside_floor_m <= self.safety_margin_m:
             raise ValueError("safety_recover_gain_m must be non-negative, safety_inside_floor_m within "
                              "[0, safety_margin_m]")
-        for name in ("safety_min_speed_m_s", "safety_reverse_m_s", "safety_braking_speed_m_s", "safety_creep_m_s",
-                     "safety_escape_turn_rate_rad_s"):
+        for name in ("safety_mover_spread_m_s", "safety_min_speed_m_s", "safety_reverse_m_s",
+                     "safety_braking_speed_m_s", "safety_creep_m_s", "safety_escape_turn_rate_rad_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
 
@@ -157,23 +163,32 @@ class SafetyLayer:
         half, top = 0.5 * limits.max_speed_m_s, limits.max_speed_m_s
         options = np.array([(safe.linear_m_s, safe.angular_rad_s), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0),
                             (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
-                            (half, turn), (half, -turn), (top, 0.0), (top, turn / 2), (top, -turn / 2)])
+                            (half, turn), (half, -turn), (top, 0.0), (top, turn / 2), (top, -turn / 2),
+                            (0.5 * safe.linear_m_s, 0.5 * safe.angular_rad_s),
+                            (0.25 * safe.linear_m_s, 0.25 * safe.angular_rad_s)])
         options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
         poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
         # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
         gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
+        margins = p.safety_margin_m + p.safety_mover_spread_m_s * times[1:]  # (T,)
         checked = slice(None) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
-        if gaps[0, checked].min() >= p.safety_margin_m:
+        if np.all(gaps[0, checked] >= margins[checked]):
             self._note_evasion(obs.time_s, False)
             return safe
         # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
         # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
         # first conflict.
-        conflict = gaps < p.safety_margin_m
+        conflict = gaps < margins
         least = gaps.min(axis=1)
         first = np.argmax(conflict, axis=1)
         conflicts = conflict.any(axis=1)
         scores = np.where(conflicts, times[1:][first], p.safety_mover_horizon_s + 1.0 + least)
+        # Of the ways out that keep clear: the least change first - the method's way, slower (yielding: a mover
+        # crosses ahead), at half then a quarter of its speed; then standing still - before the one that keeps
+        # farthest (scored above any gap to a mover the local view can hold).
+        for rank, k in enumerate((len(options) - 2, len(options) - 1, 1)):
+            if not conflicts[k]:
+                scores[k] = p.safety_mover_horizon_s + 100.0 - rank
         ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
             xmin, ymin, xmax, ymax = self.bounds

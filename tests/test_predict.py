@@ -197,3 +197,46 @@ def test_having_evaded_the_layer_gives_the_command_back_only_once_it_is_clear_ov
     assert long_ago.filter(_obs(np.array([[0.0, 6.0]]), (1.44, 0.0), (-0.5, 0.0), time_s=0.5), drive).info[
         "safety"] == "evading"
     assert long_ago.filter(later, drive).info.get("safety") != "evading"
+
+
+def test_the_margin_to_a_mover_grows_with_the_time_ahead_by_the_spread():
+    # A mover passes the standing robot sideways at 1 m/s, its closest approach 0.8 s ahead with a gap of 0.2 m
+    # (0.84 m between centres, less the mover's 0.3 and the robot's 0.34). With no spread the margin is 0.05 m
+    # and standing is kept; with 0.3 m/s of spread the margin 0.6 s ahead is 0.23 m, more than the 0.22 m gap
+    # then (by hand): the layer evades, and its way out keeps the grown margin longer than standing would have.
+    stand = Command(np.zeros(2), 0.0, 0.0)
+    passing = _obs(np.array([[0.0, 6.0]]), (0.84, -0.8), (0.0, 1.0))
+    assert SafetyLayer(LIMITS, SafetyParams(safety_mover_spread_m_s=0.0)).filter(passing, stand).info.get(
+        "safety") != "evading"
+    params = SafetyParams(safety_mover_spread_m_s=0.3)
+    out = SafetyLayer(LIMITS, params).filter(passing, stand)
+    assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) != (0.0, 0.0)
+
+    def first_conflict_s(v: float, w: float) -> float:  # naive: pose by pose, time by time
+        times = np.linspace(0.0, 2.0, 41)[1:]
+        x = y = yaw = 0.0
+        for t in times:
+            x, y, yaw = x + 0.05 * v * np.cos(yaw + 0.025 * w), y + 0.05 * v * np.sin(yaw + 0.025 * w), yaw + 0.05 * w
+            gap = np.hypot(x - 0.84, y - (-0.8 + t)) - 0.3 - 0.34
+            if gap < 0.05 + 0.3 * t:
+                return float(t)
+        return np.inf
+
+    assert first_conflict_s(0.0, 0.0) == pytest.approx(0.6)
+    assert first_conflict_s(out.linear_m_s, out.angular_rad_s) > 0.6
+    with pytest.raises(ValueError, match="safety_mover_spread_m_s"):
+        SafetyParams(safety_mover_spread_m_s=-0.1)
+
+
+def test_a_mover_crossing_ahead_is_yielded_to_on_the_methods_way_not_fled():
+    # The method drives on at 1 m/s; a mover crosses 1.5 m ahead at 1.5 m/s, on the robot's line at 1 s, where
+    # at 1 m/s the robot would be 0.5 m from it (centres): a conflict. At half speed it stays 0.95 m off (a gap of
+    # 0.31 m, by hand), clear over the 2 s: the layer slows on the method's way, where it had backed away.
+    drive = Command(np.array([1.0, 0.0]), 1.0, 0.0)
+    crossing = _obs(np.array([[0.0, 6.0]]), (1.5, -1.5), (0.0, 1.5))
+    out = SafetyLayer(LIMITS, SafetyParams(safety_mover_spread_m_s=0.0)).filter(crossing, drive)
+    assert out.info["safety"] == "evading"
+    assert (out.linear_m_s, out.angular_rad_s) == (0.5, 0.0)
+    times = np.linspace(0.0, 2.0, 41)[1:]
+    gaps = np.hypot(1.5 - 0.5 * times, -1.5 + 1.5 * times) - 0.3 - 0.34
+    assert gaps.min() == pytest.approx(0.309, abs=1e-3) and out.info["mover_gap_m"] == pytest.approx(gaps.min())
