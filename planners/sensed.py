@@ -332,6 +332,7 @@ class MapPathFollowing(PathFollowing):
     """A global planner that plans a path, on the known map in `reset` or on the sensed one after the first
     scan (and again when due), and follows it; behind the safety layer when the map is sensed, wherever
     something is seen to move, and, on a complete known map, wherever the scan shows what the map does not hold.
+    On a complete known map it plans again only where evading movers has taken it off its path.
 
     Subclasses give `plan_known(task)` and `plan_sensed(task, sensed)`, each returning (path, stats), and
     raising PlanningError where there is none.
@@ -350,6 +351,7 @@ class MapPathFollowing(PathFollowing):
         self.sensed: SensedMap | None = None
         self.safety: SafetyLayer | None = None
         self._unmapped = UnmappedWatch(task.known_obstacles or ())
+        self._failed_at: np.ndarray | None = None  # where a plan back to a path last failed (complete map)
         self.record = PlanRecord()
         self.progress = Progress(0.0)
         self._radius_m = task.robot.footprint_radius_m
@@ -373,7 +375,10 @@ class MapPathFollowing(PathFollowing):
 
     def act(self, obs: Observation) -> Command:
         if self.sensed is None:
+            hold_s = self._back_to_a_path(obs) if obs.movers is not None else 0.0
             command = super().act(obs)
+            if hold_s > 0:
+                command = replace(command, info={**command.info, "hold_s": hold_s})
             if self.safety is not None:
                 # No map holds a mover: the layer minds them, and, before anything is seen to move, whatever the
                 # scan shows within its reach that the map does not explain (a mover not yet classed as one).
@@ -396,6 +401,36 @@ class MapPathFollowing(PathFollowing):
         if hold_s > 0:
             command = replace(command, info={**command.info, "hold_s": hold_s})
         return command
+
+    def _back_to_a_path(self, obs: Observation) -> float:
+        """On a complete known map, among movers: where evading them has taken the robot farther than
+        `off_path_m` from its path, a new path on the map from here (at most `max_replans` tries); the
+        simulated time it is charged. Followed back, the old path had led into the clutter beside it: robots
+        stood stuck there, metres from it. Without movers the robot never leaves the path so far, and a static
+        world's episode is what it was."""
+        follower, task = self.follower, self.task
+        assert follower is not None and task is not None
+        if self.record.budgeted() >= self.params.max_replans:
+            return 0.0
+        nearby = follower.path[follower.index:][:80]
+        if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) <= self.params.off_path_m:
+            return 0.0
+        if self._failed_at is not None and float(np.linalg.norm(obs.position_m - self._failed_at)) < \
+                self.params.progress_m:
+            return 0.0  # no path from here a moment ago: tried again once the robot has moved
+        started = time.perf_counter()
+        try:
+            path, stats = self.plan_known(replace(task, start_m=(float(obs.position_m[0]), float(obs.position_m[1]))))
+        except PlanningError:  # (the footprint too near something to start from)
+            self.record.add("off_path", time.perf_counter() - started, failed=True)
+            self._failed_at = np.array(obs.position_m, dtype=float)
+            return self.params.charge_per_plan_s
+        self._failed_at = None
+        self.record.add("off_path", time.perf_counter() - started, failed=False)
+        pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
+        self.follower = PathFollower(path, task.robot, pursuit, obstacles=task.known_obstacles, under_way=True)
+        self.path = self.follower.path
+        return planning_charge_s(self.params, stats)
 
     def _due(self, obs: Observation) -> str | None:
         """Why to plan again now (REPLAN_REASONS, or "first"), or None."""
@@ -445,6 +480,6 @@ class MapPathFollowing(PathFollowing):
 
     def stats(self) -> dict[str, Any]:
         out = super().stats()
-        if self.sensed is not None:
+        if self.sensed is not None or self.record.plans > 1:  # (a complete known map's: only where it replanned)
             out.update(self.record.stats())
         return out

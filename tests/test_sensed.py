@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -360,3 +361,29 @@ def test_a_known_map_planner_stops_short_of_a_mover_it_has_not_seen_move(planner
     assert result.outcome == "timeout" and result.metrics["collisions"] == 0
     assert result.metrics["min_clearance_m"] >= 0.05 - 0.02  # the margin, less the base's lag
     assert 1.5 <= float(result.trajectory[-1, 1]) < 2.5 - 0.3  # it went on, and stopped short of the pole
+
+
+def test_a_complete_known_map_planner_evaded_off_its_path_plans_a_new_one_from_where_it_is():
+    """Among movers, the robot farther than off_path_m (1 m) from its path plans again from where it stands (a
+    path whose start is there); within 1 m of it, or with nothing seen to move, it follows the old one."""
+    from planners.geometry import Rectangle
+
+    task = replace(TASK, robot=RobotLimits(0.3, 1.0, 2.0, half_extents_m=(0.2, 0.2)),
+                   known_obstacles=(Rectangle((4.0, 0.0), (0.5, 1.5), 0.0),))
+    far = np.array([[9.0, 3.5]]) + 0.3 * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    movers = Movers(far, np.zeros_like(far), np.array([[9.0, 3.5]]), np.zeros((1, 2)), np.array([0.3]))
+
+    def seen(position, with_movers=True):
+        return Observation(np.asarray(position, dtype=float), 0.0, 1.0, far[:1], far,
+                           movers=movers if with_movers else None)
+
+    planner = Shortest(ShortestParams())
+    planner.reset(task)
+    first = planner.path.copy()
+    planner.act(seen((1.0, -0.5)))  # within 1 m of the path
+    planner.act(seen((2.0, -3.0), with_movers=False))  # off it, but nothing moves
+    assert np.array_equal(planner.path, first) and "replans_off_path" not in planner.stats()
+    command = planner.act(seen((2.0, -3.0)))
+    assert not np.array_equal(planner.path, first) and np.allclose(planner.path[0], (2.0, -3.0))
+    assert planner.stats()["replans_off_path"] == 1 and command.linear_m_s > 0
+    assert np.linalg.norm(planner.path[-1] - task.goal_m) <= task.goal_tolerance_m
