@@ -187,7 +187,7 @@ class SafetyLayer:
         # crosses ahead), at half then a quarter of its speed; then standing still - before the one that keeps
         # farthest (scored above any gap to a mover the local view can hold).
         for rank, k in enumerate((len(options) - 2, len(options) - 1, 1)):
-            if not conflicts[k]:
+            if not conflict[k].any():
                 scores[k] = p.safety_mover_horizon_s + 100.0 - rank
         ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
