@@ -39,7 +39,7 @@ barn: setup
 	  --out reports/barn
 
 # Every planner on DynaBARN's 60 worlds of moving cylinders, the compact robot, one seed, no video: a table per
-# difficulty class in the report. First one hard world filmed, the best planner of the 10-seed sweep (0.3.0.dev7) beside the
+# difficulty class in the report. First one hard world filmed, the best planner of the 10-seed sweep (0.3.0.dev8) beside the
 # paper's method, side by side: the report's DynaBARN section shows that video.
 DYNABARN_PLANNERS := apf,apf-improved,apf-tangential,apf-guided,dwa,rrtstar,shortest,rrtstar@map=sensed,apf-guided@map=sensed
 DYNABARN_FILMED := dynabarn:53
