@@ -43,7 +43,9 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    control step, the layer gives the method its command back only once that keeps the margin over the whole
    of `mover_horizon_s`, not only the static horizon: between the two it had gone back and forth each step,
    the method's command taking back what the evasion had gained. (Over the short horizon alone, backing
-   slowly from a mover that comes on faster looked best until the moment it was hit.)
+   slowly from a mover that comes on faster looked best until the moment it was hit.) With
+   `safety_unconfirmed=on`, the tracks not yet classed moving but estimated at least
+   `safety_unconfirmed_speed_m_s` fast count as movers in 6 too (off by default).
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -79,6 +81,10 @@ class SafetyParams:
     # The margin to a mover grows by this much per second ahead: its predicted place is off by the error of its
     # estimated velocity times the time (the tracker's is 0.3 m/s on the tuning worlds).
     safety_mover_spread_m_s: float = 0.3
+    # "on": among movers, a track not yet classed moving but estimated at least this fast is taken as a mover too
+    # (a cylinder coming head on was classed only 0.5 m off); "off", the default, until it is measured on DynaBARN.
+    safety_unconfirmed: str = "off"
+    safety_unconfirmed_speed_m_s: float = 0.5
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
@@ -91,6 +97,8 @@ class SafetyParams:
     def __post_init__(self) -> None:
         if self.safety not in SAFETY_MODES:
             raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
+        if self.safety_unconfirmed not in SAFETY_MODES:
+            raise ValueError(f"safety_unconfirmed must be one of {', '.join(SAFETY_MODES)}")
         if self.safety_margin_m < 0 or self.safety_slow_clearance_m <= self.safety_margin_m:
             raise ValueError("safety_margin_m must be non-negative and below safety_slow_clearance_m")
         if self.safety_horizon_s <= 0 or self.safety_samples < 2 or self.safety_turn_check_rad <= 0:
@@ -100,8 +108,9 @@ class SafetyParams:
         if self.safety_recover_gain_m < 0 or not 0 <= self.safety_inside_floor_m <= self.safety_margin_m:
             raise ValueError("safety_recover_gain_m must be non-negative, safety_inside_floor_m within "
                              "[0, safety_margin_m]")
-        for name in ("safety_mover_spread_m_s", "safety_min_speed_m_s", "safety_reverse_m_s",
-                     "safety_braking_speed_m_s", "safety_creep_m_s", "safety_escape_turn_rate_rad_s"):
+        for name in ("safety_mover_spread_m_s", "safety_unconfirmed_speed_m_s", "safety_min_speed_m_s",
+                     "safety_reverse_m_s", "safety_braking_speed_m_s", "safety_creep_m_s",
+                     "safety_escape_turn_rate_rad_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
 
@@ -169,6 +178,8 @@ class SafetyLayer:
         options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
         poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
         # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
+        if p.safety_unconfirmed == "on":
+            movers = self._with_unconfirmed(obs, movers)
         gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
         margins = p.safety_margin_m + p.safety_mover_spread_m_s * times[1:]  # (T,)
         checked = slice(None) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
@@ -215,6 +226,22 @@ class SafetyLayer:
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(least[best]))
         return Command(safe.direction, float(v), float(w), info)
+
+    def _with_unconfirmed(self, obs: Observation, movers: Movers) -> Movers:
+        """The movers' discs and those of the tracks not yet classed moving whose estimated speed is at least
+        `safety_unconfirmed_speed_m_s`: a mover is classed only after `confirm_hits` scans, late for one coming
+        head on."""
+        tracks = obs.tracks
+        if tracks is None or not len(tracks.radii_m):
+            return movers
+        fast = ~tracks.moving & (np.hypot(tracks.velocities_m_s[:, 0], tracks.velocities_m_s[:, 1])
+                                 >= self.params.safety_unconfirmed_speed_m_s)
+        if not fast.any():
+            return movers
+        return Movers(movers.surface_m, movers.surface_velocity_m_s,
+                      np.vstack([movers.disc_centres_m, tracks.positions_m[fast]]),
+                      np.vstack([movers.disc_velocities_m_s, tracks.velocities_m_s[fast]]),
+                      np.concatenate([movers.disc_radii_m, tracks.radii_m[fast]]))
 
     def _evaded_before(self, time_s: float) -> bool:
         """Whether the control step just before this one ended evading (a second command of the same step is

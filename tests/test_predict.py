@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners.base import Command, Movers, Observation, RobotLimits, Task, predicted
+from planners.base import Command, Movers, Observation, RobotLimits, Task, Tracks, predicted
 from planners.dwa import Dwa, DwaParams
 from planners.movers import predicted_gaps
 from planners.safety import SafetyLayer, SafetyParams
@@ -240,3 +240,22 @@ def test_a_mover_crossing_ahead_is_yielded_to_on_the_methods_way_not_fled():
     times = np.linspace(0.0, 2.0, 41)[1:]
     gaps = np.hypot(1.5 - 0.5 * times, -1.5 + 1.5 * times) - 0.3 - 0.34
     assert gaps.min() == pytest.approx(0.309, abs=1e-3) and out.info["mover_gap_m"] == pytest.approx(gaps.min())
+
+
+def test_a_fast_track_not_yet_classed_moving_counts_as_a_mover_only_with_safety_unconfirmed_on():
+    # A classed mover far off (so the layer's mover rules run) and a track not yet classed moving that comes at the
+    # standing robot at 1.2 m/s from 1.4 m: off (the default) it is a static surface 1.06 m away and standing is
+    # kept; on, standing meets it within 0.5 s and the layer moves; a threshold above its speed leaves it alone.
+    stand = Command(np.zeros(2), 0.0, 0.0)
+    base = _obs(np.array([[0.0, 6.0]]), (8.0, 8.0), (0.0, 1.0))
+    coming = Tracks(np.array([[8.0, 8.0], [1.4, 0.0]]), np.array([[0.0, 1.0], [-1.2, 0.0]]), np.array([0.3, 0.3]),
+                    np.array([True, False]))
+    obs = Observation(base.position_m, base.yaw_rad, base.time_s, base.obstacle_points_m,
+                      np.vstack([base.surface_points_m, _circle((1.4, 0.0))]), tracks=coming, movers=base.movers)
+    assert SafetyLayer(LIMITS, SafetyParams()).filter(obs, stand).info.get("safety") != "evading"
+    out = SafetyLayer(LIMITS, SafetyParams(safety_unconfirmed="on")).filter(obs, stand)
+    assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) != (0.0, 0.0)
+    slow_enough = SafetyParams(safety_unconfirmed="on", safety_unconfirmed_speed_m_s=1.5)
+    assert SafetyLayer(LIMITS, slow_enough).filter(obs, stand).info.get("safety") != "evading"
+    with pytest.raises(ValueError, match="safety_unconfirmed must be one of on, off"):
+        SafetyParams(safety_unconfirmed="yes")
