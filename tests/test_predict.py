@@ -250,8 +250,10 @@ def test_a_fast_track_not_yet_classed_moving_counts_as_a_mover_only_with_safety_
     base = _obs(np.array([[0.0, 6.0]]), (8.0, 8.0), (0.0, 1.0))
     coming = Tracks(np.array([[8.0, 8.0], [1.4, 0.0]]), np.array([[0.0, 1.0], [-1.2, 0.0]]), np.array([0.3, 0.3]),
                     np.array([True, False]))
-    obs = Observation(base.position_m, base.yaw_rad, base.time_s, base.obstacle_points_m,
-                      np.vstack([base.surface_points_m, _circle((1.4, 0.0))]), tracks=coming, movers=base.movers)
+    surface = np.vstack([[0.0, 6.0], _circle((1.4, 0.0)), base.movers.surface_m])  # the movers' points come last
+    obs = Observation(base.position_m, base.yaw_rad, base.time_s, base.obstacle_points_m, surface, tracks=coming,
+                      movers=base.movers)
+    assert len(obs.static_surface_m()) == 25  # the unconfirmed track's circle is static surface to the static rules
     assert SafetyLayer(LIMITS, SafetyParams()).filter(obs, stand).info.get("safety") != "evading"
     out = SafetyLayer(LIMITS, SafetyParams(safety_unconfirmed="on")).filter(obs, stand)
     assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) != (0.0, 0.0)
