@@ -23,7 +23,7 @@ from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import check_placement, grown_shapes, shapes_at, world_shapes
 from testbed.scenario.world import load_world
 
-KINDS = ("cylinders", "boxes", "walls", "traps", "crossing", "mixed")
+KINDS = ("cylinders", "boxes", "walls", "traps", "crossing", "mixed", "wander")
 ROBOT = "compact"
 RADIUS = get_robot(ROBOT).footprint_radius_m
 SEED = 11
@@ -104,6 +104,31 @@ def test_movers_keep_off_start_and_goal_and_out_of_the_static_obstacles(runs, ki
                     assert gap > 0, (path.name, i, t)
                 speeds.add(round(math.hypot(*world.motions[i].velocity(float(t))), 6))
         assert all(0.5 - 1e-6 <= v <= 1.5 + 1e-6 for v in speeds) and len(speeds) > 3
+
+
+def test_wanderers_loop_through_random_waypoints_on_the_spline_as_dynabarns_do(runs):
+    for path in runs["wander"]["first"]:
+        world = load_world(path)
+        assert len(world.movers) == 20 and len(world.obstacles) == 20  # nothing static
+        for i in world.movers:
+            m = world.motions[i]
+            assert (m.kind, m.interpolation, m.repeat, len(m.points), m.times_s[0]) == ("keyframes", "spline", "loop",
+                                                                                      11, 0.0)
+            legs = np.diff(np.array(m.points), axis=0)
+            length = np.hypot(legs[:, 0], legs[:, 1])
+            speeds = length / np.diff(m.times_s)  # DynaBARN's measure: straight line over time, per leg
+            assert np.all(length >= 1.0 - 1e-6) and np.all((0.5 - 1e-4 <= speeds) & (speeds <= 1.95 + 1e-4))
+            assert len(set(np.round(speeds, 3))) > 5
+            centres = np.array(m.points)
+            assert np.all(centres[:, 0] >= 1.5 - 1e-6) and np.all(centres[:, 0] <= 20.5 + 1e-6)  # 1 m past the start
+            assert np.all(np.abs(centres[:, 1]) <= 9.5 + 1e-6)
+            swing = m.path_points(m.period_s)
+            assert np.all(swing[:, 0] >= 1.0 - 1e-6) and np.all(np.abs(swing[:, 1]) <= 10.0 + 1e-6)
+            assert m.jumps_between(m.period_s - 0.01, m.period_s + 0.01)  # it starts again from its first point
+            assert m.position(m.period_s + 1e-3) == pytest.approx(m.position(1e-3), abs=1e-9)
+            for t in np.arange(0.0, 3.0 + 1e-9, 0.05):
+                for point in (world.start, world.goal):
+                    assert math.dist(m.position(float(t)), point) >= RADIUS + CLEARANCE_M + 0.5 - 1e-6
 
 
 def test_a_file_depends_only_on_its_index_not_on_the_count(runs, tmp_path):
@@ -192,7 +217,7 @@ def test_trap_openings_face_the_stated_angles(runs):
 
 
 @pytest.mark.parametrize("kwargs, expected", [
-    ({"kind": "cylinder"}, "unknown generator 'cylinder' (did you mean 'cylinders'?); known: boxes, crossing, cylinders, mixed, traps"),
+    ({"kind": "cylinder"}, "unknown generator 'cylinder' (did you mean 'cylinders'?); known: boxes, crossing, cylinders, mixed, traps, walls, wander"),
     ({"count": 0}, "count must be a whole number from 1 to 10000, got 0"),
     ({"count": 10_001}, "count must be a whole number from 1 to 10000"),
     ({"count": 2.0}, "count must be a whole number"),
@@ -208,6 +233,7 @@ def test_trap_openings_face_the_stated_angles(runs):
     ({"kind": "walls", "assignments": ["walls=0"]}, "generator 'walls': --param: walls must be from 1 to 8"),
     ({"kind": "walls", "robot": "husky", "assignments": ["width_m=2"]}, "too narrow for a 1.54 m gap"),
     ({"kind": "traps", "assignments": ["size_m=4", "width_m=6"]}, "must fit inside the 12 x 6 m field"),
+    ({"kind": "wander", "assignments": ["waypoints=2"]}, "generator 'wander': --param: waypoints must be from 3 to 30"),
     ({"kind": "traps", "assignments": ["traps=8", "length_m=8", "width_m=6"]},
      f"could not make a solvable world in {MAX_ATTEMPTS} attempts"),
 ])

@@ -1,5 +1,6 @@
 """Seeded world generators: random fields of cylinders or boxes, walls with gaps, U-traps, and obstacles
-that move across the way (`crossing`; `mixed`: static clutter too).
+that move across the way (`crossing`; `mixed`: static clutter too) or wander a field through random
+waypoints (`wander`, made like DynaBARN's movers).
 
 A kind's `make` draws one candidate world from the numpy Generator it is given; `generate` writes
 only candidates that load, fit the robot and have a finite exact shortest path that stays inside
@@ -30,6 +31,7 @@ from planners.params import ParamError, params_dict, parse_params
 from planners.registry import Registry
 from planners.shortest import ShortestPath, shortest_path
 from testbed.errors import UsageError
+from testbed.scenario.motion import Keyframes
 from testbed.scenario.obstacles import DEFAULT_OBSTACLE_HEIGHT_M
 from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import check_placement, grown_shapes, shapes_at
@@ -178,11 +180,7 @@ class CrossingParams:
     width_m: float = field(default=8.0, metadata=_help("field width across, m: the movers go from side to side"))
 
     def __post_init__(self) -> None:
-        _in_range("movers", self.movers, 1, MAX_MOVERS)
-        _in_range("radius_m", self.radius_m, 0.05, 1.0)
-        _in_range("min_speed_m_s", self.min_speed_m_s, 0.05, 5.0)
-        _in_range("max_speed_m_s", self.max_speed_m_s, self.min_speed_m_s, 5.0)
-        _in_range("length_m", self.length_m, 6.0, 40.0)
+        _check_movers(self)
         _in_range("width_m", self.width_m, 4 * self.radius_m + 1.0, 40.0)
 
 
@@ -200,6 +198,32 @@ class MixedParams(CrossingParams):
         _in_range("max_radius_m", self.max_radius_m, self.min_radius_m, 2.0)
         CylinderParams(density=self.density, min_radius_m=self.min_radius_m, max_radius_m=self.max_radius_m,
                        length_m=self.length_m, width_m=self.width_m)  # the static field's own checks
+
+
+@dataclass(frozen=True)
+class WanderParams:
+    movers: int = field(default=20, metadata=_help(f"cylinders wandering the field (1 to {MAX_MOVERS})"))
+    radius_m: float = field(default=0.5, metadata=_help("their radius, m"))
+    min_speed_m_s: float = field(default=0.5, metadata=_help("slowest leg, m/s (each leg's speed drawn uniformly)"))
+    max_speed_m_s: float = field(default=1.95, metadata=_help("fastest leg, m/s"))
+    waypoints: int = field(default=11, metadata=_help("keyframes of a mover's loop, the first at t = 0 (3 to 30)"))
+    length_m: float = field(default=20.0, metadata=_help("field length along x, m: it starts 1 m past the start; "
+                                                          "the goal is at (length_m, 0)"))
+    width_m: float = field(default=20.0, metadata=_help("field width across, m, centred on the start-goal line"))
+
+    def __post_init__(self) -> None:
+        _check_movers(self)
+        _in_range("waypoints", self.waypoints, 3, 30)
+        _in_range("width_m", self.width_m, 4.0, 40.0)
+
+
+def _check_movers(p: CrossingParams | WanderParams) -> None:
+    """The checks the moving kinds share: count, radius, speeds, length."""
+    _in_range("movers", p.movers, 1, MAX_MOVERS)
+    _in_range("radius_m", p.radius_m, 0.05, 1.0)
+    _in_range("min_speed_m_s", p.min_speed_m_s, 0.05, 5.0)
+    _in_range("max_speed_m_s", p.max_speed_m_s, p.min_speed_m_s, 5.0)
+    _in_range("length_m", p.length_m, 6.0, 40.0)
 
 
 def _trap_radius(p: TrapParams) -> float:
@@ -452,6 +476,58 @@ def make_mixed(p: MixedParams, rng: np.random.Generator, footprint_radius_m: flo
     return _world(description, p.length_m, _field_bounds(p.length_m, p.width_m), statics + movers)
 
 
+WANDER_MIN_LEG_M = 1.0  # a leg between waypoints is at least this long: shorter ones make the spline's speed jump
+WANDER_OVERSHOOT_M = 0.5  # the spline may swing this far outside the field (the bounds' margin is wider)
+
+
+def _wander_field(p: WanderParams) -> tuple[float, float, float, float]:
+    """The box the movers' centres are drawn in: from 1 m past the start to 1 m past the goal, as
+    DynaBARN's field lies from 1 m past its start to 1 m behind its goal."""
+    r = p.radius_m
+    return (1.0 + r, -p.width_m / 2 + r, p.length_m + 1.0 - r, p.width_m / 2 - r)
+
+
+def _wander_mover(p: WanderParams, rng: np.random.Generator, keep: np.ndarray, keep_m: float) -> dict[str, Any]:
+    """One mover's loop: random waypoints in the field, each leg at its own speed, on Gazebo's spline; at the
+    end of its period it starts again from its first waypoint (a jump, as most of DynaBARN's do). Drawn again
+    while its spline leaves the field by more than WANDER_OVERSHOOT_M or it comes within keep_m of a point of
+    `keep` (start, goal) in the first MOVER_CLEAR_S."""
+    xmin, ymin, xmax, ymax = _wander_field(p)
+    for _ in range(PLACEMENT_TRIES):
+        points = [rng.uniform((xmin, ymin), (xmax, ymax))]
+        while len(points) < p.waypoints:
+            q = rng.uniform((xmin, ymin), (xmax, ymax))
+            if np.linalg.norm(q - points[-1]) >= WANDER_MIN_LEG_M:
+                points.append(q)
+        legs = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        times = np.concatenate([[0.0], np.cumsum(legs / rng.uniform(p.min_speed_m_s, p.max_speed_m_s, len(legs)))])
+        keyframes = [[round(float(t), 6), round(float(x), 6), round(float(y), 6)] for t, (x, y) in zip(times, points)]
+        motion = Keyframes(tuple(k[0] for k in keyframes), tuple((k[1], k[2]) for k in keyframes), "spline", "loop")
+        path = motion.path_points(motion.period_s)
+        o = WANDER_OVERSHOOT_M
+        if np.any((path < (xmin - o, ymin - o)) | (path > (xmax + o, ymax + o))):
+            continue
+        early = np.array([motion.position(float(t)) for t in np.arange(0.0, MOVER_CLEAR_S + 1e-9, 0.05)])
+        if np.any(np.linalg.norm(early[:, None] - keep[None], axis=2) < keep_m + 1e-3):
+            continue
+        return {"type": "cylinder", "radius": float(p.radius_m), "height": DEFAULT_OBSTACLE_HEIGHT_M,
+                "motion": {"keyframes": keyframes, "interpolation": "spline", "repeat": "loop"}}
+    raise DrawRejected
+
+
+def make_wander(p: WanderParams, rng: np.random.Generator, footprint_radius_m: float) -> dict[str, Any]:
+    keep = np.array([[0.0, 0.0], [p.length_m, 0.0]])
+    movers = [_wander_mover(p, rng, keep, footprint_radius_m + CLEARANCE_M + p.radius_m) for _ in range(p.movers)]
+    description = (f"Generated: {p.movers} cylinders of radius {p.radius_m:g} m wandering a {p.length_m:g} x "
+                   f"{p.width_m:g} m field 1 m past the start, each through {p.waypoints} random waypoints on "
+                   f"Gazebo's spline, each leg at a speed drawn from {p.min_speed_m_s:g}-{p.max_speed_m_s:g} m/s, "
+                   "starting again from its first waypoint when its loop ends, as DynaBARN's movers do. Movers "
+                   "pass through one another.")
+    half = p.width_m / 2 + BOUNDS_MARGIN_M
+    return _world(description, p.length_m, (-BOUNDS_MARGIN_M, -half, p.length_m + 1.0 + BOUNDS_MARGIN_M, half),
+                  movers)
+
+
 def generator_registry() -> Registry[Generator]:
     """The world kinds by name (a fresh registry: no import-time state)."""
     kinds: Registry[Generator] = Registry("generator")
@@ -467,6 +543,8 @@ def generator_registry() -> Registry[Generator]:
                                     "phases", CrossingParams, make_crossing))
     kinds.add("mixed", Generator("mixed", "static cylinders and cylinders moving across the way", MixedParams,
                                  make_mixed))
+    kinds.add("wander", Generator("wander", "cylinders wandering a field through random waypoints on a spline, "
+                                  "as DynaBARN's do", WanderParams, make_wander))
     return kinds
 
 
