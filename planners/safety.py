@@ -82,7 +82,7 @@ class SafetyParams:
     # estimated velocity times the time (the tracker's is 0.3 m/s on the tuning worlds).
     safety_mover_spread_m_s: float = 0.3
     # "on": among movers, a track not yet classed moving but estimated at least this fast is taken as a mover too
-    # (a cylinder coming head on was classed only 0.5 m off); "off", the default, until it is measured on DynaBARN.
+    # (a cylinder coming head on was classed only 0.5 m off); "off", the default: no gain on held-out generated worlds.
     safety_unconfirmed: str = "off"
     safety_unconfirmed_speed_m_s: float = 0.5
     safety_samples: int = 20  # poses along the arc
