@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import overload
 
@@ -25,9 +26,10 @@ def rollout(pose: tuple[float, float, float], linear_m_s: np.ndarray, angular_ra
     x, y, yaw = pose
     v = np.asarray(linear_m_s, dtype=float).reshape(-1)
     w = np.asarray(angular_rad_s, dtype=float).reshape(-1)
-    v, w = np.broadcast_arrays(v, w)
-    return _rollout_kernel()(float(x), float(y), float(yaw), np.ascontiguousarray(v), np.ascontiguousarray(w),
-                             np.ascontiguousarray(np.asarray(times_s, dtype=float).reshape(-1)))
+    if v.shape != w.shape:
+        v, w = np.broadcast_arrays(v, w)
+    return _kernels().rollout(float(x), float(y), float(yaw), np.ascontiguousarray(v), np.ascontiguousarray(w),
+                              np.ascontiguousarray(np.asarray(times_s, dtype=float).reshape(-1)))
 
 
 def _rollout_arcs(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -47,24 +49,49 @@ def _rollout_arcs(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, 
     return out
 
 
+def _within(points: np.ndarray, x: float, y: float, reach2: float) -> np.ndarray:
+    """`near_points` point by point (compiled): those whose squared offset from (x, y), summed as the numpy
+    expression it replaced sums it, is at most `reach2`; in their order."""
+    keep = np.empty(len(points), dtype=np.bool_)
+    count = 0
+    for i in range(len(points)):
+        ox, oy = points[i, 0] - x, points[i, 1] - y
+        keep[i] = ox * ox + oy * oy <= reach2
+        count += keep[i]
+    out = np.empty((count, 2))
+    j = 0
+    for i in range(len(points)):
+        if keep[i]:
+            out[j, 0], out[j, 1] = points[i, 0], points[i, 1]
+            j += 1
+    return out
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    rollout: Callable[..., np.ndarray]
+    within: Callable[..., np.ndarray]
+
+
 @lru_cache(maxsize=1)
-def _rollout_kernel() -> Callable[..., np.ndarray]:
-    """`_rollout_arcs` compiled by numba (cached on disk beside this module), on first use: not at import."""
+def _kernels() -> _Kernels:
+    """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
     import numba
 
-    return numba.njit(cache=True)(_rollout_arcs)
+    return _Kernels(numba.njit(cache=True)(_rollout_arcs), numba.njit(cache=True)(_within))
 
 
 def load_kernels() -> None:
-    """Compile the rollout's loop, or load it compiled from the disk cache, now rather than at the first step."""
+    """Compile the rollout's and the near points' loops, or load them compiled from the disk cache, now rather
+    than at the first step."""
     rollout((0.0, 0.0, 0.0), np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.linspace(0.0, 1.0, 3))
+    near_points(np.zeros((2, 2)), np.zeros(2), 1.0)
 
 
 def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
     """The points within `radius_m` of `centre`: what an arc of that reach can meet."""
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    offset = points - np.asarray(centre, dtype=float)
-    return points[np.einsum("ij,ij->i", offset, offset) <= radius_m * radius_m]
+    points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+    return _kernels().within(points, float(centre[0]), float(centre[1]), float(radius_m * radius_m))
 
 
 @overload
@@ -78,6 +105,10 @@ def rim_limited(linear_m_s, angular_rad_s, limits):
     top speed): for one command, or elementwise for arrays of them."""
     if limits.track_width_m <= 0:
         return linear_m_s
+    if isinstance(linear_m_s, float) and isinstance(angular_rad_s, float):  # numpy's steps on plain floats: faster
+        room = limits.max_speed_m_s - abs(angular_rad_s) * limits.track_width_m / 2
+        room = 0.0 if 0.0 > room else room  # np.maximum's
+        return float(min(max(linear_m_s, -room), room))  # np.clip's on floats, signed zeros too (tests/test_safety)
     room = np.maximum(0.0, limits.max_speed_m_s - np.abs(angular_rad_s) * limits.track_width_m / 2)
     limited = np.clip(linear_m_s, -room, room)
     return float(limited) if np.ndim(limited) == 0 else limited

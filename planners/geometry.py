@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Protocol, Union
+from typing import Any, Protocol, Union
 
 import numpy as np
 
@@ -221,16 +221,45 @@ def footprint_clearance(poses: np.ndarray, points: np.ndarray, footprint: RobotF
         distance = np.sqrt(np.einsum("pmi,pmi->pm", offset, offset)) - footprint.footprint_radius_m
         return distance.min(axis=1).reshape(shape)
     h = footprint.half_extents_m
-    nearest = _footprint_kernel()(np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]),
-                                  np.cos(flat[:, 2]), np.sin(flat[:, 2]), np.ascontiguousarray(points),
-                                  float(h[0]), float(h[1]))
+    nearest = _kernels().footprint_nearest(np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]),
+                                           np.cos(flat[:, 2]), np.sin(flat[:, 2]), np.ascontiguousarray(points),
+                                           float(h[0]), float(h[1]))
     return nearest.reshape(shape)
+
+
+def pose_clearance(pose: tuple[float, float, float], points: np.ndarray, footprint: RobotFootprint) -> float:
+    """`footprint_clearance` at one pose (x, y, yaw), as a float; without a batch's array handling."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if footprint.half_extents_m is None or len(points) == 0:
+        return float(footprint_clearance(np.array(pose, dtype=float), points, footprint))
+    x, y, yaw = pose
+    h = footprint.half_extents_m
+    return float(_kernels().footprint_nearest(np.array([x], dtype=float), np.array([y], dtype=float),
+                                              np.cos(np.array([yaw], dtype=float)),
+                                              np.sin(np.array([yaw], dtype=float)), np.ascontiguousarray(points),
+                                              float(h[0]), float(h[1]))[0])
+
+
+def first_pose_within(poses: np.ndarray, points: np.ndarray, footprint: RobotFootprint, floor_m: float) -> int:
+    """The index of the first of the poses (P, 3) where the footprint comes nearer than `floor_m` to one of the
+    points (M, 2), -1 where none does: `footprint_clearance(poses, points, footprint) < floor_m`'s first, found
+    without measuring the poses after it (a check along an arc asks only where it is first blocked)."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if footprint.half_extents_m is None or len(points) == 0 or len(poses) == 0:
+        blocked = np.flatnonzero(footprint_clearance(poses, points, footprint) < floor_m)
+        return int(blocked[0]) if len(blocked) else -1
+    h = footprint.half_extents_m
+    return int(_kernels().first_within(np.ascontiguousarray(poses), np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+                                       np.ascontiguousarray(points), float(h[0]), float(h[1]), float(floor_m)))
 
 
 def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray,
                        half_x: float, half_y: float) -> np.ndarray:
     """Per pose, the least of `footprint_distances(..., hypot=True)` over the points, pose by pose and point
-    by point without the (P, M) arrays (compiled): the same floats, `tests/test_geometry.py` checks."""
+    by point without the (P, M) arrays (compiled): the same floats, `tests/test_geometry.py` checks. A point
+    whose larger box offset max(qx, qy) is no less than the least so far is passed over: its distance is at
+    least that (a rounded hypot is never below its larger leg), so it could not be the new least."""
     out = np.empty(len(xs))
     for k in range(len(xs)):
         c, s = cos[k], sin[k]
@@ -239,6 +268,8 @@ def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.
             ox, oy = points[m, 0] - xs[k], points[m, 1] - ys[k]
             qx = abs(c * ox + s * oy) - half_x
             qy = abs(-s * ox + c * oy) - half_y
+            if max(qx, qy) >= least:
+                continue
             distance = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
             if distance < least:
                 least = distance
@@ -246,17 +277,97 @@ def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.
     return out
 
 
+def _first_within(poses: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray, half_x: float,
+                  half_y: float, floor: float) -> int:
+    """`first_pose_within` pose by pose (compiled): the first pose with a point whose distance, as
+    `_footprint_nearest` measures it, is below `floor`; -1 if none."""
+    for k in range(poses.shape[0]):
+        x, y, c, s = poses[k, 0], poses[k, 1], cos[k], sin[k]
+        for m in range(len(points)):
+            ox, oy = points[m, 0] - x, points[m, 1] - y
+            qx = abs(c * ox + s * oy) - half_x
+            qy = abs(-s * ox + c * oy) - half_y
+            if max(qx, qy) >= floor:
+                continue
+            if math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0) < floor:
+                return k
+    return -1
+
+
+# --- nearest points along a path ------------------------------------------------------------------
+
+
+def nearest_point_index(points: np.ndarray, position: np.ndarray) -> tuple[int, float]:
+    """The index of the nearest of the points (N, 2, at least one) to `position`, and its distance: the argmin and
+    the min of `np.linalg.norm(points - position, axis=1)`, to the bit."""
+    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    index, distance = _kernels().nearest(points, float(position[0]), float(position[1]))
+    return int(index), float(distance)
+
+
+def polyline_distance(path: np.ndarray, position: np.ndarray) -> float:
+    """Distance from `position` to the polyline through the points of `path` (N >= 2, 2): the least over its
+    segments of the distance to the segment's nearest point (the numpy expression it replaced, to the bit)."""
+    path = np.ascontiguousarray(path, dtype=float).reshape(-1, 2)
+    return float(_kernels().polyline(path, float(position[0]), float(position[1])))
+
+
+def _nearest(points: np.ndarray, x: float, y: float) -> tuple[int, float]:
+    """`nearest_point_index` point by point (compiled): the first of the least distances, as numpy's norm sums them."""
+    best, index = math.inf, 0
+    for i in range(len(points)):
+        dx, dy = points[i, 0] - x, points[i, 1] - y
+        distance = math.sqrt(dx * dx + dy * dy)
+        if distance < best:
+            best, index = distance, i
+    return index, best
+
+
+def _polyline(path: np.ndarray, x: float, y: float) -> float:
+    """`polyline_distance` segment by segment (compiled): each segment's parameter of the nearest point,
+    clamped to [0, 1] (a segment of no length counts as one of 1e-12 squared), then the distance to it."""
+    best = math.inf
+    for i in range(len(path) - 1):
+        ax, ay = path[i, 0], path[i, 1]
+        abx, aby = path[i + 1, 0] - ax, path[i + 1, 1] - ay
+        length2 = abx * abx + aby * aby
+        t = ((x - ax) * abx + (y - ay) * aby) / (length2 if length2 > 1e-12 else 1e-12)
+        t = t if t > 0.0 else 0.0
+        t = t if t < 1.0 else 1.0
+        qx, qy = ax + t * abx - x, ay + t * aby - y
+        distance = math.sqrt(qx * qx + qy * qy)
+        if distance < best:
+            best = distance
+    return best
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    footprint_nearest: Callable[..., np.ndarray]
+    first_within: Callable[..., int]
+    nearest: Callable[..., tuple[int, float]]
+    polyline: Callable[..., float]
+
+
 @lru_cache(maxsize=1)
-def _footprint_kernel() -> Callable[..., np.ndarray]:
-    """`_footprint_nearest` compiled by numba (cached on disk beside this module), on first use: not at import."""
+def _kernels() -> _Kernels:
+    """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
     import numba
 
-    return numba.njit(cache=True)(_footprint_nearest)
+    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
+        return numba.njit(cache=True)(function)
+
+    return _Kernels(compile(_footprint_nearest), compile(_first_within), compile(_nearest), compile(_polyline))
 
 
 def load_kernels() -> None:
-    """Compile the footprint's loop, or load it compiled from the disk cache, now rather than at the first step."""
-    _footprint_kernel()(np.zeros(1), np.zeros(1), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1)
+    """Compile the footprint's and the path's loops, or load them compiled from the disk cache, now rather than at
+    the first step."""
+    kernels = _kernels()
+    kernels.footprint_nearest(np.zeros(1), np.zeros(1), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1)
+    kernels.first_within(np.zeros((1, 3)), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1, 0.0)
+    kernels.nearest(np.zeros((2, 2)), 0.0, 0.0)
+    kernels.polyline(np.zeros((2, 2)), 0.0, 0.0)
 
 
 def outline_samples(half_extents_m: Sequence[float], spacing_m: float = 0.01) -> np.ndarray:

@@ -18,27 +18,28 @@ def predicted_gaps(poses: np.ndarray, times_s: np.ndarray, movers: Movers, footp
     poses = np.asarray(poses, dtype=float)
     if not len(movers.disc_radii_m):
         return np.full(poses.shape[:-1], np.inf)
-    times = np.asarray(times_s, dtype=float)
-    flat = poses.reshape(-1, times.shape[0], poses.shape[-1])
-    gaps = _gaps_kernel()(np.ascontiguousarray(flat[..., 0]), np.ascontiguousarray(flat[..., 1]), times,
-                          np.ascontiguousarray(movers.disc_centres_m, dtype=float),
+    times = np.ascontiguousarray(times_s, dtype=float)
+    flat = np.ascontiguousarray(poses.reshape(-1, times.shape[0], poses.shape[-1]))
+    gaps = _gaps_kernel()(flat, times, np.ascontiguousarray(movers.disc_centres_m, dtype=float),
                           np.ascontiguousarray(movers.disc_velocities_m_s, dtype=float),
                           np.ascontiguousarray(movers.disc_radii_m, dtype=float), float(footprint_radius_m))
+    if poses.ndim >= 3:
+        return gaps.reshape(poses.shape[:-1])
     return gaps.reshape(np.broadcast_shapes(poses.shape[:-1] + (1,), (1, len(times), 1))[:-1])  # numpy's shape
 
 
-def _nearest_gaps(xs: np.ndarray, ys: np.ndarray, times: np.ndarray, centres: np.ndarray, velocities: np.ndarray,
+def _nearest_gaps(poses: np.ndarray, times: np.ndarray, centres: np.ndarray, velocities: np.ndarray,
                   radii: np.ndarray, footprint_radius_m: float) -> np.ndarray:
-    """`predicted_gaps` pose by pose and disc by disc (compiled), without the (K, T, D, 2) offsets: the numpy
-    expression's floats (`tests/test_predict.py` checks)."""
-    out = np.empty(xs.shape)
-    for k in range(xs.shape[0]):
-        for j in range(xs.shape[1]):
+    """`predicted_gaps` pose by pose and disc by disc (compiled) for poses (K, T, 3), without the (K, T, D, 2)
+    offsets: the numpy expression's floats (`tests/test_predict.py` checks)."""
+    out = np.empty(poses.shape[:2])
+    for k in range(poses.shape[0]):
+        for j in range(poses.shape[1]):
             t = times[j]
             least = math.inf
             for d in range(len(radii)):
-                ox = xs[k, j] - (centres[d, 0] + t * velocities[d, 0])
-                oy = ys[k, j] - (centres[d, 1] + t * velocities[d, 1])
+                ox = poses[k, j, 0] - (centres[d, 0] + t * velocities[d, 0])
+                oy = poses[k, j, 1] - (centres[d, 1] + t * velocities[d, 1])
                 gap = math.sqrt(ox * ox + oy * oy) - radii[d] - footprint_radius_m
                 if gap < least:
                     least = gap
@@ -56,7 +57,7 @@ def _gaps_kernel() -> Callable[..., np.ndarray]:
 
 def load_kernels() -> None:
     """Compile the gaps' loop, or load it compiled from the disk cache, now rather than at the first step."""
-    _gaps_kernel()(np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), 0.1)
+    _gaps_kernel()(np.zeros((1, 1, 3)), np.zeros(1), np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), 0.1)
 
 
 def on_movers(points_m: np.ndarray, movers: Movers | None, slack_m: float) -> np.ndarray:

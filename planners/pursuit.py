@@ -10,6 +10,7 @@ brake in time for every tight place ahead. In the open it runs as plain regulate
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from planners.base import Command, Observation, Planner, RobotLimits, Task
-from planners.geometry import GrownSet, GrownShape, Shape, footprint_clearance
+from planners.geometry import GrownSet, GrownShape, Shape, footprint_clearance, nearest_point_index, polyline_distance
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,7 @@ class PathFollower:
             raise ValueError("a path needs at least two points")
         self.path = densify(np.asarray(path, dtype=float))
         self.arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.path, axis=0), axis=1))])
+        self._arc_m = self.arc.tolist()  # plain floats: a bisection without numpy's per-call cost
         self.limits = limits
         self.params = params
         self.index = 0  # nearest path point so far: progress only goes forward
@@ -139,28 +141,26 @@ class PathFollower:
         self.speed_cap_m_s = cap
 
     def _advance(self, position: np.ndarray) -> None:
-        window = slice(self.index, min(len(self.path), self.index + 200))
-        d = np.linalg.norm(self.path[window] - position, axis=1)
-        self.index += int(np.argmin(d))
+        self.index += nearest_point_index(self.path[self.index:self.index + 200], position)[0]
 
     def cross_track_error_m(self, position: np.ndarray) -> float:
         """Distance from `position` to the path polyline."""
-        return _polyline_distance(self.path, position)
+        return polyline_distance(self.path, position)
 
     def _local_error_m(self, position: np.ndarray) -> float:
         """Distance to the path near the current progress (what the follower is answerable for)."""
         lo, hi = max(0, self.index - 20), min(len(self.path), self.index + 40)
-        return _polyline_distance(self.path[lo:hi], position) if hi - lo >= 2 else float(
+        return polyline_distance(self.path[lo:hi], position) if hi - lo >= 2 else float(
             np.linalg.norm(self.path[-1] - position))
 
     def _point_ahead(self, distance_m: float) -> np.ndarray:
-        k = int(np.searchsorted(self.arc, self.arc[self.index] + distance_m))
+        k = bisect.bisect_left(self._arc_m, self._arc_m[self.index] + distance_m)  # np.searchsorted's
         return self.path[min(k, len(self.path) - 1)]
 
     def lookahead_point(self, position: np.ndarray, speed_m_s: float) -> np.ndarray:
         p = self.params
         self._advance(position)
-        distance = float(np.clip(speed_m_s * p.lookahead_time_s, p.min_lookahead_m, p.max_lookahead_m))
+        distance = float(min(max(speed_m_s * p.lookahead_time_s, p.min_lookahead_m), p.max_lookahead_m))  # np.clip's
         return self._point_ahead(min(distance, float(self.lookahead_cap_m[self.index])))
 
     def act(self, obs: Observation, speed_m_s: float, rotate: bool = True) -> Command:
@@ -192,8 +192,9 @@ class PathFollower:
         v = min(self.limits.max_speed_m_s, float(self.speed_cap_m_s[self.index]))
         if abs(curvature) > 1.0 / p.regulated_radius_m:
             v *= 1.0 / (p.regulated_radius_m * abs(curvature))
-        remaining = float(self.arc[-1] - self.arc[self.index]) + float(np.linalg.norm(self.path[-1] - position)) * (
-            self.index >= len(self.path) - 1)
+        at_end = self.index >= len(self.path) - 1
+        remaining = float(self.arc[-1] - self.arc[self.index]) + (
+            float(np.linalg.norm(self.path[-1] - position)) if at_end else 0.0)
         if remaining < p.approach_m:
             v *= max(remaining / p.approach_m, p.min_speed_fraction)
         v = max(v, min(p.min_speed_fraction * self.limits.max_speed_m_s, float(self.speed_cap_m_s[self.index])))
@@ -235,13 +236,6 @@ def _path_curvature(path: np.ndarray, arc: np.ndarray, window_m: float) -> np.nd
     hi = np.minimum(np.searchsorted(arc, arc + window_m / 2), len(path) - 1)
     span = np.maximum(arc[hi] - arc[lo], 1e-9)
     return np.abs(heading[hi] - heading[lo]) / np.maximum(span, window_m / 2)
-
-
-def _polyline_distance(path: np.ndarray, position: np.ndarray) -> float:
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", position - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-    return float(np.min(np.linalg.norm(a + t[:, None] * ab - position, axis=1)))
 
 
 class PathFollowing(Planner):

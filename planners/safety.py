@@ -61,7 +61,7 @@ import numpy as np
 
 from planners.arcs import near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
-from planners.geometry import footprint_clearance
+from planners.geometry import first_pose_within, footprint_clearance, pose_clearance
 from planners.movers import predicted_gaps
 
 SAFETY_MODES = ("on", "off")
@@ -124,9 +124,26 @@ class SafetyLayer:
         self.params = params
         self.period_s = period_s  # the control period: the reaction delay a stop must allow for (Task's)
         self.bounds = bounds  # the world's (Task's): an evasion that would take the footprint out of them is not taken
-        self._last: tuple[float, np.ndarray, float] | None = None  # time, position, yaw
+        self._last: tuple[float, float, float] | None = None  # time, position (x, y)
         self._speed_m_s = 0.0  # the speed measured at the last pose (a second command of the same step reuses it)
         self._evasion = (-math.inf, False, False)  # a step's time; whether the step before it, and it, ended evading
+        # What depends only on the parameters, made once: the times along the static check's arcs (t > 0) ...
+        p = params
+        self._times_s = np.linspace(0.0, p.safety_horizon_s, p.safety_samples + 1)[1:]
+        # ... and along the movers' (over t > 0: at t = 0 every option stands where the robot does, and would tie
+        # them all), how many of those the static check's horizon holds (a prefix), their margins to a mover ...
+        samples = int(round(p.safety_samples * p.safety_mover_horizon_s / p.safety_horizon_s))
+        self._mover_times_s = np.linspace(0.0, p.safety_mover_horizon_s, samples + 1)[1:]
+        self._near_count = int(np.count_nonzero(self._mover_times_s <= p.safety_horizon_s + 1e-9))
+        self._mover_margins_m = p.safety_margin_m + p.safety_mover_spread_m_s * self._mover_times_s
+        # ... and rule 6's ways out but the method's own (the first and the last two), rim-limited.
+        turn = min(limits.max_yaw_rate_rad_s, p.safety_escape_turn_rate_rad_s)
+        half, top = 0.5 * limits.max_speed_m_s, limits.max_speed_m_s
+        options = np.array([(0.0, 0.0), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0), (-half, 0.0), (0.0, turn),
+                            (0.0, -turn), (half, turn / 2), (half, -turn / 2), (half, turn), (half, -turn), (top, 0.0),
+                            (top, turn / 2), (top, -turn / 2), (0.0, 0.0), (0.0, 0.0)])
+        options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
+        self._option_v, self._option_w = options[:, 0].copy(), options[:, 1].copy()
 
     @property
     def reach_m(self) -> float:
@@ -137,53 +154,52 @@ class SafetyLayer:
 
     def note_pose(self, obs: Observation) -> None:
         """A step not filtered (nothing to mind): its pose kept, so the next filtered step measures its speed."""
-        self._last = (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
+        self._last = (obs.time_s, float(obs.position_m[0]), float(obs.position_m[1]))
 
     def measured_speed_m_s(self, obs: Observation) -> float:
         """Forward speed from the last pose to this one (0 on the first call; a second call at the same pose
         and time, for another command of the same step, gives the first call's)."""
-        last, self._last = self._last, (obs.time_s, np.array(obs.position_m, dtype=float), obs.yaw_rad)
-        if last is not None and obs.time_s == last[0] and np.array_equal(last[1], self._last[1]):
+        x, y = float(obs.position_m[0]), float(obs.position_m[1])
+        last, self._last = self._last, (obs.time_s, x, y)
+        if last is not None and obs.time_s == last[0] and x == last[1] and y == last[2]:
             return self._speed_m_s
         if last is None or obs.time_s <= last[0]:
             self._speed_m_s = 0.0
             return 0.0
-        moved = (np.asarray(obs.position_m) - last[1]) / (obs.time_s - last[0])
-        self._speed_m_s = float(moved[0] * math.cos(obs.yaw_rad) + moved[1] * math.sin(obs.yaw_rad))
+        dt = obs.time_s - last[0]
+        self._speed_m_s = float((x - last[1]) / dt * math.cos(obs.yaw_rad) + (y - last[2]) / dt * math.sin(obs.yaw_rad))
         return self._speed_m_s
 
     def filter(self, obs: Observation, command: Command) -> Command:
         movers = obs.movers if obs.movers is not None and len(obs.movers.disc_radii_m) else None
         if movers is None:
-            return self._filter(obs, command, obs.surface_points_m if len(obs.surface_points_m)
-                                else obs.obstacle_points_m)
-        static = obs.static_surface_m()
-        safe = self._filter(obs, command, static)
-        return self._against_movers(obs, safe, static, movers)
+            surface = obs.surface_points_m if len(obs.surface_points_m) else obs.obstacle_points_m
+        else:
+            surface = obs.static_surface_m()
+        # The static surface near enough to matter, and the footprint's clearance to it where the robot stands: once
+        # a step, for 1-5 and 6 alike.
+        points = near_points(surface, obs.position_m, self.reach_m)
+        pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
+        clearance = pose_clearance(pose, points, self.limits)
+        safe = self._filter(obs, command, pose, points, clearance)
+        if movers is None:
+            return safe
+        return self._against_movers(obs, safe, pose, points, clearance, movers)
 
-    def _against_movers(self, obs: Observation, safe: Command, static: np.ndarray, movers: Movers) -> Command:
+    def _against_movers(self, obs: Observation, safe: Command, pose: tuple[float, float, float], points: np.ndarray,
+                        here: float, movers: Movers) -> Command:
         """6 of the module's rules: the command kept if the movers' predicted discs leave it the margin."""
         p, limits = self.params, self.limits
-        pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
-        samples = int(round(p.safety_samples * p.safety_mover_horizon_s / p.safety_horizon_s))
-        times = np.linspace(0.0, p.safety_mover_horizon_s, samples + 1)
-        near = times[1:] <= p.safety_horizon_s + 1e-9  # the static check's horizon, within the movers'
-        turn = min(limits.max_yaw_rate_rad_s, p.safety_escape_turn_rate_rad_s)
-        half, top = 0.5 * limits.max_speed_m_s, limits.max_speed_m_s
-        options = np.array([(safe.linear_m_s, safe.angular_rad_s), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0),
-                            (-half, 0.0), (0.0, turn), (0.0, -turn), (half, turn / 2), (half, -turn / 2),
-                            (half, turn), (half, -turn), (top, 0.0), (top, turn / 2), (top, -turn / 2),
-                            (0.5 * safe.linear_m_s, 0.5 * safe.angular_rad_s),
-                            (0.25 * safe.linear_m_s, 0.25 * safe.angular_rad_s)])
-        options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
-        poses = rollout(pose, options[:, 0], options[:, 1], times)[:, 1:]  # (O, T, 3)
-        # Over t > 0: at t = 0 every option stands where the robot does, and would tie them all.
+        times, near, margins = self._mover_times_s, self._near_count, self._mover_margins_m
+        v, w = self._option_v.copy(), self._option_w.copy()  # the ways out; the method's own first and last
+        for k, scale in ((0, 1.0), (len(v) - 2, 0.5), (len(v) - 1, 0.25)):
+            v[k], w[k] = _rim_limited_as_array(scale * safe.linear_m_s, scale * safe.angular_rad_s, limits)
+        poses = rollout(pose, v, w, times)  # (O, T, 3)
         if p.safety_unconfirmed == "on":
             movers = self._with_unconfirmed(obs, movers)
-        gaps = predicted_gaps(poses, times[1:], movers, limits.footprint_radius_m)  # (O, T)
-        margins = p.safety_margin_m + p.safety_mover_spread_m_s * times[1:]  # (T,)
-        checked = slice(None) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
-        if np.all(gaps[0, checked] >= margins[checked]):
+        gaps = predicted_gaps(poses, times, movers, limits.footprint_radius_m)  # (O, T)
+        checked = len(times) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
+        if np.all(gaps[0, :checked] >= margins[:checked]):
             self._note_evasion(obs.time_s, False)
             return safe
         # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
@@ -192,13 +208,13 @@ class SafetyLayer:
         conflict = gaps < margins
         least = gaps.min(axis=1)
         first = np.argmax(conflict, axis=1)
-        conflicts = conflict.any(axis=1)
-        scores = np.where(conflicts, times[1:][first], p.safety_mover_horizon_s + 1.0 + least)
+        conflicts = np.asarray(conflict.any(axis=1))
+        scores = np.where(conflicts, times[first], p.safety_mover_horizon_s + 1.0 + least)
         # Of the ways out that keep clear: the least change first - the method's way, slower (yielding: a mover
         # crosses ahead), at half then a quarter of its speed; then standing still - before the one that keeps
         # farthest (scored above any gap to a mover the local view can hold).
-        for rank, k in enumerate((len(options) - 2, len(options) - 1, 1)):
-            if not conflict[k].any():
+        for rank, k in enumerate((len(v) - 2, len(v) - 1, 1)):
+            if not conflicts[k]:
                 scores[k] = p.safety_mover_horizon_s + 100.0 - rank
         ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
@@ -210,22 +226,19 @@ class SafetyLayer:
 
             now = float(inside(np.array(pose[0]), np.array(pose[1])))
             # An option may not take the footprint out, nor, where it is out already, further out.
-            leaves = inside(poses[:, near, 0], poses[:, near, 1]).min(axis=1) < min(now, 0.0) - 1e-9
+            leaves = inside(poses[:, :near, 0], poses[:, :near, 1]).min(axis=1) < min(now, 0.0) - 1e-9
             scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
-        points = near_points(static, obs.position_m, self.reach_m)
-        here = float(footprint_clearance(np.array(pose), points, limits))
         best = 0  # the layer's own command already answers for the static surface
         for k in np.lexsort((-ties, -scores)):  # the best first: the static check only as needed
             if scores[k] < scores[0] - 1e-9 or (scores[k] <= scores[0] + 1e-9 and ties[k] <= ties[0] + 1e-9):
                 break  # no better than the method's own command
-            if float(footprint_clearance(poses[k, near], points, limits).min()) >= min(p.safety_margin_m, here):
+            if first_pose_within(poses[k, :near], points, limits, min(p.safety_margin_m, here)) < 0:
                 best = int(k)
                 break
         self._note_evasion(obs.time_s, True)
-        v, w = options[best]
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(least[best]))
-        return Command(safe.direction, float(v), float(w), info)
+        return Command(safe.direction, float(v[best]), float(w[best]), info)
 
     def _with_unconfirmed(self, obs: Observation, movers: Movers) -> Movers:
         """The movers' discs and those of the tracks not yet classed moving whose estimated speed is at least
@@ -255,17 +268,17 @@ class SafetyLayer:
     def _note_evasion(self, time_s: float, evading: bool) -> None:
         self._evasion = (time_s, self._evasion[1], evading)
 
-    def _filter(self, obs: Observation, command: Command, surface: np.ndarray) -> Command:
+    def _filter(self, obs: Observation, command: Command, pose: tuple[float, float, float], points: np.ndarray,
+                clearance: float) -> Command:
+        """1-5 of the module's rules, against the surface `points` near the robot (its footprint `clearance` off)."""
         p, limits = self.params, self.limits
         speed = self.measured_speed_m_s(obs)
-        points = near_points(surface, obs.position_m, self.reach_m)
-        pose = (float(obs.position_m[0]), float(obs.position_m[1]), float(obs.yaw_rad))
         v = rim_limited(max(command.linear_m_s, 0.0), command.angular_rad_s, limits)
         w = command.angular_rad_s
-        clearance = float(footprint_clearance(np.array(pose), points, limits))
         state = "clear"
-        fraction = np.clip((clearance - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m), 0.0, 1.0)
-        cap = max(limits.max_speed_m_s * float(fraction), p.safety_min_speed_m_s)
+        # np.clip's on floats: the lower bound, then the upper
+        fraction = min(max((clearance - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m), 0.0), 1.0)
+        cap = max(limits.max_speed_m_s * fraction, p.safety_min_speed_m_s)
         if v > cap:
             w *= cap / v  # same curvature: the same path, slower
             v = cap
@@ -301,12 +314,11 @@ class SafetyLayer:
     def _free_distance(self, pose: tuple[float, float, float], v: float, w: float, points: np.ndarray,
                        floor: float) -> float:
         """Arc length along the commanded arc before the footprint comes within `floor` of a surface."""
-        times = np.linspace(0.0, self.params.safety_horizon_s, self.params.safety_samples + 1)[1:]
-        clearances = footprint_clearance(rollout(pose, np.array([v]), np.array([w]), times)[0], points, self.limits)
-        blocked = np.flatnonzero(clearances < floor)
-        if len(blocked) == 0:
+        times = self._times_s
+        blocked = first_pose_within(rollout(pose, np.array([v]), np.array([w]), times)[0], points, self.limits, floor)
+        if blocked < 0:
             return math.inf
-        return abs(v) * (times[blocked[0] - 1] if blocked[0] > 0 else 0.0)
+        return abs(v) * (times[blocked - 1] if blocked > 0 else 0.0)
 
     def _turn_poses(self, pose: tuple[float, float, float], sense: float) -> np.ndarray:
         return turn_in_place_poses(pose, sense, self.params.safety_turn_check_rad, 8)
@@ -324,7 +336,7 @@ class SafetyLayer:
             along = footprint_clearance(poses, points, self.limits)
             return bool(np.all(along >= lowest) and along[-1] >= need)
 
-        times = np.linspace(0.0, p.safety_horizon_s, p.safety_samples + 1)[1:]
+        times = self._times_s
         if v > p.safety_creep_m_s and gains(rollout(pose, np.array([v]), np.array([w]), times)[0]):
             return _with(command, v, w, "recovering", clearance, speed)
         return self._escape(obs, command, clearance, speed,
@@ -357,6 +369,17 @@ class SafetyLayer:
         if turn_ok(-sense):
             return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)
+
+
+def _rim_limited_as_array(linear_m_s: float, angular_rad_s: float, limits: RobotLimits) -> tuple[float, float]:
+    """`rim_limited` on one command as it would be in an array of them (numpy's maximum and clip on arrays: of two
+    equal bounds, signed zeros, the second), with the turn rate: one of rule 6's ways out."""
+    if limits.track_width_m <= 0:
+        return linear_m_s, angular_rad_s
+    room = limits.max_speed_m_s - abs(angular_rad_s) * limits.track_width_m / 2
+    room = 0.0 if 0.0 > room else room
+    low = linear_m_s if linear_m_s > -room else -room
+    return (low if low < room else room), angular_rad_s
 
 
 def _wanted_sense(obs: Observation, command: Command) -> float:

@@ -24,7 +24,7 @@ import numpy as np
 
 from planners.base import Command, Observation, PlanningError, Task
 from planners.costmap import Costmap
-from planners.geometry import Circle, GrownSet, GrownShape, Shape
+from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point_index
 from planners.movers import on_movers
 from planners.pursuit import PathFollower, PathFollowing, PursuitParams
 from planners.safety import SafetyLayer, SafetyParams
@@ -412,8 +412,7 @@ class MapPathFollowing(PathFollowing):
         assert follower is not None and task is not None
         if self.record.budgeted() >= self.params.max_replans:
             return 0.0
-        nearby = follower.path[follower.index:][:80]
-        if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) <= self.params.off_path_m:
+        if nearest_point_index(follower.path[follower.index:][:80], obs.position_m)[1] <= self.params.off_path_m:
             return 0.0
         if self._failed_at is not None and float(np.linalg.norm(obs.position_m - self._failed_at)) < \
                 self.params.progress_m:
@@ -442,8 +441,7 @@ class MapPathFollowing(PathFollowing):
         if self.sensed.blocked(float(follower.arc[follower.index])):
             return "blocked"
         if self.record.budgeted() < self.params.max_replans:
-            nearby = follower.path[follower.index:][:80]
-            if float(np.min(np.linalg.norm(nearby - obs.position_m, axis=1))) > self.params.off_path_m:
+            if nearest_point_index(follower.path[follower.index:][:80], obs.position_m)[1] > self.params.off_path_m:
                 return "off_path"
             if self.progress.stalled(obs.time_s, self.params.replan_after_s):
                 return "no_progress"

@@ -199,3 +199,45 @@ def test_the_compiled_footprint_clearance_is_the_numpy_expressions_to_the_bit():
         inside += int((reference < 0).sum())
     assert inside > 100
     assert footprint_clearance(np.zeros(3), np.array([[1.0, 0.0]]), limits) == 1.0 - limits.half_extents_m[0]
+
+
+def test_the_first_pose_within_a_floor_and_the_clearance_at_one_pose_are_footprint_clearances():
+    """first_pose_within stops at the first pose footprint_clearance puts under the floor (-1: none), and
+    pose_clearance is footprint_clearance at one pose, to the bit; for the rectangle and for the disc."""
+    from planners.geometry import first_pose_within, pose_clearance
+    from testbed.scenario.robots import get_robot
+
+    rng = np.random.default_rng(8)
+    found = {True: 0, False: 0}
+    for footprint in (get_robot("compact").limits(), DISC):
+        for _ in range(300):
+            poses = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-1, 1, 20), rng.uniform(-7, 7, 20)])
+            points = rng.uniform(-2.5, 2.5, (int(rng.integers(0, 60)), 2))
+            floor = float(rng.uniform(-0.2, 0.3))
+            blocked = np.flatnonzero(footprint_clearance(poses, points, footprint) < floor)
+            expected = int(blocked[0]) if len(blocked) else -1
+            assert first_pose_within(poses, points, footprint, floor) == expected
+            found[expected >= 0] += 1
+            pose = tuple(poses[0].tolist())
+            assert pose_clearance(pose, points, footprint) == float(footprint_clearance(np.array(pose), points,
+                                                                                         footprint))
+    assert min(found.values()) > 50
+
+
+def test_the_nearest_path_point_and_the_polyline_distance_are_the_numpy_expressions_to_the_bit():
+    """nearest_point_index: numpy's argmin and min of the norms; polyline_distance: the segment-by-segment numpy
+    expression it replaced (segments of no length included)."""
+    from planners.geometry import nearest_point_index, polyline_distance
+
+    rng = np.random.default_rng(9)
+    for _ in range(500):
+        path = np.cumsum(rng.uniform(-0.1, 0.1, (int(rng.integers(2, 60)), 2)), axis=0)
+        path[rng.random(len(path)) < 0.1] = path[0]  # repeated points: segments of no length
+        position = path[int(rng.integers(len(path)))] + rng.uniform(-0.5, 0.5, 2)
+        norms = np.linalg.norm(path - position, axis=1)
+        assert nearest_point_index(path, position) == (int(np.argmin(norms)), float(np.min(norms)))
+        a, b = path[:-1], path[1:]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", position - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+        assert polyline_distance(path, position) == float(np.min(np.linalg.norm(a + t[:, None] * ab - position,
+                                                                                 axis=1)))

@@ -216,3 +216,39 @@ def test_the_compiled_rollout_is_the_numpy_expressions_to_the_bit():
         expected = np.stack([x + dx, y + dy, np.broadcast_to(heading, dx.shape)], axis=-1)
         assert np.array_equal(rollout(pose, v, w, t), expected)
     assert rollout((0.0, 0.0, 0.0), 1.0, 0.0, [0.5]).tolist() == [[[0.5, 0.0, 0.0]]]
+
+
+def test_the_compiled_near_points_are_the_numpy_expressions():
+    """near_points: the points whose offset's einsum is within the reach squared, in their order."""
+    from planners.arcs import near_points
+
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        points = rng.uniform(-5, 5, (int(rng.integers(0, 400)), 2))
+        centre, reach = rng.uniform(-3, 3, 2), float(rng.uniform(0.0, 4.0))
+        offset = points - centre
+        expected = points[np.einsum("ij,ij->i", offset, offset) <= reach * reach]
+        ours = near_points(points, centre, reach)
+        assert ours.shape == expected.shape and np.array_equal(ours, expected)
+
+
+def test_the_rim_limit_on_floats_and_on_one_of_an_array_are_numpys_to_the_bit():
+    """rim_limited on floats (plain Python) as numpy's maximum and clip gave on floats, and the safety layer's
+    `_rim_limited_as_array` as rim_limited gives in an array of commands: signed zeros and a turn with no room
+    for speed included."""
+    from planners.safety import _rim_limited_as_array
+
+    rng = np.random.default_rng(14)
+    for track in (0.39, 1.0, 4.0):
+        limits = RobotLimits(0.34, 2.0, 3.0, (0.25, 0.2), track_width_m=track)
+        special = [0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 2 * 2.0 / track, -2 * 2.0 / track]
+        v = np.concatenate([np.repeat(special, len(special)), rng.uniform(-3, 3, 3000)])
+        w = np.concatenate([np.tile(special, len(special)), rng.uniform(-12, 12, 3000)])
+        room = np.maximum(0.0, limits.max_speed_m_s - np.abs(w) * limits.track_width_m / 2)
+        in_array = rim_limited(v, w, limits)
+        for k in range(len(v)):
+            on_floats = rim_limited(float(v[k]), float(w[k]), limits)
+            expected = float(np.clip(float(v[k]), -float(room[k]), float(room[k])))
+            assert type(on_floats) is float and np.float64(on_floats).tobytes() == np.float64(expected).tobytes()
+            ours, turn = _rim_limited_as_array(float(v[k]), float(w[k]), limits)
+            assert np.float64(ours).tobytes() == in_array[k].tobytes() and turn == w[k]
