@@ -67,10 +67,36 @@ def _within(points: np.ndarray, x: float, y: float, reach2: float) -> np.ndarray
     return out
 
 
+def depth_inside(poses: np.ndarray, count: int, bounds: tuple[float, float, float, float],
+                 radius_m: float) -> np.ndarray:
+    """The least depth (K,) of a disc of `radius_m` inside the bounds (xmin, ymin, xmax, ymax) over the first
+    `count` of each arc's poses (K, T, 3): negative where the disc comes out of them."""
+    xmin, ymin, xmax, ymax = (float(b) for b in bounds)
+    return _kernels().depth(np.ascontiguousarray(poses, dtype=float), int(count), xmin, ymin, xmax, ymax,
+                            float(radius_m))
+
+
+def _depth(poses: np.ndarray, count: int, xmin: float, ymin: float, xmax: float, ymax: float,
+           r: float) -> np.ndarray:
+    """`depth_inside` pose by pose (compiled): each the least of its four sides' depths, each as
+    `x - xmin - r` or `xmax - r - x` sums it."""
+    out = np.empty(poses.shape[0])
+    for k in range(poses.shape[0]):
+        least = math.inf
+        for j in range(min(count, poses.shape[1])):
+            x, y = poses[k, j, 0], poses[k, j, 1]
+            depth = min(min(x - xmin - r, xmax - r - x), min(y - ymin - r, ymax - r - y))
+            if depth < least:
+                least = depth
+        out[k] = least
+    return out
+
+
 @dataclass(frozen=True)
 class _Kernels:
     rollout: Callable[..., np.ndarray]
     within: Callable[..., np.ndarray]
+    depth: Callable[..., np.ndarray]
 
 
 @lru_cache(maxsize=1)
@@ -78,7 +104,8 @@ def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
     import numba
 
-    return _Kernels(numba.njit(cache=True)(_rollout_arcs), numba.njit(cache=True)(_within))
+    return _Kernels(numba.njit(cache=True)(_rollout_arcs), numba.njit(cache=True)(_within),
+                    numba.njit(cache=True)(_depth))
 
 
 def load_kernels() -> None:
@@ -86,6 +113,7 @@ def load_kernels() -> None:
     than at the first step."""
     rollout((0.0, 0.0, 0.0), np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.linspace(0.0, 1.0, 3))
     near_points(np.zeros((2, 2)), np.zeros(2), 1.0)
+    depth_inside(np.zeros((1, 2, 3)), 1, (-1.0, -1.0, 1.0, 1.0), 0.1)
 
 
 def near_points(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:

@@ -221,9 +221,8 @@ def footprint_clearance(poses: np.ndarray, points: np.ndarray, footprint: RobotF
         distance = np.sqrt(np.einsum("pmi,pmi->pm", offset, offset)) - footprint.footprint_radius_m
         return distance.min(axis=1).reshape(shape)
     h = footprint.half_extents_m
-    nearest = _kernels().footprint_nearest(np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1]),
-                                           np.cos(flat[:, 2]), np.sin(flat[:, 2]), np.ascontiguousarray(points),
-                                           float(h[0]), float(h[1]))
+    nearest = _kernels().footprint_nearest(np.ascontiguousarray(flat), np.cos(flat[:, 2]), np.sin(flat[:, 2]),
+                                           np.ascontiguousarray(points), float(h[0]), float(h[1]))
     return nearest.reshape(shape)
 
 
@@ -232,12 +231,10 @@ def pose_clearance(pose: tuple[float, float, float], points: np.ndarray, footpri
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     if footprint.half_extents_m is None or len(points) == 0:
         return float(footprint_clearance(np.array(pose, dtype=float), points, footprint))
-    x, y, yaw = pose
+    poses = np.array([pose], dtype=float)
     h = footprint.half_extents_m
-    return float(_kernels().footprint_nearest(np.array([x], dtype=float), np.array([y], dtype=float),
-                                              np.cos(np.array([yaw], dtype=float)),
-                                              np.sin(np.array([yaw], dtype=float)), np.ascontiguousarray(points),
-                                              float(h[0]), float(h[1]))[0])
+    return float(_kernels().footprint_nearest(poses, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+                                              np.ascontiguousarray(points), float(h[0]), float(h[1]))[0])
 
 
 def first_pose_within(poses: np.ndarray, points: np.ndarray, footprint: RobotFootprint, floor_m: float) -> int:
@@ -254,18 +251,18 @@ def first_pose_within(poses: np.ndarray, points: np.ndarray, footprint: RobotFoo
                                        np.ascontiguousarray(points), float(h[0]), float(h[1]), float(floor_m)))
 
 
-def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray,
-                       half_x: float, half_y: float) -> np.ndarray:
+def _footprint_nearest(poses: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray, half_x: float,
+                       half_y: float) -> np.ndarray:
     """Per pose, the least of `footprint_distances(..., hypot=True)` over the points, pose by pose and point
     by point without the (P, M) arrays (compiled): the same floats, `tests/test_geometry.py` checks. A point
     whose larger box offset max(qx, qy) is no less than the least so far is passed over: its distance is at
     least that (a rounded hypot is never below its larger leg), so it could not be the new least."""
-    out = np.empty(len(xs))
-    for k in range(len(xs)):
-        c, s = cos[k], sin[k]
+    out = np.empty(poses.shape[0])
+    for k in range(poses.shape[0]):
+        x, y, c, s = poses[k, 0], poses[k, 1], cos[k], sin[k]
         least = math.inf
         for m in range(len(points)):
-            ox, oy = points[m, 0] - xs[k], points[m, 1] - ys[k]
+            ox, oy = points[m, 0] - x, points[m, 1] - y
             qx = abs(c * ox + s * oy) - half_x
             qy = abs(-s * ox + c * oy) - half_y
             if max(qx, qy) >= least:
@@ -280,10 +277,30 @@ def _footprint_nearest(xs: np.ndarray, ys: np.ndarray, cos: np.ndarray, sin: np.
 def _first_within(poses: np.ndarray, cos: np.ndarray, sin: np.ndarray, points: np.ndarray, half_x: float,
                   half_y: float, floor: float) -> int:
     """`first_pose_within` pose by pose (compiled): the first pose with a point whose distance, as
-    `_footprint_nearest` measures it, is below `floor`; -1 if none."""
+    `_footprint_nearest` measures it, is below `floor`; -1 if none. Points outside the poses' bounding box grown
+    by `floor`, the rectangle's circumradius and 1e-9 m (far more than the rounding) are left out first: they lie
+    farther than that from every pose's centre, so their distance is above `floor` at every pose."""
+    reach = floor + math.sqrt(half_x * half_x + half_y * half_y) + 1e-9
+    kept = np.empty(len(points), dtype=np.int64)
+    count = 0
+    if reach > 0.0 and poses.shape[0] > 0:
+        lo_x, hi_x, lo_y, hi_y = poses[0, 0], poses[0, 0], poses[0, 1], poses[0, 1]
+        for k in range(1, poses.shape[0]):
+            lo_x, hi_x = min(lo_x, poses[k, 0]), max(hi_x, poses[k, 0])
+            lo_y, hi_y = min(lo_y, poses[k, 1]), max(hi_y, poses[k, 1])
+        lo_x, hi_x, lo_y, hi_y = lo_x - reach, hi_x + reach, lo_y - reach, hi_y + reach
+        for m in range(len(points)):
+            if lo_x <= points[m, 0] <= hi_x and lo_y <= points[m, 1] <= hi_y:
+                kept[count] = m
+                count += 1
+    else:
+        for m in range(len(points)):
+            kept[m] = m
+        count = len(points)
     for k in range(poses.shape[0]):
         x, y, c, s = poses[k, 0], poses[k, 1], cos[k], sin[k]
-        for m in range(len(points)):
+        for i in range(count):
+            m = kept[i]
             ox, oy = points[m, 0] - x, points[m, 1] - y
             qx = abs(c * ox + s * oy) - half_x
             qy = abs(-s * ox + c * oy) - half_y
@@ -364,7 +381,7 @@ def load_kernels() -> None:
     """Compile the footprint's and the path's loops, or load them compiled from the disk cache, now rather than at
     the first step."""
     kernels = _kernels()
-    kernels.footprint_nearest(np.zeros(1), np.zeros(1), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1)
+    kernels.footprint_nearest(np.zeros((1, 3)), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1)
     kernels.first_within(np.zeros((1, 3)), np.ones(1), np.zeros(1), np.zeros((1, 2)), 0.1, 0.1, 0.0)
     kernels.nearest(np.zeros((2, 2)), 0.0, 0.0)
     kernels.polyline(np.zeros((2, 2)), 0.0, 0.0)

@@ -31,16 +31,25 @@ def predicted_gaps(poses: np.ndarray, times_s: np.ndarray, movers: Movers, footp
 def _nearest_gaps(poses: np.ndarray, times: np.ndarray, centres: np.ndarray, velocities: np.ndarray,
                   radii: np.ndarray, footprint_radius_m: float) -> np.ndarray:
     """`predicted_gaps` pose by pose and disc by disc (compiled) for poses (K, T, 3), without the (K, T, D, 2)
-    offsets: the numpy expression's floats (`tests/test_predict.py` checks)."""
+    offsets: the numpy expression's floats (`tests/test_predict.py` checks). Each disc's place at a time is
+    worked out once for all K poses; a disc whose squared distance shows it farther than the least gap so far
+    (by 1e-9 m, far more than the rounding) is passed over without its square root: it could not be the least."""
     out = np.empty(poses.shape[:2])
-    for k in range(poses.shape[0]):
-        for j in range(poses.shape[1]):
-            t = times[j]
+    xs, ys = np.empty(len(radii)), np.empty(len(radii))
+    for j in range(poses.shape[1]):
+        t = times[j]
+        for d in range(len(radii)):
+            xs[d], ys[d] = centres[d, 0] + t * velocities[d, 0], centres[d, 1] + t * velocities[d, 1]
+        for k in range(poses.shape[0]):
+            x, y = poses[k, j, 0], poses[k, j, 1]
             least = math.inf
             for d in range(len(radii)):
-                ox = poses[k, j, 0] - (centres[d, 0] + t * velocities[d, 0])
-                oy = poses[k, j, 1] - (centres[d, 1] + t * velocities[d, 1])
-                gap = math.sqrt(ox * ox + oy * oy) - radii[d] - footprint_radius_m
+                ox, oy = x - xs[d], y - ys[d]
+                squared = ox * ox + oy * oy
+                bound = least + radii[d] + footprint_radius_m + 1e-9
+                if bound > 0.0 and squared > bound * bound:
+                    continue
+                gap = math.sqrt(squared) - radii[d] - footprint_radius_m
                 if gap < least:
                     least = gap
             out[k, j] = least

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.arcs import near_points, rim_limited, rollout, turn_in_place_poses
+from planners.arcs import depth_inside, near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
 from planners.geometry import first_pose_within, footprint_clearance, pose_clearance
 from planners.movers import predicted_gaps
@@ -144,6 +144,7 @@ class SafetyLayer:
                             (top, turn / 2), (top, -turn / 2), (0.0, 0.0), (0.0, 0.0)])
         options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
         self._option_v, self._option_w = options[:, 0].copy(), options[:, 1].copy()
+        self._option_rows = np.arange(len(options))
 
     @property
     def reach_m(self) -> float:
@@ -199,7 +200,7 @@ class SafetyLayer:
             movers = self._with_unconfirmed(obs, movers)
         gaps = predicted_gaps(poses, times, movers, limits.footprint_radius_m)  # (O, T)
         checked = len(times) if self._evaded_before(obs.time_s) else near  # hysteresis: rule 6's last clause
-        if np.all(gaps[0, :checked] >= margins[:checked]):
+        if (gaps[0, :checked] >= margins[:checked]).all():
             self._note_evasion(obs.time_s, False)
             return safe
         # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
@@ -207,7 +208,7 @@ class SafetyLayer:
         # first conflict.
         conflict = gaps < margins
         least = gaps.min(axis=1)
-        first = np.argmax(conflict, axis=1)
+        first = conflict.argmax(axis=1)
         conflicts = np.asarray(conflict.any(axis=1))
         scores = np.where(conflicts, times[first], p.safety_mover_horizon_s + 1.0 + least)
         # Of the ways out that keep clear: the least change first - the method's way, slower (yielding: a mover
@@ -216,17 +217,12 @@ class SafetyLayer:
         for rank, k in enumerate((len(v) - 2, len(v) - 1, 1)):
             if not conflicts[k]:
                 scores[k] = p.safety_mover_horizon_s + 100.0 - rank
-        ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
+        ties = np.where(conflicts, gaps[self._option_rows, first], least)
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
-            xmin, ymin, xmax, ymax = self.bounds
-            r = limits.footprint_radius_m
-
-            def inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # the footprint's depth inside the bounds
-                return np.minimum(np.minimum(x - xmin - r, xmax - r - x), np.minimum(y - ymin - r, ymax - r - y))
-
-            now = float(inside(np.array(pose[0]), np.array(pose[1])))
-            # An option may not take the footprint out, nor, where it is out already, further out.
-            leaves = inside(poses[:, :near, 0], poses[:, :near, 1]).min(axis=1) < min(now, 0.0) - 1e-9
+            # The footprint's depth inside the bounds, where the robot stands and along each option (over the static
+            # check's horizon): an option may not take the footprint out, nor, where it is out already, further out.
+            now = float(depth_inside(np.array([[pose]]), 1, self.bounds, limits.footprint_radius_m)[0])
+            leaves = depth_inside(poses, near, self.bounds, limits.footprint_radius_m) < min(now, 0.0) - 1e-9
             scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
         best = 0  # the layer's own command already answers for the static surface
         for k in np.lexsort((-ties, -scores)):  # the best first: the static check only as needed

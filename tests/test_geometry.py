@@ -212,7 +212,7 @@ def test_the_first_pose_within_a_floor_and_the_clearance_at_one_pose_are_footpri
     for footprint in (get_robot("compact").limits(), DISC):
         for _ in range(300):
             poses = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-1, 1, 20), rng.uniform(-7, 7, 20)])
-            points = rng.uniform(-2.5, 2.5, (int(rng.integers(0, 60)), 2))
+            points = rng.uniform(-4.0, 4.0, (int(rng.integers(0, 120)), 2))
             floor = float(rng.uniform(-0.2, 0.3))
             blocked = np.flatnonzero(footprint_clearance(poses, points, footprint) < floor)
             expected = int(blocked[0]) if len(blocked) else -1

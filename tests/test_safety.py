@@ -252,3 +252,18 @@ def test_the_rim_limit_on_floats_and_on_one_of_an_array_are_numpys_to_the_bit():
             assert type(on_floats) is float and np.float64(on_floats).tobytes() == np.float64(expected).tobytes()
             ours, turn = _rim_limited_as_array(float(v[k]), float(w[k]), limits)
             assert np.float64(ours).tobytes() == in_array[k].tobytes() and turn == w[k]
+
+
+def test_the_compiled_depth_inside_the_bounds_is_the_numpy_expressions():
+    """depth_inside: the least over each arc's first poses of numpy's minimum of the four sides' depths."""
+    from planners.arcs import depth_inside
+
+    rng = np.random.default_rng(15)
+    bounds, r = (-1.0, -2.0, 3.0, 4.0), 0.34
+    for _ in range(200):
+        poses = rng.uniform(-3, 5, (int(rng.integers(1, 16)), int(rng.integers(1, 41)), 3))
+        count = int(rng.integers(1, poses.shape[1] + 1))
+        x, y = poses[:, :count, 0], poses[:, :count, 1]
+        xmin, ymin, xmax, ymax = bounds
+        expected = np.minimum(np.minimum(x - xmin - r, xmax - r - x), np.minimum(y - ymin - r, ymax - r - y)).min(axis=1)
+        assert np.array_equal(depth_inside(poses, count, bounds, r), expected)
