@@ -165,10 +165,15 @@ class PhysicsEnv(_Recording):
         self.last_hits = scan.hit_points()
         if self.world.movers:
             self._judge_tracking(movers)
-        if len(self._circle_radii) and len(self.last_hits):
-            gap = np.abs(np.linalg.norm(self.last_hits[:, None, :] - self._circle_centres[None], axis=2)
-                         - self._circle_radii[None])
-            self._seen |= np.any(gap < SEEN_TOLERANCE_M, axis=0)
+        if len(self.last_hits) and not self._seen.all():  # a circle once seen stays seen: only the others tested
+            unseen = np.flatnonzero(~self._seen)
+            # ... and only those within reach: a hit is at most the lidar's range from the sensor (1 m to spare).
+            reach_m = self.robot.lidar.range_m + SEEN_TOLERANCE_M + 1.0
+            unseen = unseen[np.linalg.norm(self._circle_centres[unseen] - pose.xy, axis=1)
+                            - self._circle_radii[unseen] < reach_m]
+            gap = np.abs(np.linalg.norm(self.last_hits[:, None, :] - self._circle_centres[unseen][None], axis=2)
+                         - self._circle_radii[unseen][None])
+            self._seen[unseen] = np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
         self._last_clearance, mover_clearance = self.sim.clearances_m()
         if self.world.movers:
@@ -264,7 +269,8 @@ class PhysicsEnv(_Recording):
             return world.motions[i].velocity(time_s)  # type: ignore[union-attr]
 
         # The movers' centres as `shapes_at` places them (each its shape's centre moved with its xy), at once.
-        now = np.array([world.obstacle_xy(i, time_s) for i in world.movers], dtype=float).reshape(-1, 2)
+        assert self.sim is not None
+        now = self.sim.movers_xy(time_s)
         states = np.array([t.state for t in movers], dtype=float).reshape(-1, 4)
         self.tracking.observe(time_s, self._mover_centres0 + (now - self._mover_xy0),
                               lambda: shapes_at(world, time_s, self._shapes), velocity_of, self.last_hits,

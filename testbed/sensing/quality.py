@@ -10,7 +10,11 @@ Occlusion is not modelled, so coverage is a lower bound of what a perfect estima
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -99,6 +103,7 @@ class TrackingQuality:
         """`shapes`: every obstacle's, as the world gives it (a mover's radius is its own whatever its place)."""
         self.movers = list(movers)
         self._disc_radii = {i: shape.radius for i in self.movers if isinstance(shape := shapes[i], Circle)}
+        self._rows = {i: k for k, i in enumerate(self.movers)}
         self.first_hit_s: dict[int, float] = {}
         self.confirmed_s: dict[int, float] = {}
         self.velocity_errors: list[float] = []
@@ -119,46 +124,57 @@ class TrackingQuality:
                 asked.append(shapes())
             return asked[0]
 
-        if len(hits):
-            for i in self._hit_now([i for i in self.movers if i not in self.first_hit_s], centres, placed, hits):
+        unhit = [i for i in self.movers if i not in self.first_hit_s]
+        if len(hits) and unhit:
+            for i in self._hit_now(unhit, centres, placed, hits):
                 self.first_hit_s[i] = time_s
         centres = centres.reshape(-1, 2)
         if len(positions) and len(centres):
             positions = positions.reshape(-1, 2)
-            pending = [k for k, i in enumerate(self.movers) if i in self.first_hit_s and i not in self.confirmed_s]
-            if pending:  # a moving track near a mover hit before: it is tracked from now
-                near = np.linalg.norm(positions[None, :, :] - centres[pending][:, None, :], axis=-1) < MATCH_M
-                for k, tracked in zip(pending, near.any(axis=1)):
-                    if tracked:
-                        self.confirmed_s[self.movers[k]] = time_s
-            gaps = np.linalg.norm(positions[:, None, :] - centres[None, :, :], axis=-1)  # (tracks, movers)
-            closest = np.argmin(gaps, axis=1)
-            matched = gaps[np.arange(len(positions)), closest] < MATCH_M
-            if matched.any():
-                truth = np.array([velocity_of(self.movers[j]) for j in closest[matched].tolist()], dtype=float)
-                estimated = velocities.reshape(-1, 2)[matched]
-                self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
+            # Per track its nearest mover and the gap to it, per mover whether a track is within MATCH_M.
+            closest, nearest, near = _kernels().match(np.ascontiguousarray(positions, dtype=float),
+                                                      np.ascontiguousarray(centres, dtype=float), MATCH_M)
+            for k in np.flatnonzero(near).tolist():  # a moving track near a mover hit before: tracked from now
+                i = self.movers[k]
+                if i in self.first_hit_s and i not in self.confirmed_s:
+                    self.confirmed_s[i] = time_s
+            truths: dict[int, tuple[float, float]] = {}  # each matched mover's velocity, asked for once
+            estimated = velocities.reshape(-1, 2).tolist()
+            for (vx, vy), j, gap in zip(estimated, closest.tolist(), nearest.tolist()):
+                if gap < MATCH_M:
+                    if j not in truths:
+                        truths[j] = velocity_of(self.movers[j])
+                    tx, ty = truths[j]
+                    dx, dy = vx - float(tx), vy - float(ty)
+                    self.velocity_errors.append(math.sqrt(dx * dx + dy * dy))  # as np.linalg.norm gives it
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):
-                nearest = np.min([np.abs(signed_distance(s, estimate)) for s in placed()], axis=0)
-                self.phantom_shares.append(float(np.mean(nearest > PHANTOM_M)))
+                now = placed()
+                discs = [s for s in now if isinstance(s, Circle)]
+                estimate = np.ascontiguousarray(estimate, dtype=float)
+                disc_centres = np.array([s.centre for s in discs], dtype=float).reshape(-1, 2)
+                radii = np.array([s.radius for s in discs], dtype=float)
+                far = _kernels().far_from_discs(estimate, disc_centres, radii, PHANTOM_M)  # of every disc's boundary
+                for s in now:
+                    if not isinstance(s, Circle):
+                        far &= np.abs(signed_distance(s, estimate)) > PHANTOM_M
+                self.phantom_shares.append(float(np.mean(far)))
         self._scans += 1
 
     def _hit_now(self, movers: list[int], centres: np.ndarray, shapes: Callable[[], Sequence[Shape]],
                  hits: np.ndarray) -> list[int]:
         """The movers among `movers` that one of `hits` lies on (within PHANTOM_M of its boundary): the discs
         at once, each distance as `signed_distance` gives it; any other shape on its own."""
-        rows = {i: k for k, i in enumerate(self.movers)}
         discs = [i for i in movers if i in self._disc_radii]
         others = [i for i in movers if i not in self._disc_radii]
         placed = shapes() if others else ()
         hit = {i for i in others if np.any(np.abs(signed_distance(placed[i], hits)) < PHANTOM_M)}
         if discs:
-            disc_centres = centres[[rows[i] for i in discs]]
-            radii = np.array([self._disc_radii[i] for i in discs])
-            gaps = np.linalg.norm(hits[None, :, :] - disc_centres[:, None, :], axis=-1) - radii[:, None]
-            hit |= {i for i, on in zip(discs, np.any(np.abs(gaps) < PHANTOM_M, axis=1)) if on}
+            disc_centres = np.ascontiguousarray(centres[[self._rows[i] for i in discs]], dtype=float)
+            radii = np.array([self._disc_radii[i] for i in discs], dtype=float)
+            on = _kernels().discs_hit(np.ascontiguousarray(hits, dtype=float), disc_centres, radii, PHANTOM_M)
+            hit |= {i for i, o in zip(discs, on.tolist()) if o}
         return [i for i in movers if i in hit]
 
     def figures(self) -> dict[str, float | int | None]:
@@ -167,3 +183,73 @@ class TrackingQuality:
                 "track_latency_s": float(np.mean(latencies)) if latencies else None,
                 "movers_tracked": len(self.confirmed_s),
                 "phantom_fraction": float(np.mean(self.phantom_shares)) if self.phantom_shares else None}
+
+
+# --- compiled loops (numba, on first use; `tests/test_tracking.py` holds them to the numpy they replaced) ----------
+
+
+def _match(positions: np.ndarray, centres: np.ndarray, match_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per track (row of `positions`) the index of its nearest centre (the first of equals) and the distance to
+    it; per centre whether some track is nearer than `match_m`. Each distance as np.linalg.norm gives it."""
+    closest = np.zeros(len(positions), dtype=np.int64)
+    nearest = np.full(len(positions), np.inf)
+    near = np.zeros(len(centres), dtype=np.bool_)
+    for k in range(len(positions)):
+        for m in range(len(centres)):
+            dx, dy = positions[k, 0] - centres[m, 0], positions[k, 1] - centres[m, 1]
+            gap = np.sqrt(dx * dx + dy * dy)
+            if m == 0 or gap < nearest[k]:
+                closest[k], nearest[k] = m, gap
+            if gap < match_m:
+                near[m] = True
+    return closest, nearest, near
+
+
+def _discs_hit(hits: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Per disc, whether one of `hits` lies within `tolerance_m` of its boundary (as `signed_distance` gives it)."""
+    out = np.zeros(len(radii), dtype=np.bool_)
+    for d in range(len(radii)):
+        for h in range(len(hits)):
+            dx, dy = hits[h, 0] - centres[d, 0], hits[h, 1] - centres[d, 1]
+            if abs(np.sqrt(dx * dx + dy * dy) - radii[d]) < tolerance_m:
+                out[d] = True
+                break
+    return out
+
+
+def _far_from_discs(points: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Per point, whether it is farther than `tolerance_m` from every disc's boundary (as `signed_distance`)."""
+    out = np.ones(len(points), dtype=np.bool_)
+    for p in range(len(points)):
+        for d in range(len(radii)):
+            dx, dy = points[p, 0] - centres[d, 0], points[p, 1] - centres[d, 1]
+            if not abs(np.sqrt(dx * dx + dy * dy) - radii[d]) > tolerance_m:
+                out[p] = False
+                break
+    return out
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    match: Callable[..., Any]
+    discs_hit: Callable[..., Any]
+    far_from_discs: Callable[..., Any]
+
+
+@lru_cache(maxsize=1)
+def _kernels() -> _Kernels:
+    """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
+        return numba.njit(cache=True)(function)
+
+    return _Kernels(compile(_match), compile(_discs_hit), compile(_far_from_discs))
+
+
+def load_kernels() -> None:
+    """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
+    points, radii = np.zeros((1, 2)), np.ones(1)
+    _kernels().match(points, points, MATCH_M)
+    _kernels().discs_hit(points, points, radii, PHANTOM_M)
+    _kernels().far_from_discs(points, points, radii, PHANTOM_M)

@@ -13,6 +13,7 @@ when the simulation is built (the robot's settling onto its suspension happens b
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -197,7 +198,7 @@ class Simulation:
         self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
-        self._static_rows = np.array([i for i in range(len(self._obstacle_ids)) if i not in moving], dtype=np.int64)
+        self._static_obstacles = tuple(i for i in range(len(self._obstacle_ids)) if i not in moving)
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
@@ -393,6 +394,14 @@ class Simulation:
         return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m,
                          cast_directions=(cos_rays, sin_rays))
 
+    def movers_xy(self, time_s: float) -> np.ndarray:
+        """Each mover's xy at `time_s` (M, 2; the world's movers' order), as `World.obstacle_xy` gives it: where
+        `_place_movers` put them if that was for this instant (the same values), else from their motions. Not
+        to be written."""
+        if self._placed_xy is not None and time_s == self.time_s:
+            return self._placed_xy
+        return np.array([self.world.obstacle_xy(i, time_s) for i in self._movers], dtype=float).reshape(-1, 2)
+
     def _mover_rays(self) -> PlanarRayCaster:
         """The movers' prisms where they are at this instant: as placed at this step (every physics step places
         them), or, before the first step, where their motions say."""
@@ -407,32 +416,42 @@ class Simulation:
 
         Exact below CLEARANCE_QUERY_M; beyond that a lower bound from bounding circles.
         """
-        return self._clearance_to(np.arange(len(self._obstacle_ids)))
+        return self._clearance_to(self._bounding_gaps(), range(len(self._obstacle_ids)))
 
     def mover_clearance_m(self) -> float:
         """As `clearance_m`, to the nearest mover only (inf where nothing moves)."""
-        return self._clearance_to(self._mover_rows)
+        return self._clearance_to(self._bounding_gaps(), self._movers)
 
     def clearances_m(self) -> tuple[float, float]:
         """`clearance_m()` and `mover_clearance_m()` at once, each obstacle queried once: the least over all
         obstacles is the lesser of the least over the static ones and the least over the movers (each part's
         bound skips only obstacles no nearer than what it has found), so the two are those methods' values."""
-        movers = self._clearance_to(self._mover_rows)
-        return min(self._clearance_to(self._static_rows), movers), movers
+        gaps = self._bounding_gaps()
+        movers = self._clearance_to(gaps, self._movers)
+        return min(self._clearance_to(gaps, self._static_obstacles), movers), movers
 
-    def _clearance_to(self, among: np.ndarray) -> float:
-        if not len(among):
-            return math.inf
+    def _bounding_gaps(self) -> list[float]:
+        """Per obstacle, the gap between the robot's footprint circle and the obstacle's bounding circle: a
+        lower bound of their distance (one array expression for all: each row's value is its own)."""
         pose = self.pose()
-        distances = np.linalg.norm(self._centres[among] - pose.xy, axis=1)
-        gaps = distances - self._radii[among] - self.robot.footprint_radius_m
-        near = gaps < CLEARANCE_QUERY_M
-        best = float(np.min(gaps[~near])) if np.any(~near) else math.inf
-        candidates = np.flatnonzero(near)
-        for k in candidates[np.argsort(gaps[candidates], kind="stable")]:
+        distances = np.linalg.norm(self._centres - pose.xy, axis=1)
+        gaps: list[float] = (distances - self._radii - self.robot.footprint_radius_m).tolist()
+        return gaps
+
+    def _clearance_to(self, gaps: list[float], among: Sequence[int]) -> float:
+        """The clearance to the nearest of the obstacles `among`, the nearest bounding circles asked first."""
+        best = math.inf  # the least gap not worth an exact query (a lower bound there)
+        near = []
+        for k in among:
+            if gaps[k] < CLEARANCE_QUERY_M:
+                near.append(k)
+            elif gaps[k] < best:
+                best = gaps[k]
+        near.sort(key=gaps.__getitem__)  # stable: equal gaps in the obstacles' order
+        for k in near:
             if gaps[k] >= best:
                 break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
-            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[among[k]], CLEARANCE_QUERY_M)
+            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[k], CLEARANCE_QUERY_M)
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
 
