@@ -23,22 +23,24 @@ obstacles:
 
 
 def _reference_match(positions, centres):
+    """What TrackingQuality computed in numpy: each track's nearest mover if within MATCH_M (else -1), and per
+    mover whether a track is."""
     gaps = np.linalg.norm(positions[:, None, :] - centres[None, :, :], axis=-1)
     closest = np.argmin(gaps, axis=1)
-    return closest, gaps[np.arange(len(positions)), closest], np.any(gaps < MATCH_M, axis=0)
+    matched = gaps[np.arange(len(positions)), closest] < MATCH_M
+    return np.where(matched, closest, -1), np.any(gaps < MATCH_M, axis=0)
 
 
 def test_the_match_kernel_is_the_numpy_it_replaced():
     load_kernels()
     rng = np.random.default_rng(3)
-    for _ in range(200):
+    for _ in range(300):
         positions = rng.uniform(-3, 3, (rng.integers(1, 15), 2))
         centres = rng.uniform(-3, 3, (rng.integers(1, 25), 2))
         centres[rng.integers(len(centres))] = centres[0]  # equal distances: the first of equals, as argmin
-        closest, nearest, near = _kernels().match(positions, centres, MATCH_M)
-        ref_closest, ref_nearest, ref_near = _reference_match(positions, centres)
-        assert np.array_equal(closest, ref_closest) and np.array_equal(nearest, ref_nearest)
-        assert np.array_equal(near, ref_near)
+        rows, near = _kernels().match(positions, centres, MATCH_M)
+        ref_rows, ref_near = _reference_match(positions, centres)
+        assert np.array_equal(rows, ref_rows) and np.array_equal(near, ref_near)
 
 
 def test_the_disc_kernels_are_signed_distance():
@@ -93,3 +95,4 @@ def test_clearances_are_the_least_exact_distance(tmp_path):
             assert both == min(per_obstacle)
             seen.add(both < CLEARANCE_QUERY_M)
     assert seen == {True, False}  # near (exact queries) and far (bounding circles)
+

@@ -10,7 +10,6 @@ Occlusion is not modelled, so coverage is a lower bound of what a perfect estima
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -104,9 +103,22 @@ class TrackingQuality:
         self.movers = list(movers)
         self._disc_radii = {i: shape.radius for i in self.movers if isinstance(shape := shapes[i], Circle)}
         self._rows = {i: k for k, i in enumerate(self.movers)}
+        # For the phantom count: the discs that stand still, the movers' disc rows, and what else stands still.
+        moving = set(self.movers)
+        static_discs = [s for i, s in enumerate(shapes) if i not in moving and isinstance(s, Circle)]
+        self._static_centres = np.array([s.centre for s in static_discs], dtype=float).reshape(-1, 2)
+        self._static_radii = np.array([s.radius for s in static_discs], dtype=float)
+        self._disc_rows = np.array([k for k, i in enumerate(self.movers) if i in self._disc_radii], dtype=np.int64)
+        self._mover_disc_radii = np.array([self._disc_radii[self.movers[k]] for k in self._disc_rows], dtype=float)
+        self._static_others = [s for i, s in enumerate(shapes) if i not in moving and not isinstance(s, Circle)]
+        self._other_movers = [i for i in self.movers if i not in self._disc_radii]
+        self._unhit = list(self.movers)  # not hit yet, in the movers' order
         self.first_hit_s: dict[int, float] = {}
         self.confirmed_s: dict[int, float] = {}
-        self.velocity_errors: list[float] = []
+        self._velocity_errors: list[float] = []
+        # Per scan not judged yet: its velocity_of, and per moving track the row of the mover it is taken for
+        # (-1: none) and its velocity.
+        self._unjudged: list[tuple[Callable[[int], tuple[float, float]], np.ndarray, np.ndarray]] = []
         self.phantom_shares: list[float] = []
         self._scans = 0
 
@@ -115,7 +127,8 @@ class TrackingQuality:
                 velocities: np.ndarray, surface: Callable[[], np.ndarray]) -> None:
         """`centres`: each mover's centre at time_s (M, 2); `shapes()`: every true obstacle at time_s (asked for
         only when a shape other than a disc is to be hit or the phantoms are counted); `velocity_of(i)`: mover
-        i's (asked for only where a track is taken for it); `positions`, `velocities`: each moving track's (K, 2);
+        i's at time_s (asked for only where a track is taken for it, and only when `velocity_errors` is read: it
+        must give the same then); `positions`, `velocities`: each moving track's (K, 2);
         `surface()`: the whole estimated surface (asked for only when counted)."""
         asked: list[Sequence[Shape]] = []
 
@@ -124,43 +137,51 @@ class TrackingQuality:
                 asked.append(shapes())
             return asked[0]
 
-        unhit = [i for i in self.movers if i not in self.first_hit_s]
-        if len(hits) and unhit:
-            for i in self._hit_now(unhit, centres, placed, hits):
+        if len(hits) and self._unhit:
+            hit = self._hit_now(self._unhit, centres, placed, hits)
+            for i in hit:
                 self.first_hit_s[i] = time_s
+            if hit:
+                self._unhit = [i for i in self._unhit if i not in self.first_hit_s]
         centres = centres.reshape(-1, 2)
         if len(positions) and len(centres):
             positions = positions.reshape(-1, 2)
-            # Per track its nearest mover and the gap to it, per mover whether a track is within MATCH_M.
-            closest, nearest, near = _kernels().match(np.ascontiguousarray(positions, dtype=float),
-                                                      np.ascontiguousarray(centres, dtype=float), MATCH_M)
-            for k in np.flatnonzero(near).tolist():  # a moving track near a mover hit before: tracked from now
-                i = self.movers[k]
-                if i in self.first_hit_s and i not in self.confirmed_s:
-                    self.confirmed_s[i] = time_s
-            truths: dict[int, tuple[float, float]] = {}  # each matched mover's velocity, asked for once
-            estimated = velocities.reshape(-1, 2).tolist()
-            for (vx, vy), j, gap in zip(estimated, closest.tolist(), nearest.tolist()):
-                if gap < MATCH_M:
-                    if j not in truths:
-                        truths[j] = velocity_of(self.movers[j])
-                    tx, ty = truths[j]
-                    dx, dy = vx - float(tx), vy - float(ty)
-                    self.velocity_errors.append(math.sqrt(dx * dx + dy * dy))  # as np.linalg.norm gives it
+            # Per track the row of the nearest mover if within MATCH_M (else -1), per mover whether a track is.
+            rows, near = _kernels().match(np.ascontiguousarray(positions, dtype=float),
+                                          np.ascontiguousarray(centres, dtype=float), MATCH_M)
+            if len(self.confirmed_s) < len(self.first_hit_s):  # a mover hit before, not tracked yet
+                for k in np.flatnonzero(near).tolist():  # a moving track near it: it is tracked from now
+                    i = self.movers[k]
+                    if i in self.first_hit_s and i not in self.confirmed_s:
+                        self.confirmed_s[i] = time_s
+            # Judged against the movers' true velocities when the errors are asked for.
+            self._unjudged.append((velocity_of, rows, np.array(velocities, dtype=float).reshape(-1, 2)))
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):
-                now = placed()
-                discs = [s for s in now if isinstance(s, Circle)]
                 estimate = np.ascontiguousarray(estimate, dtype=float)
-                disc_centres = np.array([s.centre for s in discs], dtype=float).reshape(-1, 2)
-                radii = np.array([s.radius for s in discs], dtype=float)
-                far = _kernels().far_from_discs(estimate, disc_centres, radii, PHANTOM_M)  # of every disc's boundary
-                for s in now:
-                    if not isinstance(s, Circle):
-                        far &= np.abs(signed_distance(s, estimate)) > PHANTOM_M
+                # Each point farther than PHANTOM_M from every true boundary: the discs (those that stand still,
+                # the movers' at their centres now) at once, any other shape on its own.
+                far = _kernels().far_from_discs(estimate, self._static_centres, self._static_radii, PHANTOM_M)
+                far &= _kernels().far_from_discs(estimate, np.ascontiguousarray(centres[self._disc_rows]),
+                                                 self._mover_disc_radii, PHANTOM_M)
+                others = self._static_others + ([placed()[i] for i in self._other_movers] if self._other_movers else [])
+                for s in others:
+                    far &= np.abs(signed_distance(s, estimate)) > PHANTOM_M
                 self.phantom_shares.append(float(np.mean(far)))
         self._scans += 1
+
+    @property
+    def velocity_errors(self) -> list[float]:
+        """Per track taken for a mover, scan by scan: the distance from its velocity to the mover's (m/s). The
+        true velocities are asked for here, once the errors are wanted (an episode's end), not in every scan."""
+        for velocity_of, rows, estimated in self._unjudged:
+            matched = rows >= 0
+            if matched.any():
+                truth = np.array([velocity_of(self.movers[j]) for j in rows[matched].tolist()], dtype=float)
+                self._velocity_errors.extend(np.linalg.norm(estimated[matched] - truth, axis=1).tolist())
+        self._unjudged.clear()
+        return self._velocity_errors
 
     def _hit_now(self, movers: list[int], centres: np.ndarray, shapes: Callable[[], Sequence[Shape]],
                  hits: np.ndarray) -> list[int]:
@@ -179,7 +200,8 @@ class TrackingQuality:
 
     def figures(self) -> dict[str, float | int | None]:
         latencies = [self.confirmed_s[i] - self.first_hit_s[i] for i in self.confirmed_s]
-        return {"mover_velocity_error_m_s": float(np.mean(self.velocity_errors)) if self.velocity_errors else None,
+        errors = self.velocity_errors
+        return {"mover_velocity_error_m_s": float(np.mean(errors)) if errors else None,
                 "track_latency_s": float(np.mean(latencies)) if latencies else None,
                 "movers_tracked": len(self.confirmed_s),
                 "phantom_fraction": float(np.mean(self.phantom_shares)) if self.phantom_shares else None}
@@ -188,21 +210,24 @@ class TrackingQuality:
 # --- compiled loops (numba, on first use; `tests/test_tracking.py` holds them to the numpy they replaced) ----------
 
 
-def _match(positions: np.ndarray, centres: np.ndarray, match_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per track (row of `positions`) the index of its nearest centre (the first of equals) and the distance to
-    it; per centre whether some track is nearer than `match_m`. Each distance as np.linalg.norm gives it."""
-    closest = np.zeros(len(positions), dtype=np.int64)
-    nearest = np.full(len(positions), np.inf)
+def _match(positions: np.ndarray, centres: np.ndarray, match_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per track (row of `positions`) the index of its nearest centre (the first of equals) if that is nearer
+    than `match_m`, else -1; per centre whether some track is nearer than `match_m`. Each distance as
+    np.linalg.norm gives it."""
+    rows = np.full(len(positions), -1, dtype=np.int64)
     near = np.zeros(len(centres), dtype=np.bool_)
     for k in range(len(positions)):
+        closest, nearest = 0, np.inf
         for m in range(len(centres)):
             dx, dy = positions[k, 0] - centres[m, 0], positions[k, 1] - centres[m, 1]
             gap = np.sqrt(dx * dx + dy * dy)
-            if m == 0 or gap < nearest[k]:
-                closest[k], nearest[k] = m, gap
+            if m == 0 or gap < nearest:
+                closest, nearest = m, gap
             if gap < match_m:
                 near[m] = True
-    return closest, nearest, near
+        if nearest < match_m:
+            rows[k] = closest
+    return rows, near
 
 
 def _discs_hit(hits: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance_m: float) -> np.ndarray:

@@ -434,7 +434,8 @@ class Simulation:
         """Per obstacle, the gap between the robot's footprint circle and the obstacle's bounding circle: a
         lower bound of their distance (one array expression for all: each row's value is its own)."""
         pose = self.pose()
-        distances = np.linalg.norm(self._centres - pose.xy, axis=1)
+        offsets = self._centres - (pose.x, pose.y)
+        distances = np.sqrt(np.add.reduce(offsets * offsets, axis=1))  # np.linalg.norm(offsets, axis=1)'s own steps
         gaps: list[float] = (distances - self._radii - self.robot.footprint_radius_m).tolist()
         return gaps
 
