@@ -115,10 +115,7 @@ class TrackingQuality:
         self._unhit = list(self.movers)  # not hit yet, in the movers' order
         self.first_hit_s: dict[int, float] = {}
         self.confirmed_s: dict[int, float] = {}
-        self._velocity_errors: list[float] = []
-        # Per scan not judged yet: its velocity_of, and per moving track the row of the mover it is taken for
-        # (-1: none) and its velocity.
-        self._unjudged: list[tuple[Callable[[int], tuple[float, float]], np.ndarray, np.ndarray]] = []
+        self.velocity_errors: list[float] = []
         self.phantom_shares: list[float] = []
         self._scans = 0
 
@@ -127,8 +124,7 @@ class TrackingQuality:
                 velocities: np.ndarray, surface: Callable[[], np.ndarray]) -> None:
         """`centres`: each mover's centre at time_s (M, 2); `shapes()`: every true obstacle at time_s (asked for
         only when a shape other than a disc is to be hit or the phantoms are counted); `velocity_of(i)`: mover
-        i's at time_s (asked for only where a track is taken for it, and only when `velocity_errors` is read: it
-        must give the same then); `positions`, `velocities`: each moving track's (K, 2);
+        i's (asked for only where a track is taken for it); `positions`, `velocities`: each moving track's (K, 2);
         `surface()`: the whole estimated surface (asked for only when counted)."""
         asked: list[Sequence[Shape]] = []
 
@@ -154,8 +150,11 @@ class TrackingQuality:
                     i = self.movers[k]
                     if i in self.first_hit_s and i not in self.confirmed_s:
                         self.confirmed_s[i] = time_s
-            # Judged against the movers' true velocities when the errors are asked for.
-            self._unjudged.append((velocity_of, rows, np.array(velocities, dtype=float).reshape(-1, 2)))
+            matched = rows >= 0
+            if matched.any():  # each track taken for a mover: its velocity's error against the mover's
+                truth = np.array([velocity_of(self.movers[j]) for j in rows[matched].tolist()], dtype=float)
+                estimated = np.asarray(velocities, dtype=float).reshape(-1, 2)[matched]
+                self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):
@@ -170,18 +169,6 @@ class TrackingQuality:
                     far &= np.abs(signed_distance(s, estimate)) > PHANTOM_M
                 self.phantom_shares.append(float(np.mean(far)))
         self._scans += 1
-
-    @property
-    def velocity_errors(self) -> list[float]:
-        """Per track taken for a mover, scan by scan: the distance from its velocity to the mover's (m/s). The
-        true velocities are asked for here, once the errors are wanted (an episode's end), not in every scan."""
-        for velocity_of, rows, estimated in self._unjudged:
-            matched = rows >= 0
-            if matched.any():
-                truth = np.array([velocity_of(self.movers[j]) for j in rows[matched].tolist()], dtype=float)
-                self._velocity_errors.extend(np.linalg.norm(estimated[matched] - truth, axis=1).tolist())
-        self._unjudged.clear()
-        return self._velocity_errors
 
     def _hit_now(self, movers: list[int], centres: np.ndarray, shapes: Callable[[], Sequence[Shape]],
                  hits: np.ndarray) -> list[int]:
@@ -200,8 +187,7 @@ class TrackingQuality:
 
     def figures(self) -> dict[str, float | int | None]:
         latencies = [self.confirmed_s[i] - self.first_hit_s[i] for i in self.confirmed_s]
-        errors = self.velocity_errors
-        return {"mover_velocity_error_m_s": float(np.mean(errors)) if errors else None,
+        return {"mover_velocity_error_m_s": float(np.mean(self.velocity_errors)) if self.velocity_errors else None,
                 "track_latency_s": float(np.mean(latencies)) if latencies else None,
                 "movers_tracked": len(self.confirmed_s),
                 "phantom_fraction": float(np.mean(self.phantom_shares)) if self.phantom_shares else None}
