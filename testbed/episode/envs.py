@@ -25,7 +25,7 @@ from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
-from testbed.sensing.estimation import ObstacleMap, nearest_in_runs, run_starts
+from testbed.sensing.estimation import ObstacleMap, carried_runs, points_within, run_starts
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
@@ -36,8 +36,7 @@ ISOLATED_M = 0.5  # a cylinder counts as isolated (its centre error means someth
 
 
 def _within(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
-    offset = points - centre
-    return points[np.einsum("ij,ij->i", offset, offset) <= radius_m * radius_m]
+    return points_within(points, centre, radius_m)
 
 
 class Transition(NamedTuple):
@@ -197,33 +196,38 @@ class PhysicsEnv(_Recording):
         # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
         # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
         joined = self.tracker.joined
-        seen: list[tuple[np.ndarray, np.ndarray, np.ndarray, float]] = []  # points, velocity, centre, radius
+        parts: list[np.ndarray] = []  # each mover's points as held (a carried one's before it is carried on)
+        discs: list[tuple[float, float, float, float, float]] = []  # vx, vy, centre x, centre y, radius per mover
+        carried: list[float] = []  # how long each is carried on for (nan: as it was seen)
         for i, (group, held) in enumerate(zip(groups, withheld)):
             if held:
                 track = joined.get(i)
+                parts.append(group)
+                carried.append(math.nan)
                 if track is not None:
-                    seen.append((group, track.velocity, track.position, track.radius_m))
+                    x, y, vx, vy = track.state
+                    discs.append((vx, vy, x, y, track.radius_m))
                 else:
-                    centre, radius = cluster_centre(group, self.tracker.params.max_extent_m)
-                    seen.append((group, np.zeros(2), centre, radius))
+                    (cx, cy), radius = cluster_centre(group, self.tracker.params.max_extent_m)
+                    discs.append((0.0, 0.0, float(cx), float(cy), radius))
         for t in movers:
             if t.last_time_s < self.time_s:
                 ahead = self.time_s - t.last_time_s
-                seen.append((_mover_points(t, self.time_s), t.velocity, t.position + t.velocity * ahead, t.radius_m))
+                x, y, vx, vy = t.state
+                parts.append(t.points)
+                carried.append(ahead)
+                discs.append((vx, vy, x + vx * ahead, y + vy * ahead, t.radius_m))
         movers_seen = None
-        if seen:
-            stacked = np.vstack([m for m, *_ in seen])
-            sizes = np.array([len(m) for m, *_ in seen])
-            nearest = stacked[nearest_in_runs(stacked, run_starts(sizes), position)]
-            offset = stacked - position
-            local = np.einsum("ij,ij->i", offset, offset) <= LOCAL_RADIUS_M * LOCAL_RADIUS_M
-            disc_velocities = np.array([v for _, v, *_ in seen])
+        self._mover_surface = []
+        if parts:
+            velocities = np.array([d[:2] for d in discs], dtype=float)
+            stacked, nearest, local, owner = carried_runs(np.vstack(parts), run_starts([len(m) for m in parts]),
+                                                          velocities, np.array(carried), position, LOCAL_RADIUS_M)
             points = np.vstack([points, nearest])
-            surface = np.vstack([surface, stacked[local]])
-            movers_seen = Movers(stacked[local], disc_velocities[np.repeat(np.arange(len(seen)), sizes)[local]],
-                                 np.array([c for _, _, c, _ in seen]), disc_velocities,
-                                 np.array([r for *_, r in seen]))
-        self._mover_surface = [m for m, *_ in seen]
+            surface = np.vstack([surface, local])
+            movers_seen = Movers(local, velocities[owner], np.array([d[2:4] for d in discs], dtype=float), velocities,
+                                 np.array([d[4] for d in discs], dtype=float))
+            self._mover_surface = [stacked]
         return points, surface, movers_seen, movers
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
@@ -308,11 +312,6 @@ class PhysicsEnv(_Recording):
         if self.sim is not None:
             self.sim.close()
             self.sim = None
-
-
-def _mover_points(track: Track, time_s: float) -> np.ndarray:
-    """A mover's surface: its latest points, carried on by its velocity where this scan did not see it."""
-    return track.points + track.velocity * (time_s - track.last_time_s)
 
 
 def _tracks(tracks: list[Track]) -> Tracks:

@@ -19,9 +19,11 @@ and a circle fitted to them (Kasa's algebraic least squares). The loops over poi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import accumulate
 from typing import Any
 
 import numpy as np
@@ -29,6 +31,7 @@ import numpy as np
 from testbed.sim.simulation import LidarScan
 
 CELL_M = 0.05
+_ONE_EACH = np.zeros(0)  # counts given to absorb for samples that count one each (never written)
 KEY_OFFSET = 2**31  # a cell's key: (cx << 32) + cy + offset, so sorted keys hold each column's cells in order of cy
 
 
@@ -43,11 +46,11 @@ class EstimatorParams:
 
 def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
     """Algebraic (Kasa) least-squares circle; the enclosing circle when the fit is degenerate."""
-    centroid = points.mean(axis=0)
+    if not len(points):
+        return points.mean(axis=0), 0.0
+    # The mean, [local, 1] and |local|^2 (local = points - mean) as numpy's expressions give them, in one pass.
+    centroid, a, b = _kernels().circle_system(points)
     if len(points) >= 3:
-        local = points - centroid
-        a = np.column_stack([local, np.ones(len(local))])
-        b = np.sum(local**2, axis=1)
         sol, *_ = np.linalg.lstsq(a, b, rcond=None)
         centre_local = sol[:2] / 2
         radius_sq = sol[2] + centre_local @ centre_local
@@ -116,25 +119,25 @@ class TrackedObstacle:
 
     def add_points(self, points: np.ndarray, box: tuple[float, float, float, float]) -> None:
         """Add surface samples whose bounding box is `box`."""
-        self._absorb(_kernels().cell_keys(points, CELL_M, KEY_OFFSET), points, np.ones(len(points)), box)
+        self._absorb(_kernels().cell_keys(points, CELL_M, KEY_OFFSET), points, _ONE_EACH, box)
 
     def keep(self, mask: np.ndarray) -> None:
         """Only the cells where `mask` is true (free space seen where the others were)."""
-        kernels = _kernels()
-        self.keys, self.sums, self.counts, self._points = kernels.kept(self.keys, self.sums, self.counts, mask)
+        self.keys, self.sums, self.counts, self._points, self.box = _kernels().kept(self.keys, self.sums,
+                                                                                    self.counts, mask)
         self._circle = None
-        self.box = kernels.bounds(self._points)  # inf, inf, -inf, -inf where none is left
 
     def merge(self, other: TrackedObstacle) -> None:
         self._absorb(other.keys, other.sums, other.counts, other.box)
 
     def _absorb(self, keys: np.ndarray, sums: np.ndarray, counts: np.ndarray,
                 box: tuple[float, float, float, float]) -> None:
-        """Add samples by cell: the sums (and counts) of each cell, added in the order given, go onto those held."""
-        self.keys, self.sums, self.counts = _kernels().absorb(self.keys, self.sums, self.counts, keys, sums, counts)
+        """Add samples by cell: the sums (and counts; none: one each) of each cell, added in the order given, go onto
+        those held."""
+        self.keys, self.sums, self.counts, self._points = _kernels().absorb(self.keys, self.sums, self.counts, keys,
+                                                                            sums, counts)
         self.box = (min(self.box[0], box[0]), min(self.box[1], box[1]), max(self.box[2], box[2]),
                     max(self.box[3], box[3]))
-        self._points = None
         self._circle = None
 
 
@@ -145,19 +148,22 @@ class ObstacleMap:
         self.params = params
         self.tracks: list[TrackedObstacle] = []  # changed only by add_group and forget: they drop _stacked
         self._stacked: tuple[np.ndarray, np.ndarray] | None = None  # every sample, and where each track's begin
+        self._sines: tuple[float, Any, Any] | None = None  # a spacing, and the sines its breakpoints take
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
-        hit = np.isfinite(scan.ranges_m)
-        if not hit.any():
-            return []
         points = scan.hit_points()
-        ranges = scan.ranges_m[hit]
-        index = np.flatnonzero(hit)
+        if not len(points):
+            return []
+        ranges = scan.ranges_m
         spacing = scan.spacing_rad
-        edges = _kernels().edges(points, index, self._breakpoint(ranges[:-1], spacing)).tolist()
+        if self._sines is None or self._sines[0] != spacing:
+            self._sines = (spacing, np.sin(spacing), np.sin(self.params.worst_incidence_rad - spacing))
+        _, sine, incidence_sine = self._sines
+        p = self.params
+        edges = _kernels().edges(ranges, points, sine, incidence_sine, 3 * p.range_noise_m, p.split_distance_m).tolist()
         groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
-        if scan.full_circle and len(groups) > 1 and index[0] == 0 and index[-1] == len(hit) - 1:
+        if scan.full_circle and len(groups) > 1 and math.isfinite(ranges[0]) and math.isfinite(ranges[-1]):
             if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
                 groups[0] = np.concatenate([groups.pop(), groups[0]])  # one group across the seam
         return groups
@@ -189,12 +195,13 @@ class ObstacleMap:
             del self.tracks[i]
         self._stacked = None
 
-    def forget(self, cleared: np.ndarray) -> None:
+    def forget(self, cleared: np.ndarray, counts: np.ndarray | None = None) -> None:
         """Drop the samples where `cleared` (one flag per row of `surface_points()`) is true, and the
-        obstacles left with none."""
+        obstacles left with none; `counts`, where given: how many flags each obstacle's rows hold."""
         points, starts = self._stack()
-        touched = np.add.reduceat(cleared.astype(np.int64), starts) > 0 if len(starts) else np.zeros(0, dtype=bool)
-        for k in np.flatnonzero(touched).tolist():  # only the obstacles that lose a sample
+        if counts is None:
+            counts = np.add.reduceat(cleared.astype(np.int64), starts) if len(starts) else np.zeros(0, dtype=np.int64)
+        for k in np.flatnonzero(counts).tolist():  # only the obstacles that lose a sample
             track, start = self.tracks[k], int(starts[k])
             track.keep(~cleared[start:start + len(track.keys)])
         self.tracks = [t for t in self.tracks if len(t.keys)]
@@ -224,6 +231,10 @@ class ObstacleMap:
         """Every tracked obstacle's surface samples, (M, 2), in the tracks' order."""
         return self._stack()[0]
 
+    def surface_runs(self) -> tuple[np.ndarray, np.ndarray]:
+        """`surface_points()`, and the row each tracked obstacle's samples begin at."""
+        return self._stack()
+
     def circles(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (N, 2) and radii (N,) of the circle estimates."""
         if not self.tracks:
@@ -232,8 +243,12 @@ class ObstacleMap:
 
 
 def run_starts(sizes: list[int] | np.ndarray) -> np.ndarray:
-    """The row each run of rows begins at, runs of these sizes laid end to end."""
-    return np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    """The row each run of rows begins at, runs of these sizes laid end to end (one run, at 0, for none)."""
+    if isinstance(sizes, np.ndarray):
+        starts = np.zeros(max(len(sizes), 1), dtype=np.int64)
+        np.cumsum(sizes[:-1], out=starts[1:])
+        return starts
+    return np.array(list(accumulate(sizes[:-1], initial=0)), dtype=np.int64)
 
 
 def nearest_in_runs(points: np.ndarray, starts: np.ndarray, position: np.ndarray) -> np.ndarray:
@@ -241,7 +256,78 @@ def nearest_in_runs(points: np.ndarray, starts: np.ndarray, position: np.ndarray
     return _kernels().nearest_per_run(points, starts, float(position[0]), float(position[1]))
 
 
+def points_within(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
+    """The points within `radius_m` of `centre`: offset = points - centre, offset_x ** 2 + offset_y ** 2 (as
+    products) <= radius_m ** 2, in one compiled pass."""
+    return _kernels().within(points, float(centre[0]), float(centre[1]), radius_m * radius_m)
+
+
+def carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray, carried_s: np.ndarray,
+                 position: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Runs of points (each from its row in `starts` to the next's), each carried on by its velocity for its
+    `carried_s` (nan: left as it is), in one compiled pass: the carried points; each run's point nearest
+    `position` (the first of equals); the points within `radius_m` of it; and the run each of those is from."""
+    return _kernels().carried_runs(points, starts, velocities, carried_s, float(position[0]), float(position[1]),
+                                   radius_m * radius_m)
+
+
 # The loops over points, compiled by _kernels.
+
+
+def _within(points: np.ndarray, x: float, y: float, radius_sq: float) -> np.ndarray:
+    keep = np.empty(len(points), dtype=np.bool_)
+    n = 0
+    for i in range(len(points)):
+        dx, dy = points[i, 0] - x, points[i, 1] - y
+        keep[i] = dx * dx + dy * dy <= radius_sq
+        n += keep[i]
+    out = np.empty((n, 2))
+    j = 0
+    for i in range(len(points)):
+        if keep[i]:
+            out[j, 0], out[j, 1] = points[i, 0], points[i, 1]
+            j += 1
+    return out
+
+
+def _carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray, carried_s: np.ndarray, x: float,
+                  y: float, radius_sq: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """See carried_runs: a carried point is point + velocity * carried_s, a squared distance dx * dx + dy * dy."""
+    count = len(points)
+    out = np.empty((count, 2))
+    nearest = np.empty((len(starts), 2))
+    keep = np.zeros(count, dtype=np.bool_)
+    n = 0
+    for k in range(len(starts)):
+        end = starts[k + 1] if k + 1 < len(starts) else count
+        carried = not np.isnan(carried_s[k])
+        shift_x, shift_y = velocities[k, 0] * carried_s[k], velocities[k, 1] * carried_s[k]
+        best, best_sq = starts[k], np.inf
+        for i in range(starts[k], end):
+            px, py = points[i, 0], points[i, 1]
+            if carried:
+                px, py = px + shift_x, py + shift_y
+            out[i, 0], out[i, 1] = px, py
+            dx, dy = px - x, py - y
+            sq = dx * dx + dy * dy
+            if sq < best_sq:
+                best, best_sq = i, sq
+            keep[i] = sq <= radius_sq
+            n += keep[i]
+        if end > starts[k]:
+            nearest[k, 0], nearest[k, 1] = out[best, 0], out[best, 1]
+    local = np.empty((n, 2))
+    owner = np.empty(n, dtype=np.int64)
+    j = 0
+    for k in range(len(starts)):
+        end = starts[k + 1] if k + 1 < len(starts) else count
+        for i in range(starts[k], end):
+            if keep[i]:
+                local[j, 0], local[j, 1] = out[i, 0], out[i, 1]
+                owner[j] = k
+                j += 1
+    return out, nearest, local, owner
+
 
 def _cell_keys(points: np.ndarray, cell_m: float, key_offset: int) -> np.ndarray:
     """The key of the cell each point lies in (see KEY_OFFSET)."""
@@ -290,9 +376,11 @@ def _nearest_per_run(points: np.ndarray, starts: np.ndarray, x: float, y: float)
 
 
 def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
-            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sorted cells (keys, sums, counts) with more samples added: first summed per cell in the order given,
-    then onto the cell's held sums, or as a new cell in its sorted place."""
+    then onto the cell's held sums, or as a new cell in its sorted place; and the cells' points (sums / counts).
+    No `add_counts`: one each."""
+    one_each = len(add_counts) == 0
     order = np.argsort(add_keys, kind="mergesort")  # stable: a cell's samples stay in the order given
     new_keys = np.empty(len(add_keys), dtype=np.int64)
     new_sums = np.zeros((len(add_keys), 2))
@@ -304,7 +392,7 @@ def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np
             n_new += 1
         new_sums[n_new - 1, 0] += add_sums[i, 0]
         new_sums[n_new - 1, 1] += add_sums[i, 1]
-        new_counts[n_new - 1] += add_counts[i]
+        new_counts[n_new - 1] += 1.0 if one_each else add_counts[i]
     size = len(keys) + n_new
     out_keys = np.empty(size, dtype=np.int64)
     out_sums = np.empty((size, 2))
@@ -325,20 +413,31 @@ def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np
             held += 1
             added += 1
         n += 1
-    return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy()
+    points = np.empty((n, 2))
+    for i in range(n):
+        points[i, 0], points[i, 1] = out_sums[i, 0] / out_counts[i], out_sums[i, 1] / out_counts[i]
+    return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy(), points
 
 
-def _edges(points: np.ndarray, index: np.ndarray, breakpoints_m: np.ndarray) -> np.ndarray:
-    """Where the groups of hits begin and the last ends: 0, each hit farther from the one before than that one's
-    breakpoint or not on the next ray, and the count; in one pass."""
+def _edges(ranges: np.ndarray, points: np.ndarray, sine: float, incidence_sine: float, noise_m: float,
+           split_m: float) -> np.ndarray:
+    """Where the groups of hits (`points`: the finite `ranges`, in order) begin and the last ends: 0, each hit
+    farther from the one before than that one's breakpoint or not on the next ray, and the count; in one pass.
+    The breakpoint at range r is max(split_m, r * sine / incidence_sine + noise_m), as ObstacleMap._breakpoint."""
     edges = np.empty(len(points) + 1, dtype=np.int64)
     edges[0] = 0
     n = 1
-    for i in range(len(points) - 1):
-        dx, dy = points[i + 1, 0] - points[i, 0], points[i + 1, 1] - points[i, 1]
-        if index[i + 1] - index[i] != 1 or np.sqrt(dx * dx + dy * dy) > breakpoints_m[i]:
-            edges[n] = i + 1
-            n += 1
+    hit, last_ray, last_range = 0, -2, 0.0
+    for ray in range(len(ranges)):
+        if not np.isfinite(ranges[ray]):
+            continue
+        if hit > 0:
+            dx, dy = points[hit, 0] - points[hit - 1, 0], points[hit, 1] - points[hit - 1, 1]
+            if ray - last_ray != 1 or np.sqrt(dx * dx + dy * dy) > max(split_m, last_range * sine / incidence_sine
+                                                                      + noise_m):
+                edges[n] = hit
+                n += 1
+        hit, last_ray, last_range = hit + 1, ray, ranges[ray]
     edges[n] = len(points)
     return edges[:n + 1]
 
@@ -354,21 +453,42 @@ def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, mask: np.ndarray) -> tuple[
-        np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The cells where `mask` is true and their points (sums / counts): one pass for what indexing and
-    dividing gave."""
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[float, float, float, float]]:
+    """The cells where `mask` is true, their points (sums / counts) and the points' box (as _bounds): one pass
+    for what indexing, dividing and reducing gave."""
     n = 0
     for i in range(len(mask)):
         n += 1 if mask[i] else 0
     out_keys, out_sums, out_counts = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
     points = np.empty((n, 2))
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     j = 0
     for i in range(len(mask)):
         if mask[i]:
             out_keys[j], out_sums[j, 0], out_sums[j, 1], out_counts[j] = keys[i], sums[i, 0], sums[i, 1], counts[i]
-            points[j, 0], points[j, 1] = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
+            x, y = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
+            points[j, 0], points[j, 1] = x, y
+            lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
             j += 1
-    return out_keys, out_sums, out_counts, points
+    return out_keys, out_sums, out_counts, points, (lo_x, lo_y, hi_x, hi_y)
+
+
+def _circle_system(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """fit_circle's mean (a column's sum in row order, as numpy's reduction along the rows takes it, over the
+    count), and its least-squares system: rows [x, y, 1] and x * x + y * y of the points less the mean."""
+    n = len(points)
+    sum_x, sum_y = points[0, 0], points[0, 1]
+    for i in range(1, n):
+        sum_x += points[i, 0]
+        sum_y += points[i, 1]
+    centroid = np.array([sum_x / n, sum_y / n])
+    a = np.empty((n, 3))
+    b = np.empty(n)
+    for i in range(n):
+        x, y = points[i, 0] - centroid[0], points[i, 1] - centroid[1]
+        a[i, 0], a[i, 1], a[i, 2] = x, y, 1.0
+        b[i] = x * x + y * y
+    return centroid, a, b
 
 
 @dataclass(frozen=True)
@@ -381,6 +501,9 @@ class _Kernels:
     kept: Callable[..., Any]
     bounds: Callable[..., Any]
     edges: Callable[..., Any]
+    within: Callable[..., Any]
+    carried_runs: Callable[..., Any]
+    circle_system: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -393,7 +516,8 @@ def _kernels() -> _Kernels:
 
     return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
                     compile(_nearest_per_run), compile(_kept),
-                    compile(_bounds), compile(_edges))
+                    compile(_bounds), compile(_edges), compile(_within), compile(_carried_runs),
+                    compile(_circle_system))
 
 
 def load_kernels() -> None:
@@ -402,7 +526,10 @@ def load_kernels() -> None:
     track.add_points(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), (0.0, 0.0, 0.1, 0.1))
     track.is_near(np.zeros((1, 2)), 0.2)
     track.is_on_circle(np.zeros((1, 2)), 0.1)
+    fit_circle(np.zeros((1, 2)), 1.0)
     track.keep(np.array([True, False, True]))
     _kernels().bounds(np.zeros((1, 2)))
-    _kernels().edges(np.zeros((2, 2)), np.arange(2), np.ones(1))
+    _kernels().edges(np.ones(2), np.zeros((2, 2)), np.sin(0.01), np.sin(0.25), 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)
+    points_within(np.zeros((1, 2)), np.zeros(2), 1.0)
+    carried_runs(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), np.zeros(1), np.zeros(2), 1.0)

@@ -170,7 +170,8 @@ def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float) -> np.
 class _Kernels(NamedTuple):
     cluster_fits: Callable[..., np.ndarray]
     associate: Callable[..., np.ndarray]
-    ray_beyond: Callable[..., np.ndarray]
+    ray_beyond: Callable[..., tuple[np.ndarray, np.ndarray]]
+    line_tests: Callable[..., tuple[int, int]]
 
 
 @lru_cache(maxsize=1)
@@ -181,7 +182,7 @@ def _kernels() -> _Kernels:
     def compile(function: Callable[..., Any]) -> Callable[..., Any]:
         return numba.njit(cache=True)(function)
 
-    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop))
+    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop), compile(_line_tests))
 
 
 def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
@@ -195,7 +196,9 @@ def load_kernels() -> None:
     """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
     cluster_centre(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
     _kernels().associate(np.zeros((1, 2)), np.zeros((1, 2)), 0.5)
-    _kernels().ray_beyond(np.zeros((1, 2)), 0.0, 0.0, 0.0, np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
+    _kernels().ray_beyond(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), 0.0, 0.0, 0.0,
+                          np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
+    _kernels().line_tests(np.zeros((1, 3)), 0.0, 8, 0.4, 0.4, 0.06, LINE_TEST_MARGIN)
 
 
 class MoverTracker:
@@ -232,19 +235,24 @@ class MoverTracker:
         sizes = np.array([len(g) for g in groups], dtype=np.int64)
         stacked = np.concatenate(groups) if groups else np.zeros((0, 2))
         starts = run_starts(sizes) if groups else np.zeros(0, dtype=np.int64)
-        fits = kernels.cluster_fits(stacked, starts, starts + sizes, p.max_extent_m)
+        stops = starts + sizes
+        fits = kernels.cluster_fits(stacked, starts, stops, p.max_extent_m)
         first = stacked[starts] - np.array([scan.origin.x, scan.origin.y])
         near = first[:, 0] * first[:, 0] + first[:, 1] * first[:, 1] <= p.range_m ** 2  # numpy's squares: not pow
         chosen = np.flatnonzero(near & (fits[:, 0] <= p.max_extent_m))
         candidates = [(i, (cx, cy), radius) for i, (cx, cy, radius) in zip(chosen.tolist(), fits[chosen, 1:].tolist())]
-        predicted = [self._predict(t, time_s - t.last_time_s) for t in self.tracks]
+        # Each track's prediction to this scan: its centre for the association, all of it only for the tracks
+        # a measurement joins (each at most one, so none has changed before its own is taken).
+        ahead = [time_s - t.last_time_s for t in self.tracks]
         assigned: dict[int, int] = {}
-        if candidates and predicted:
-            joins = kernels.associate(fits[chosen, 1:3], np.array([state[:2] for state, _ in predicted]), p.gate_m)
+        if candidates and self.tracks:
+            expected = np.array([(t.state[0] + t.state[2] * dt, t.state[1] + t.state[3] * dt)
+                                 for t, dt in zip(self.tracks, ahead)])
+            joins = kernels.associate(fits[chosen, 1:3], expected, p.gate_m)
             assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
-        shares = self._free_shares([groups[i] for i in chosen.tolist()], earlier)
+        shares = self._free_shares(stacked, starts[chosen], stops[chosen], earlier)
         r = p.measurement_std_m ** 2
         cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
@@ -253,10 +261,9 @@ class MoverTracker:
             if k in assigned:
                 track = self.tracks[assigned[k]]
                 if i in cut:  # seen, but its centre not measured: the prediction stands
-                    state, track.covariance = predicted[assigned[k]]
-                    track.state = list(state)
+                    track.state, track.covariance = self._predict(track, ahead[assigned[k]])
                 else:
-                    (x, y, vx, vy), (a, b, c) = predicted[assigned[k]]
+                    (x, y, vx, vy), (a, b, c) = self._predict(track, ahead[assigned[k]])
                     gain_p, gain_v = a / (a + r), b / (a + r)
                     ex, ey = centre[0] - x, centre[1] - y
                     track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
@@ -279,17 +286,19 @@ class MoverTracker:
                                          history=[(time_s, *centre)]))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
+        view = _View.of(scan)
         self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s
-                       or (t.moving and time_s - t.last_time_s <= p.hidden_forget_s and _hidden(t, time_s, scan))]
+                       or (t.moving and time_s - t.last_time_s <= p.hidden_forget_s and _hidden(t, time_s, view))]
         return withheld
 
-    def _free_shares(self, clusters: list[np.ndarray], earlier: LidarScan | None) -> np.ndarray:
-        """Per cluster, the share of its points where the `earlier` scan saw free space (0 without one)."""
-        if earlier is None or not clusters:
-            return np.zeros(len(clusters))
-        beyond = _ray_beyond(np.concatenate(clusters), earlier, self.params.clear_margin_m).astype(float)
-        sizes = np.array([len(c) for c in clusters])
-        return np.add.reduceat(beyond, run_starts(sizes)) / sizes
+    def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
+                     earlier: LidarScan | None) -> np.ndarray:
+        """Per cluster (rows starts[k]..stops[k] of `points`), the share of its points where the `earlier` scan saw
+        free space (0 without one)."""
+        if earlier is None or not len(starts):
+            return np.zeros(len(starts))
+        _, counts = _ray_beyond_runs(points, starts, stops, earlier, self.params.clear_margin_m)
+        return counts / (stops - starts)
 
     @staticmethod
     def _window_speed(history: list[tuple[float, float, float]]) -> tuple[float, float, float]:
@@ -324,8 +333,14 @@ class MoverTracker:
         if not track.moving:
             if len(track.history) < p.confirm_hits or time_s - track.free_seen_s > p.window_s:
                 return
-            if self._moves_along_a_line(track.history) or self._moves_along_a_line(
-                    [h for h in track.history if h[0] >= time_s - p.recent_s - 1e-9]):
+            # The window's and its recent part's line tests, compiled; numpy's floats decide where either is
+            # within LINE_TEST_MARGIN of a threshold (the only place the two sums' last bits could matter).
+            recent_since_s = time_s - p.recent_s - 1e-9
+            whole, recent = _kernels().line_tests(np.array(track.history), recent_since_s, p.confirm_hits,
+                                                  p.moving_speed_m_s, p.moving_displacement_m, p.consistency_m,
+                                                  LINE_TEST_MARGIN)
+            if _decided(whole, lambda: self._moves_along_a_line(track.history)) or _decided(
+                    recent, lambda: self._moves_along_a_line([h for h in track.history if h[0] >= recent_since_s])):
                 track.moving, track.slow_since_s = True, math.nan
                 self.confirmations.append((track.ident, track.first_time_s, time_s))
         elif math.sqrt(track.state[2] * track.state[2] + track.state[3] * track.state[3]) < p.moving_speed_m_s / 2:
@@ -337,6 +352,65 @@ class MoverTracker:
             track.slow_since_s = math.nan
 
 
+LINE_TEST_MARGIN = 1e-9  # a line test's figure this near its threshold is left to numpy's (errors are ~1e-14)
+FAILS, PASSES, UNDECIDED = 0, 1, 2
+
+
+def _decided(verdict: int, exact: Callable[[], bool]) -> bool:
+    return verdict == PASSES or (verdict == UNDECIDED and exact())
+
+
+def _line_tests(history: np.ndarray, recent_since_s: float, confirm_hits: int, speed_m_s: float,
+                displacement_m: float, consistency_m: float, margin: float) -> tuple[int, int]:
+    """`MoverTracker._moves_along_a_line` of the history's rows (time, x, y), and of those from `recent_since_s` on,
+    its sums taken in order: each FAILS or PASSES where every figure it compares is farther than `margin` from
+    its threshold (or one that fails is), else UNDECIDED."""
+    verdicts = [FAILS, FAILS]
+    for which in range(2):
+        n, first, last = 0, -1, -1
+        tm = xm = ym = 0.0
+        for i in range(len(history)):
+            if which == 0 or history[i, 0] >= recent_since_s:
+                n += 1
+                first = i if first < 0 else first
+                last = i
+                tm += history[i, 0]
+                xm += history[i, 1]
+                ym += history[i, 2]
+        if n < confirm_hits or n < 3:
+            continue
+        tm, xm, ym = tm / n, xm / n, ym / n
+        span = sx = sy = 0.0
+        for i in range(first, last + 1):
+            if which == 0 or history[i, 0] >= recent_since_s:
+                t = history[i, 0] - tm
+                span += t * t
+                sx += t * (history[i, 1] - xm)
+                sy += t * (history[i, 2] - ym)
+        if span <= margin:
+            verdicts[which] = UNDECIDED
+            continue
+        sx, sy = sx / span, sy / span
+        squares = 0.0
+        for i in range(first, last + 1):
+            if which == 0 or history[i, 0] >= recent_since_s:
+                t = history[i, 0] - tm
+                rx, ry = history[i, 1] - xm - t * sx, history[i, 2] - ym - t * sy
+                squares += rx * rx + ry * ry
+        speed = np.sqrt(sx * sx + sy * sy)
+        displaced = speed * ((history[last, 0] - tm) - (history[first, 0] - tm))
+        residual = np.sqrt(squares / n)
+        if (speed < speed_m_s - margin or displaced < displacement_m - margin
+                or residual > consistency_m + margin):
+            continue  # FAILS
+        if (speed > speed_m_s + margin and displaced > displacement_m + margin
+                and residual < consistency_m - margin):
+            verdicts[which] = PASSES
+        else:
+            verdicts[which] = UNDECIDED
+    return verdicts[0], verdicts[1]
+
+
 def _cut_by_the_view(groups: list[np.ndarray], scan: LidarScan) -> set[int]:
     """The groups (in scan order) that run to the edge of a field of view narrower than a full circle: only
     part of what they are seen of, their fitted centres are off towards the part in view."""
@@ -346,23 +420,42 @@ def _cut_by_the_view(groups: list[np.ndarray], scan: LidarScan) -> set[int]:
     return ({0} if math.isfinite(ranges[0]) else set()) | ({len(groups) - 1} if math.isfinite(ranges[-1]) else set())
 
 
-def _hidden(track: Track, time_s: float, scan: LidarScan) -> bool:
+class _View(NamedTuple):
+    """What `_hidden` asks of a scan, taken once a scan."""
+
+    x: float
+    y: float
+    yaw: float
+    first_rad: float
+    spacing_rad: float
+    rays: int
+    full_circle: bool
+    max_range_m: float
+    reach_m: np.ndarray
+
+    @classmethod
+    def of(cls, scan: LidarScan) -> _View:
+        angles = scan.angles_rad
+        spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 2 * math.pi
+        return cls(scan.origin.x, scan.origin.y, scan.origin.yaw, float(angles[0]) if len(angles) else 0.0, spacing,
+                   len(angles), scan.full_circle, scan.max_range_m, scan.reach_m)
+
+
+def _hidden(track: Track, time_s: float, view: _View) -> bool:
     """Could the scan not have seen the track where its velocity has taken it: out of range, out of the
     field of view, or behind what the ray nearest its bearing hit?"""
     dt = time_s - track.last_time_s
-    dx = track.state[0] + track.state[2] * dt - scan.origin.x
-    dy = track.state[1] + track.state[3] * dt - scan.origin.y
+    dx = track.state[0] + track.state[2] * dt - view.x
+    dy = track.state[1] + track.state[3] * dt - view.y
     near_side = math.sqrt(dx * dx + dy * dy) - track.radius_m
-    if near_side >= scan.max_range_m:
+    if near_side >= view.max_range_m:
         return True
-    angles = scan.angles_rad
-    spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 2 * math.pi
-    ray = round(((math.atan2(dy, dx) - scan.origin.yaw - angles[0]) % (2 * math.pi)) / spacing)
-    if ray >= len(angles):
-        if not scan.full_circle:
+    ray = round(((math.atan2(dy, dx) - view.yaw - view.first_rad) % (2 * math.pi)) / view.spacing_rad)
+    if ray >= view.rays:
+        if not view.full_circle:
             return True  # behind the sensor, where no ray goes
         ray = 0  # a full circle: just short of the first ray is the first ray
-    return bool(scan.reach_m[ray] < near_side)
+    return bool(view.reach_m[ray] < near_side)
 
 
 RAY_LATERAL_M = 0.02  # a ray passing farther from a sample than this tells nothing of it (a thin pole between rays)
@@ -372,38 +465,52 @@ def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndar
     """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within
     RAY_LATERAL_M of it, and that ray and its two neighbours all went on at least margin_m beyond it
     (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
+    beyond, _ = _ray_beyond_runs(points, np.zeros(1, dtype=np.int64), np.full(1, len(points), dtype=np.int64),
+                                 scan, margin_m)
+    return beyond
+
+
+def _ray_beyond_runs(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, scan: LidarScan,
+                     margin_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """`_ray_beyond` of the rows starts[k]..stops[k] of `points` (the others: false), and how many are, per run."""
     angles = scan.angles_rad
     spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 1.0
-    return _kernels().ray_beyond(np.ascontiguousarray(points, dtype=float), scan.origin.x, scan.origin.y,
-                                 scan.origin.yaw, angles, spacing, scan.reach_m, RAY_LATERAL_M, margin_m)
+    return _kernels().ray_beyond(np.ascontiguousarray(points, dtype=float), starts, stops, scan.origin.x,
+                                 scan.origin.y, scan.origin.yaw, angles, spacing, scan.reach_m, RAY_LATERAL_M, margin_m)
 
 
-def _ray_beyond_loop(points: np.ndarray, ox: float, oy: float, yaw: float, angles: np.ndarray, spacing: float,
-                     reach: np.ndarray, lateral_m: float, margin_m: float) -> np.ndarray:
-    """`_ray_beyond`, point by point (compiled); `tests/test_tracking.py` holds it to the numpy expression."""
+def _ray_beyond_loop(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, ox: float, oy: float, yaw: float,
+                     angles: np.ndarray, spacing: float, reach: np.ndarray, lateral_m: float,
+                     margin_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """`_ray_beyond_runs`, point by point (compiled); `tests/test_tracking.py` holds it to the numpy expression."""
     count = len(angles)
     out = np.zeros(len(points), dtype=np.bool_)
+    counts = np.zeros(len(starts), dtype=np.int64)
     turn = 2 * math.pi
-    for i in range(len(points)):
-        dx, dy = points[i, 0] - ox, points[i, 1] - oy
-        distance = math.sqrt(dx * dx + dy * dy)
-        bearing = math.atan2(dy, dx) - yaw
-        around = (bearing - angles[0]) % turn  # as np.mod: the sign of the divisor
-        ray = int(np.rint(around / spacing))
-        if ray < 1 or ray >= count - 1:
-            continue
-        least = min(min(reach[ray - 1], reach[ray]), reach[ray + 1])
-        lateral = distance * abs(math.sin(bearing - angles[ray]))
-        out[i] = lateral <= lateral_m and least >= distance + margin_m
-    return out
+    for k in range(len(starts)):
+        for i in range(starts[k], stops[k]):
+            dx, dy = points[i, 0] - ox, points[i, 1] - oy
+            distance = math.sqrt(dx * dx + dy * dy)
+            bearing = math.atan2(dy, dx) - yaw
+            around = (bearing - angles[0]) % turn  # as np.mod: the sign of the divisor
+            ray = int(np.rint(around / spacing))
+            if ray < 1 or ray >= count - 1:
+                continue
+            least = min(min(reach[ray - 1], reach[ray]), reach[ray + 1])
+            if least >= distance + margin_m:  # (the lateral offset, a sine, only where it decides)
+                out[i] = distance * abs(math.sin(bearing - angles[ray])) <= lateral_m
+                counts[k] += out[i]
+    return out, counts
 
 
 def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan) -> int:
     """Static samples this scan's rays passed well beyond, removed once anything has been seen to move; how many."""
     if not tracker.confirmations or not static.tracks:
         return 0
-    cleared = _ray_beyond(static.surface_points(), scan, tracker.params.clear_margin_m)
-    if not cleared.any():
-        return 0
-    static.forget(cleared)
-    return int(cleared.sum())
+    points, starts = static.surface_runs()
+    stops = np.append(starts[1:], len(points))
+    cleared, counts = _ray_beyond_runs(points, starts, stops, scan, tracker.params.clear_margin_m)
+    total = int(counts.sum())
+    if total:
+        static.forget(cleared, counts)
+    return total

@@ -115,8 +115,10 @@ class LidarScan:
 
     @cached_property
     def spacing_rad(self) -> float:
-        """The mean angle between neighbouring rays (0 for a single ray)."""
-        return float(np.mean(np.diff(self.angles_rad))) if len(self.angles_rad) > 1 else 0.0
+        """The mean angle between neighbouring rays (0 for a single ray): np.mean(np.diff(angles)), without their
+        wrappers' cost."""
+        angles = self.angles_rad
+        return float(np.add.reduce(angles[1:] - angles[:-1]) / (len(angles) - 1)) if len(angles) > 1 else 0.0
 
     @cached_property
     def full_circle(self) -> bool:
