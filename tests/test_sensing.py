@@ -616,3 +616,51 @@ def test_segment_splits_where_the_numpy_expression_did():
         assert len(ours) == len(expected) and all(np.array_equal(a, b) for a, b in zip(ours, expected))
         groups += len(ours)
     assert groups > 2000
+
+
+def test_the_compiled_movers_arrays_are_numpys_expressions():
+    """`carried_runs` and `points_within` against the numpy expressions they replaced, to the bit: runs carried
+    on by their velocities (or not), each run's first nearest point, the points within a radius and their runs."""
+    from testbed.sensing.estimation import carried_runs, nearest_in_runs, points_within, run_starts
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        sizes = rng.integers(1, 30, int(rng.integers(1, 12)))
+        runs = [np.round(rng.uniform(-6, 6, (size, 2)), int(rng.choice([1, 8]))) for size in sizes]
+        velocities = rng.uniform(-2, 2, (len(runs), 2))
+        carried_s = np.where(rng.random(len(runs)) < 0.5, np.nan, rng.uniform(0.05, 1.0, len(runs)))
+        position = np.round(rng.uniform(-3, 3, 2), 1)
+        moved = [r if np.isnan(dt) else r + v * dt for r, v, dt in zip(runs, velocities, carried_s)]
+        stacked = np.vstack(moved)
+        offset = stacked - position
+        local = np.einsum("ij,ij->i", offset, offset) <= 3.0 * 3.0
+        expected_nearest = stacked[nearest_in_runs(stacked, run_starts(sizes), position)]
+        out, nearest, within, owner = carried_runs(np.vstack(runs), run_starts(sizes), velocities, carried_s,
+                                                   position, 3.0)
+        assert np.array_equal(out, stacked) and np.array_equal(nearest, expected_nearest)
+        assert np.array_equal(within, stacked[local])
+        assert np.array_equal(owner, np.repeat(np.arange(len(runs)), sizes)[local])
+        assert np.array_equal(points_within(stacked, position, 3.0), stacked[local])
+
+
+def test_the_compiled_circle_system_and_hit_points_are_numpys():
+    """fit_circle's mean and least-squares system, and a scan's hit points, as numpy's expressions gave them."""
+    from testbed.sensing.estimation import _kernels
+
+    rng = np.random.default_rng(6)
+    for _ in range(300):
+        points = rng.normal(rng.uniform(-40, 40, 2), rng.uniform(0.01, 3), (int(rng.integers(1, 400)), 2))
+        centroid, a, b = _kernels().circle_system(points)
+        local = points - points.mean(axis=0)
+        assert np.array_equal(centroid, points.mean(axis=0))
+        assert np.array_equal(a, np.column_stack([local, np.ones(len(local))]))
+        assert np.array_equal(b, np.sum(local**2, axis=1))
+        angles = np.linspace(-2.3, 2.3, int(rng.integers(2, 900)))
+        ranges = np.where(rng.random(len(angles)) < 0.3, np.inf, rng.uniform(0.1, 30, len(angles)))
+        scan = LidarScan(Pose2D(*rng.uniform(-20, 20, 2), float(rng.uniform(-3, 3))), angles, ranges, 30.0)
+        hit = np.isfinite(ranges)
+        cos_rays, sin_rays = scan.directions
+        expected = np.column_stack([scan.origin.x + ranges[hit] * cos_rays[hit],
+                                    scan.origin.y + ranges[hit] * sin_rays[hit]])
+        assert np.array_equal(scan.hit_points(), expected)
+        assert scan.spacing_rad == float(np.mean(np.diff(angles)))

@@ -314,3 +314,50 @@ def test_tracking_quality_by_hand_a_disc_and_a_box_mover():
     figures = quality.figures()
     assert figures["movers_tracked"] == 1 and figures["track_latency_s"] == pytest.approx(0.05)
     assert figures["phantom_fraction"] == 0.5
+
+
+def test_the_compiled_line_tests_decide_as_numpys_figures_do():
+    """`_line_tests` (sums in order) against `_moves_along_a_line` (numpy's): on histories of steady and of jittery
+    centres, the whole window's verdict and its recent part's are the same wherever they are decided, and the
+    figures lie near enough to their thresholds that both answers and some undecided ones come up."""
+    from testbed.sensing.tracking import FAILS, PASSES, UNDECIDED
+
+    tracker, p = MoverTracker(), TrackerParams()
+    rng = np.random.default_rng(11)
+    verdicts = {FAILS: 0, PASSES: 0, UNDECIDED: 0}
+    for case in range(4000):
+        n = int(rng.integers(3, 25))
+        times = 10.0 + 0.05 * np.arange(n)
+        speed = rng.uniform(0.0, 1.0)
+        heading = rng.uniform(-math.pi, math.pi)
+        jitter = float(rng.choice([0.0, 0.01, 0.05, 0.1]))
+        xy = rng.uniform(-20, 20, 2) + speed * (times - times[0])[:, None] * [math.cos(heading), math.sin(heading)]
+        xy = xy + rng.normal(0, jitter, (n, 2))
+        history = [(float(t), float(x), float(y)) for t, (x, y) in zip(times, xy)]
+        since = float(times[-1] - rng.uniform(0.0, 0.6))
+        margin = 1e-9 if case % 2 else 0.02  # a wide margin: undecided ones too
+        whole, recent = _kernels().line_tests(np.array(history), since, p.confirm_hits, p.moving_speed_m_s,
+                                              p.moving_displacement_m, p.consistency_m, margin)
+        for verdict, rows in ((whole, history), (recent, [h for h in history if h[0] >= since])):
+            verdicts[verdict] += 1
+            if verdict != UNDECIDED:
+                assert (verdict == PASSES) == tracker._moves_along_a_line(rows)
+    assert min(verdicts.values()) > 50, verdicts
+
+
+def test_a_hidden_track_is_judged_on_the_scans_own_figures():
+    """`_hidden` on a scan's `_View`: out of range, behind a 270-degree sensor, behind the ray's hit, or seen."""
+    from testbed.sensing.tracking import Track, _hidden, _View
+
+    angles = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 271)
+    ranges = np.full(271, np.inf)
+    ranges[135] = 2.0  # the ray straight ahead (+x) hits at 2 m
+    view = _View.of(LidarScan(Pose2D(0.0, 0.0, 0.0), angles, ranges, 10.0))
+
+    def at(x: float, y: float) -> Track:
+        return Track(0, [x, y, 0.0, 0.0], (0.0, 0.0, 0.0), 0.3, 0.0, 0.0, moving=True)
+
+    assert _hidden(at(11.0, 0.0), 1.0, view)  # its near side beyond the range
+    assert _hidden(at(-3.0, 0.0), 1.0, view)  # behind the sensor
+    assert _hidden(at(4.0, 0.0), 1.0, view)  # behind the hit at 2 m
+    assert not _hidden(at(1.0, 0.0), 1.0, view) and not _hidden(at(0.0, 3.0), 1.0, view)

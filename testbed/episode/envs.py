@@ -184,8 +184,8 @@ class PhysicsEnv(_Recording):
     def _estimate(self, scan: LidarScan, position: np.ndarray) -> tuple[np.ndarray, np.ndarray, Movers | None,
                                                                         list[Track]]:
         """The scan into the estimate: the static map, the tracks, and what the planner is given of both."""
-        groups = self.map.segment(scan)
-        withheld = self.tracker.update(groups, scan, self.time_s)
+        groups, runs = self.map.segment_runs(scan)
+        withheld = self.tracker.update(groups, scan, self.time_s, runs)
         for group, held in zip(groups, withheld):
             if not held:  # a mover's points are its own, not the static map's
                 self.map.add_group(group)

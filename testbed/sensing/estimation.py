@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from testbed.sim.simulation import LidarScan
+from testbed.sim.simulation import load_kernels as load_scan_kernels
 
 CELL_M = 0.05
 _ONE_EACH = np.zeros(0)  # counts given to absorb for samples that count one each (never written)
@@ -123,8 +124,15 @@ class TrackedObstacle:
 
     def keep(self, mask: np.ndarray) -> None:
         """Only the cells where `mask` is true (free space seen where the others were)."""
+        self._keep(mask, 0, True)
+
+    def drop(self, cleared: np.ndarray, start: int) -> None:
+        """Only the cells i where cleared[start + i] is false."""
+        self._keep(cleared, start, False)
+
+    def _keep(self, flags: np.ndarray, start: int, kept: bool) -> None:
         self.keys, self.sums, self.counts, self._points, self.box = _kernels().kept(self.keys, self.sums,
-                                                                                    self.counts, mask)
+                                                                                    self.counts, flags, start, kept)
         self._circle = None
 
     def merge(self, other: TrackedObstacle) -> None:
@@ -152,21 +160,29 @@ class ObstacleMap:
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
+        return self.segment_runs(scan)[0]
+
+    def segment_runs(self, scan: LidarScan) -> tuple[list[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """`segment(scan)`, and the groups laid end to end: the points, and the row each group begins and ends at."""
         points = scan.hit_points()
         if not len(points):
-            return []
+            return [], (points, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         ranges = scan.ranges_m
         spacing = scan.spacing_rad
         if self._sines is None or self._sines[0] != spacing:
             self._sines = (spacing, np.sin(spacing), np.sin(self.params.worst_incidence_rad - spacing))
         _, sine, incidence_sine = self._sines
         p = self.params
-        edges = _kernels().edges(ranges, points, sine, incidence_sine, 3 * p.range_noise_m, p.split_distance_m).tolist()
-        groups = [points[a:b] for a, b in zip(edges[:-1], edges[1:])]  # np.split's views, without its overhead
+        edges = _kernels().edges(ranges, points, sine, incidence_sine, 3 * p.range_noise_m, p.split_distance_m)
+        bounds = edges.tolist()
+        groups = [points[a:b] for a, b in zip(bounds[:-1], bounds[1:])]  # np.split's views, without its overhead
         if scan.full_circle and len(groups) > 1 and math.isfinite(ranges[0]) and math.isfinite(ranges[-1]):
             if np.linalg.norm(points[0] - points[-1]) <= self._breakpoint(ranges[-1:], spacing)[0]:
                 groups[0] = np.concatenate([groups.pop(), groups[0]])  # one group across the seam
-        return groups
+                stacked = np.concatenate(groups)
+                starts = run_starts(np.array([len(g) for g in groups], dtype=np.int64))
+                return groups, (stacked, starts, np.append(starts[1:], len(stacked)))
+        return groups, (points, edges[:-1], edges[1:])
 
     def _breakpoint(self, ranges: np.ndarray, spacing_rad: float) -> np.ndarray:
         p = self.params
@@ -202,12 +218,11 @@ class ObstacleMap:
         if counts is None:
             counts = np.add.reduceat(cleared.astype(np.int64), starts) if len(starts) else np.zeros(0, dtype=np.int64)
         for k in np.flatnonzero(counts).tolist():  # only the obstacles that lose a sample
-            track, start = self.tracks[k], int(starts[k])
-            track.keep(~cleared[start:start + len(track.keys)])
+            self.tracks[k].drop(cleared, int(starts[k]))
         self.tracks = [t for t in self.tracks if len(t.keys)]
         # The stack without the cleared rows is the kept tracks' points laid end to end (keep keeps the order).
-        self._stacked = ((points[~cleared], run_starts([len(t.keys) for t in self.tracks])) if self.tracks
-                         else None)
+        self._stacked = ((_kernels().rows_kept(points, cleared), run_starts([len(t.keys) for t in self.tracks]))
+                         if self.tracks else None)
 
     def _stack(self) -> tuple[np.ndarray, np.ndarray]:
         """Every tracked obstacle's samples in one array, and the row each obstacle's begin at: built once
@@ -246,7 +261,7 @@ def run_starts(sizes: list[int] | np.ndarray) -> np.ndarray:
     """The row each run of rows begins at, runs of these sizes laid end to end (one run, at 0, for none)."""
     if isinstance(sizes, np.ndarray):
         starts = np.zeros(max(len(sizes), 1), dtype=np.int64)
-        np.cumsum(sizes[:-1], out=starts[1:])
+        np.add.accumulate(sizes[:-1], out=starts[1:])
         return starts
     return np.array(list(accumulate(sizes[:-1], initial=0)), dtype=np.int64)
 
@@ -452,25 +467,39 @@ def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
     return lo_x, lo_y, hi_x, hi_y
 
 
-def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, mask: np.ndarray) -> tuple[
+def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, flags: np.ndarray, start: int, kept: bool) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[float, float, float, float]]:
-    """The cells where `mask` is true, their points (sums / counts) and the points' box (as _bounds): one pass
-    for what indexing, dividing and reducing gave."""
+    """The cells i where flags[start + i] is `kept`, their points (sums / counts) and the points' box (as
+    _bounds): one pass for what indexing, dividing and reducing gave."""
     n = 0
-    for i in range(len(mask)):
-        n += 1 if mask[i] else 0
+    for i in range(len(keys)):
+        n += 1 if flags[start + i] == kept else 0
     out_keys, out_sums, out_counts = np.empty(n, dtype=np.int64), np.empty((n, 2)), np.empty(n)
     points = np.empty((n, 2))
     lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     j = 0
-    for i in range(len(mask)):
-        if mask[i]:
+    for i in range(len(keys)):
+        if flags[start + i] == kept:
             out_keys[j], out_sums[j, 0], out_sums[j, 1], out_counts[j] = keys[i], sums[i, 0], sums[i, 1], counts[i]
             x, y = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
             points[j, 0], points[j, 1] = x, y
             lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
             j += 1
     return out_keys, out_sums, out_counts, points, (lo_x, lo_y, hi_x, hi_y)
+
+
+def _rows_kept(points: np.ndarray, dropped: np.ndarray) -> np.ndarray:
+    """points[~dropped], in one pass."""
+    n = 0
+    for i in range(len(points)):
+        n += 0 if dropped[i] else 1
+    out = np.empty((n, 2))
+    j = 0
+    for i in range(len(points)):
+        if not dropped[i]:
+            out[j, 0], out[j, 1] = points[i, 0], points[i, 1]
+            j += 1
+    return out
 
 
 def _circle_system(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -504,6 +533,7 @@ class _Kernels:
     within: Callable[..., Any]
     carried_runs: Callable[..., Any]
     circle_system: Callable[..., Any]
+    rows_kept: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -517,17 +547,21 @@ def _kernels() -> _Kernels:
     return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
                     compile(_nearest_per_run), compile(_kept),
                     compile(_bounds), compile(_edges), compile(_within), compile(_carried_runs),
-                    compile(_circle_system))
+                    compile(_circle_system), compile(_rows_kept))
 
 
 def load_kernels() -> None:
-    """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
+    """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan (the scan's
+    own too)."""
+    load_scan_kernels()
     track = TrackedObstacle(1.0)
     track.add_points(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), (0.0, 0.0, 0.1, 0.1))
     track.is_near(np.zeros((1, 2)), 0.2)
     track.is_on_circle(np.zeros((1, 2)), 0.1)
     fit_circle(np.zeros((1, 2)), 1.0)
     track.keep(np.array([True, False, True]))
+    track.drop(np.array([True, False]), 0)
+    _kernels().rows_kept(np.zeros((1, 2)), np.zeros(1, dtype=bool))
     _kernels().bounds(np.zeros((1, 2)))
     _kernels().edges(np.ones(2), np.zeros((2, 2)), np.sin(0.01), np.sin(0.25), 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)

@@ -146,6 +146,20 @@ def _cluster_fits(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, max
     return out
 
 
+def _chosen(points: np.ndarray, starts: np.ndarray, fits: np.ndarray, x: float, y: float, range_sq: float,
+            max_extent_m: float) -> np.ndarray:
+    """The clusters followed: those whose first point is within the range of (x, y) (dx * dx + dy * dy against
+    range_sq) and whose extent (`_cluster_fits`' first column) is at most max_extent_m, in order."""
+    out = np.empty(len(starts), dtype=np.int64)
+    n = 0
+    for k in range(len(starts)):
+        dx, dy = points[starts[k], 0] - x, points[starts[k], 1] - y
+        if dx * dx + dy * dy <= range_sq and fits[k, 0] <= max_extent_m:
+            out[n] = k
+            n += 1
+    return out[:n].copy()
+
+
 def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float) -> np.ndarray:
     """Per measurement, the track it joins (-1: none): the nearest pairs first (ties in row order), each
     measurement and each track taken once, none farther apart than `gate_m`."""
@@ -172,6 +186,7 @@ class _Kernels(NamedTuple):
     associate: Callable[..., np.ndarray]
     ray_beyond: Callable[..., tuple[np.ndarray, np.ndarray]]
     line_tests: Callable[..., tuple[int, int]]
+    chosen: Callable[..., np.ndarray]
 
 
 @lru_cache(maxsize=1)
@@ -182,7 +197,8 @@ def _kernels() -> _Kernels:
     def compile(function: Callable[..., Any]) -> Callable[..., Any]:
         return numba.njit(cache=True)(function)
 
-    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop), compile(_line_tests))
+    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop), compile(_line_tests),
+                    compile(_chosen))
 
 
 def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
@@ -198,6 +214,7 @@ def load_kernels() -> None:
     _kernels().associate(np.zeros((1, 2)), np.zeros((1, 2)), 0.5)
     _kernels().ray_beyond(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), 0.0, 0.0, 0.0,
                           np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
+    _kernels().chosen(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 4)), 0.0, 0.0, 1.0, 1.0)
     _kernels().line_tests(np.zeros((1, 3)), 0.0, 8, 0.4, 0.4, 0.06, LINE_TEST_MARGIN)
 
 
@@ -223,23 +240,25 @@ class MoverTracker:
         covariance = (a + 2 * dt * b + dt * dt * c + q * dt**4 / 4, b + dt * c + q * dt**3 / 2, c + q * dt * dt)
         return [x + vx * dt, y + vy * dt, vx, vy], covariance
 
-    def update(self, groups: list[np.ndarray], scan: LidarScan, time_s: float) -> list[bool]:
+    def update(self, groups: list[np.ndarray], scan: LidarScan, time_s: float,
+               runs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> list[bool]:
         """Follow this scan's groups; for each, whether it is withheld from the static map: it joined a moving
         track, or most of it stands where the scan `evidence_lag_s` earlier saw free space (a mover not yet
-        classed: its points are given to planners apart, never smeared into the map)."""
+        classed: its points are given to planners apart, never smeared into the map). `runs`, where given: the
+        groups laid end to end (`ObstacleMap.segment_runs`)."""
         p = self.params
         self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
         earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
         self._scans.append((time_s, scan))
         kernels = _kernels()
-        sizes = np.array([len(g) for g in groups], dtype=np.int64)
-        stacked = np.concatenate(groups) if groups else np.zeros((0, 2))
-        starts = run_starts(sizes) if groups else np.zeros(0, dtype=np.int64)
-        stops = starts + sizes
+        if runs is None:
+            sizes = np.array([len(g) for g in groups], dtype=np.int64)
+            stacked = np.concatenate(groups) if groups else np.zeros((0, 2))
+            starts = run_starts(sizes) if groups else np.zeros(0, dtype=np.int64)
+            runs = stacked, starts, starts + sizes
+        stacked, starts, stops = runs
         fits = kernels.cluster_fits(stacked, starts, stops, p.max_extent_m)
-        first = stacked[starts] - np.array([scan.origin.x, scan.origin.y])
-        near = first[:, 0] * first[:, 0] + first[:, 1] * first[:, 1] <= p.range_m ** 2  # numpy's squares: not pow
-        chosen = np.flatnonzero(near & (fits[:, 0] <= p.max_extent_m))
+        chosen = kernels.chosen(stacked, starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2, p.max_extent_m)
         candidates = [(i, (cx, cy), radius) for i, (cx, cy, radius) in zip(chosen.tolist(), fits[chosen, 1:].tolist())]
         # Each track's prediction to this scan: its centre for the association, all of it only for the tracks
         # a measurement joins (each at most one, so none has changed before its own is taken).
@@ -286,9 +305,15 @@ class MoverTracker:
                                          history=[(time_s, *centre)]))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
-        view = _View.of(scan)
-        self.tracks = [t for t in self.tracks if time_s - t.last_time_s <= p.forget_s
-                       or (t.moving and time_s - t.last_time_s <= p.hidden_forget_s and _hidden(t, time_s, view))]
+        kept, view = [], None
+        for t in self.tracks:
+            if time_s - t.last_time_s <= p.forget_s:
+                kept.append(t)
+            elif t.moving and time_s - t.last_time_s <= p.hidden_forget_s:
+                view = _View.of(scan) if view is None else view
+                if _hidden(t, time_s, view):
+                    kept.append(t)
+        self.tracks = kept
         return withheld
 
     def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -133,10 +133,37 @@ class LidarScan:
 
     @cached_property
     def _hit_points(self) -> np.ndarray:
-        hit = np.isfinite(self.ranges_m)
         cos_rays, sin_rays = self.directions
-        r = self.ranges_m[hit]
-        return np.column_stack([self.origin.x + r * cos_rays[hit], self.origin.y + r * sin_rays[hit]])
+        return _hit_points_kernel()(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+
+
+def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float,
+                     y: float) -> np.ndarray:
+    """(x + r cos, y + r sin) of each finite range r, in order: what numpy's masked expression gave, in one pass
+    (`tests/test_sensing.py` holds it to that expression)."""
+    n = 0
+    for i in range(len(ranges)):
+        n += 1 if np.isfinite(ranges[i]) else 0
+    out = np.empty((n, 2))
+    j = 0
+    for i in range(len(ranges)):
+        if np.isfinite(ranges[i]):
+            out[j, 0], out[j, 1] = x + ranges[i] * cos_rays[i], y + ranges[i] * sin_rays[i]
+            j += 1
+    return out
+
+
+@lru_cache(maxsize=1)
+def _hit_points_kernel() -> Any:
+    """`_hit_points_loop` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_hit_points_loop)
+
+
+def load_kernels() -> None:
+    """Compile the scan's loop, or load it compiled from the disk cache, now rather than at the first scan."""
+    _hit_points_kernel()(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
 
 
 class Simulation:
