@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -116,8 +116,10 @@ class LidarScan:
 
     @cached_property
     def spacing_rad(self) -> float:
-        """The mean angle between neighbouring rays (0 for a single ray)."""
-        return float(np.mean(np.diff(self.angles_rad))) if len(self.angles_rad) > 1 else 0.0
+        """The mean angle between neighbouring rays (0 for a single ray): np.mean(np.diff(angles)), without their
+        wrappers' cost."""
+        angles = self.angles_rad
+        return float(np.add.reduce(angles[1:] - angles[:-1]) / (len(angles) - 1)) if len(angles) > 1 else 0.0
 
     @cached_property
     def full_circle(self) -> bool:
@@ -132,10 +134,37 @@ class LidarScan:
 
     @cached_property
     def _hit_points(self) -> np.ndarray:
-        hit = np.isfinite(self.ranges_m)
         cos_rays, sin_rays = self.directions
-        r = self.ranges_m[hit]
-        return np.column_stack([self.origin.x + r * cos_rays[hit], self.origin.y + r * sin_rays[hit]])
+        return _hit_points_kernel()(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+
+
+def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float,
+                     y: float) -> np.ndarray:
+    """(x + r cos, y + r sin) of each finite range r, in order: what numpy's masked expression gave, in one pass
+    (`tests/test_sensing.py` holds it to that expression)."""
+    n = 0
+    for i in range(len(ranges)):
+        n += 1 if np.isfinite(ranges[i]) else 0
+    out = np.empty((n, 2))
+    j = 0
+    for i in range(len(ranges)):
+        if np.isfinite(ranges[i]):
+            out[j, 0], out[j, 1] = x + ranges[i] * cos_rays[i], y + ranges[i] * sin_rays[i]
+            j += 1
+    return out
+
+
+@lru_cache(maxsize=1)
+def _hit_points_kernel() -> Any:
+    """`_hit_points_loop` compiled by numba (cached on disk beside this module), on first use: not at import."""
+    import numba
+
+    return numba.njit(cache=True)(_hit_points_loop)
+
+
+def load_kernels() -> None:
+    """Compile the scan's loop, or load it compiled from the disk cache, now rather than at the first scan."""
+    _hit_points_kernel()(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
 
 
 class Simulation:
