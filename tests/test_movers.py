@@ -201,3 +201,27 @@ def test_the_top_down_frame_draws_a_mover_where_it_is_and_the_map_without_it(tmp
     assert colour_at(early, (11.0, 0.0)) == MOVER and colour_at(later, (11.0, 0.0)) != MOVER
     assert colour_at(later, (5.0, 0.0)) == MOVER  # 3 m/s for 2 s from x = 11
     assert OBSTACLE not in {colour_at(renderer._static, (x, 0.0)) for x in (5.0, 11.0)}  # not baked into the map
+
+
+def test_the_compiled_clearance_plan_is_the_python_it_replaced():
+    """`_clearance_plan` (the bounding gaps, and per part the obstacles to query, least gap first) against
+    `_bounding_gaps`' numpy and `_clearance_to`'s selection and stable sort, to the bit: random scenes, ties
+    and gaps beyond the query distance included."""
+    from testbed.sim.simulation import CLEARANCE_QUERY_M, _clearance_kernel
+
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        n = int(rng.integers(0, 30))
+        centres = np.round(rng.uniform(-4, 4, (n, 2)), int(rng.choice([1, 6])))  # rounded: equal gaps happen
+        radii = rng.choice([0.3, 0.5], n)
+        moving = rng.random(n) < 0.5
+        x, y = (float(v) for v in np.round(rng.uniform(-1, 1, 2), 1))
+        offsets = centres - (x, y)
+        gaps = (np.sqrt(np.add.reduce(offsets * offsets, axis=1)) - radii - 0.34).tolist()
+        got_gaps, *parts = _clearance_kernel()(centres.reshape(-1, 2), radii, x, y, 0.34, moving, CLEARANCE_QUERY_M)
+        assert got_gaps.tolist() == gaps
+        for (near, bound), part in zip((parts[:2], parts[2:]), (True, False)):
+            among = [k for k in range(n) if moving[k] == part]
+            want = sorted((k for k in among if gaps[k] < CLEARANCE_QUERY_M), key=gaps.__getitem__)
+            assert near.tolist() == want
+            assert bound == min((gaps[k] for k in among if gaps[k] >= CLEARANCE_QUERY_M), default=math.inf)

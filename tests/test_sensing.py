@@ -269,6 +269,49 @@ def test_a_translated_caster_casts_as_one_built_from_the_moved_shapes():
     assert np.isfinite(translated.ranges(np.zeros(2), angles, 10.0)).sum() > 50
 
 
+def test_translated_lowering_is_the_translated_casters():
+    """`lower_translated` (no caster built) lowers ranges as `translated(offsets).lower` does, to the bit."""
+    from planners.geometry import Circle, Rectangle
+    from testbed.sim.raycast import PlanarRayCaster
+
+    rng = np.random.default_rng(5)
+    for boxes in (0, 3):
+        shapes = [Circle(tuple(rng.uniform(-5, 5, 2)), 0.3) for _ in range(8)]
+        shapes += [Rectangle(tuple(rng.uniform(-5, 5, 2)), (0.4, 0.2), float(rng.uniform(-3, 3))) for _ in range(boxes)]
+        caster = PlanarRayCaster(shapes)
+        for _ in range(20):
+            offsets = rng.uniform(-2, 2, (len(shapes), 2))
+            origin = rng.uniform(-1, 1, 2)
+            angles = np.linspace(-2.3, 2.3, 720) + float(rng.uniform(-3, 3))
+            cos_rays, sin_rays = np.cos(angles), np.sin(angles)
+            ours, theirs = np.full(720, 7.0), np.full(720, 7.0)
+            caster.lower_translated(ours, origin, angles, cos_rays, sin_rays, 10.0, offsets)
+            caster.translated(offsets).lower(theirs, origin, angles, cos_rays, sin_rays, 10.0)
+            assert np.array_equal(ours, theirs) and (ours < 7.0).any()
+
+
+def test_the_compiled_range_cut_and_noise_are_numpys():
+    """`_cut_ranges` and `_add_noise` against the numpy they replaced (`ranges[ranges > r] = inf`; the finite
+    ones plus their noise, clipped to [0, r]), to the bit: ranges at, under and over the range, noise that
+    clips at both ends."""
+    from testbed.sim.simulation import _lidar_kernels
+
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        ranges = rng.uniform(0.0, 31.0, 720)
+        special = rng.random(720) < 0.2
+        ranges[special] = rng.choice([np.inf, 30.0, 0.0, 0.005], int(special.sum()))
+        ours, theirs = ranges.copy(), ranges.copy()
+        theirs[theirs > 30.0] = np.inf
+        hit = np.isfinite(theirs)
+        assert _lidar_kernels().cut(ours, 30.0) == int(hit.sum())
+        assert np.array_equal(ours, theirs)
+        noise = rng.normal(0.0, float(rng.choice([0.01, 1.0])), size=int(hit.sum()))
+        theirs[hit] = np.clip(theirs[hit] + noise, 0.0, 30.0)
+        _lidar_kernels().add_noise(ours, noise, 30.0)
+        assert np.array_equal(ours, theirs)
+
+
 def test_planar_rays_find_a_shape_straddling_a_full_circle_lidars_seam():
     """The first ray points at -pi: a shape just behind the robot spans both ends of the scan."""
     from planners.geometry import Circle

@@ -58,18 +58,20 @@ class StuckLimit(Wrapper):
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         obs, info = self.env.reset(seed)
+        self._goal = np.asarray(self.unwrapped.world.goal)  # once an episode, not at every step
         self._last = obs
         self._best_distance = self._distance(obs)
         self._last_progress_s = 0.0
         return obs, info
 
     def _distance(self, obs: Observation) -> float:
-        return float(np.linalg.norm(np.asarray(self.unwrapped.world.goal) - obs.position_m))
+        return float(np.linalg.norm(self._goal - obs.position_m))
 
     def step(self, command: Command) -> Transition:
         assert self._last is not None, "reset() first"
         waiting = bool(command.info.get("waiting"))  # standing still on purpose: planning, or looking for a path
-        if not np.any(command.direction) and command.linear_m_s == 0 and command.angular_rad_s == 0 and not waiting:
+        # (the cheap tests first: np.any only for a command that neither drives nor turns)
+        if command.linear_m_s == 0 and command.angular_rad_s == 0 and not waiting and not np.any(command.direction):
             return _ended(Transition(self._last, False, False, {}), "stuck",
                           "the planner gave no direction (vanishing force)")
         transition = self.env.step(command)

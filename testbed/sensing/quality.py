@@ -10,6 +10,7 @@ Occlusion is not modelled, so coverage is a lower bound of what a perfect estima
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -150,11 +151,15 @@ class TrackingQuality:
                     i = self.movers[k]
                     if i in self.first_hit_s and i not in self.confirmed_s:
                         self.confirmed_s[i] = time_s
-            matched = rows >= 0
-            if matched.any():  # each track taken for a mover: its velocity's error against the mover's
-                truth = np.array([velocity_of(self.movers[j]) for j in rows[matched].tolist()], dtype=float)
-                estimated = np.asarray(velocities, dtype=float).reshape(-1, 2)[matched]
-                self.velocity_errors.extend(np.linalg.norm(estimated - truth, axis=1).tolist())
+            matched = np.flatnonzero(rows >= 0)
+            if len(matched):  # each track taken for a mover: its velocity's error against the mover's
+                # |estimated - true| as np.linalg.norm gives it (sqrt of dx * dx + dy * dy), in plain floats.
+                estimated = np.asarray(velocities, dtype=float).reshape(-1, 2)[matched].tolist()
+                errors, movers = self.velocity_errors, self.movers
+                for (vx, vy), j in zip(estimated, rows[matched].tolist()):
+                    tx, ty = velocity_of(movers[j])
+                    dx, dy = vx - float(tx), vy - float(ty)
+                    errors.append(math.sqrt(dx * dx + dy * dy))
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()
             if len(estimate):

@@ -45,10 +45,20 @@ class PlanarRayCaster:
         """The same shapes, each moved by its row of `offsets` (N, 2), in the order they were given:
         a mover's shape where it is now, without building the caster again."""
         out = copy.copy(self)
-        out.centres = self.centres + offsets[self._circle_rows].reshape(-1, 2)
-        out.box_centres = self.box_centres + offsets[self._box_rows].reshape(-1, 2)
-        out.bound_centres = np.vstack([out.centres, out.box_centres])
+        out.centres, out.box_centres, out.bound_centres = self._moved_centres(offsets)
         return out
+
+    def _moved_centres(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The circles', the boxes' and the bounding circles' centres, each shape moved by its row of `offsets`."""
+        centres = self.centres + offsets[self._circle_rows].reshape(-1, 2)
+        box_centres = self.box_centres + offsets[self._box_rows].reshape(-1, 2)
+        return centres, box_centres, np.concatenate((centres, box_centres)) if len(box_centres) else centres
+
+    def lower_translated(self, best: np.ndarray, origin: np.ndarray, angles_rad: np.ndarray, cos_rays: np.ndarray,
+                         sin_rays: np.ndarray, max_range_m: float, offsets: np.ndarray) -> None:
+        """`translated(offsets).lower(...)` without building the moved caster (a mover's shapes, every scan)."""
+        centres, box_centres, bound_centres = self._moved_centres(offsets)
+        self._lower(best, origin, angles_rad, cos_rays, sin_rays, max_range_m, centres, box_centres, bound_centres)
 
     def ranges(self, origin: np.ndarray, angles_rad: np.ndarray, max_range_m: float) -> np.ndarray:
         """Distance along each ray (world-frame angles) to the first surface; inf where none within range.
@@ -66,13 +76,19 @@ class PlanarRayCaster:
               sin_rays: np.ndarray, max_range_m: float) -> None:
         """`ranges` into `best`: each ray's range lowered to its first surface where that is nearer (the cosines
         and sines of the angles given, for several casters of one scan). Beyond the range too: the caller's to drop."""
+        self._lower(best, origin, angles_rad, cos_rays, sin_rays, max_range_m, self.centres, self.box_centres,
+                    self.bound_centres)
+
+    def _lower(self, best: np.ndarray, origin: np.ndarray, angles_rad: np.ndarray, cos_rays: np.ndarray,
+               sin_rays: np.ndarray, max_range_m: float, centres: np.ndarray, box_centres: np.ndarray,
+               bound_centres: np.ndarray) -> None:
         kernels = _kernels()
         ox, oy = float(origin[0]), float(origin[1])
-        shapes, first, last = kernels.runs(ox, oy, np.asarray(angles_rad, dtype=float), self.bound_centres,
+        shapes, first, last = kernels.runs(ox, oy, np.asarray(angles_rad, dtype=float), bound_centres,
                                            self.bound_radii, len(self.radii), float(max_range_m))
         if len(shapes):
-            kernels.cast(ox, oy, cos_rays, sin_rays, shapes, first, last, self.centres, self.radii,
-                         self.box_centres, self.box_half, self.box_cos, self.box_sin, best)
+            kernels.cast(ox, oy, cos_rays, sin_rays, shapes, first, last, centres, self.radii,
+                         box_centres, self.box_half, self.box_cos, self.box_sin, best)
 
 
 def _runs(ox: float, oy: float, angles: np.ndarray, bound_centres: np.ndarray, bound_radii: np.ndarray,

@@ -162,9 +162,87 @@ def _hit_points_kernel() -> Any:
     return numba.njit(cache=True)(_hit_points_loop)
 
 
+def _cut_ranges(ranges: np.ndarray, range_m: float) -> int:
+    """Every range beyond `range_m` to inf (`ranges[ranges > range_m] = np.inf`, in place); how many are left
+    finite."""
+    hits = 0
+    for i in range(len(ranges)):
+        if ranges[i] > range_m:
+            ranges[i] = np.inf
+        elif np.isfinite(ranges[i]):
+            hits += 1
+    return hits
+
+
+def _add_noise(ranges: np.ndarray, noise: np.ndarray, range_m: float) -> None:
+    """The finite ranges, in order, each plus its row of `noise` and clipped to [0, range_m], in place: numpy's
+    `ranges[hit] = np.clip(ranges[hit] + noise, 0.0, range_m)` (its clip: max with 0, then min with the range)."""
+    j = 0
+    for i in range(len(ranges)):
+        if np.isfinite(ranges[i]):
+            noisy = ranges[i] + noise[j]
+            noisy = noisy if noisy > 0.0 else 0.0
+            ranges[i] = noisy if noisy < range_m else range_m
+            j += 1
+
+
+def _clearance_plan(centres: np.ndarray, radii: np.ndarray, x: float, y: float, footprint_m: float,
+                    moving: np.ndarray, query_m: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float]:
+    """`Simulation._bounding_gaps` and `_clearance_to`'s first part, for the movers and the static obstacles at
+    once: the gaps; per part (the movers, then the others), its obstacles with a gap under `query_m` (the ones to
+    query), least gap first (a stable insertion sort: equal gaps in the obstacles' order), and the least gap among
+    the part's others (inf if none)."""
+    n = len(radii)
+    gaps = np.empty(n)
+    for k in range(n):
+        dx, dy = centres[k, 0] - x, centres[k, 1] - y
+        gaps[k] = np.sqrt(dx * dx + dy * dy) - radii[k] - footprint_m
+    near = np.empty((2, n), dtype=np.int64)
+    counts = np.zeros(2, dtype=np.int64)
+    bounds = np.full(2, np.inf)
+    for k in range(n):
+        part = 0 if moving[k] else 1
+        if gaps[k] < query_m:
+            j = counts[part]
+            while j > 0 and gaps[near[part, j - 1]] > gaps[k]:
+                near[part, j] = near[part, j - 1]
+                j -= 1
+            near[part, j] = k
+            counts[part] += 1
+        elif gaps[k] < bounds[part]:
+            bounds[part] = gaps[k]
+    return gaps, near[0, :counts[0]], bounds[0], near[1, :counts[1]], bounds[1]
+
+
+@lru_cache(maxsize=1)
+def _clearance_kernel() -> Any:
+    """`_clearance_plan` compiled by numba (cached on disk beside this module), on first use."""
+    import numba
+
+    return numba.njit(cache=True)(_clearance_plan)
+
+
+@dataclass(frozen=True)
+class _LidarKernels:
+    cut: Any
+    add_noise: Any
+
+
+@lru_cache(maxsize=1)
+def _lidar_kernels() -> _LidarKernels:
+    """`_cut_ranges` and `_add_noise` compiled by numba (cached on disk beside this module), on first use."""
+    import numba
+
+    return _LidarKernels(numba.njit(cache=True)(_cut_ranges), numba.njit(cache=True)(_add_noise))
+
+
 def load_kernels() -> None:
-    """Compile the scan's loop, or load it compiled from the disk cache, now rather than at the first scan."""
+    """Compile the scan's loops, or load them compiled from the disk cache, now rather than at the first scan."""
     _hit_points_kernel()(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
+    ranges = np.array([1.0, np.inf, 3.0])
+    _lidar_kernels().cut(ranges, 2.0)
+    _lidar_kernels().add_noise(ranges, np.zeros(1), 2.0)
+    _clearance_kernel()(np.zeros((2, 2)), np.ones(2), 0.0, 0.0, 0.5, np.array([True, False]), CLEARANCE_QUERY_M)
 
 
 class Simulation:
@@ -223,6 +301,10 @@ class Simulation:
         self._mover_prism_xy = np.array([self.world.obstacles[i].xy for i in self._mover_prisms]).reshape(-1, 2)
         self._placed_xy: np.ndarray | None = None  # each mover's xy as placed at this step, in self._movers' order
         self._prism_rows = np.array([self._movers.index(i) for i in self._mover_prisms], dtype=np.int64)
+        # The motions whose position jumps before the world's time limit (and a second more): a mover that does
+        # not jump in (0, T] does not in any window within it.
+        self._jump_horizon_s = self.world.time_limit_s + 1.0
+        self._jumping = [m for m in self.world.motions if m is not None and m.jumps_between(0.0, self._jump_horizon_s)]
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
         self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
@@ -231,6 +313,8 @@ class Simulation:
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
+        self._closest_points = c.getClosestPoints  # looked up once (BulletClient's lookup costs per call)
+        self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
         self._pose: tuple[int, Pose2D] | None = None  # (physics step, the robot's pose then)
 
@@ -375,6 +459,8 @@ class Simulation:
         """Whether a mover's position jumps in the next `duration_s` (a looping path restarting): no speed
         bounds where it lands."""
         t0, t1 = self.time_s, self.time_s + duration_s
+        if t1 <= self._jump_horizon_s:  # within the time limit only the motions that jump there can
+            return any(m.jumps_between(t0, t1) for m in self._jumping)
         return any(m.jumps_between(t0, t1) for m in (self.world.motions[i] for i in self._movers) if m is not None)
 
     # --- queries ------------------------------------------------------------------------
@@ -414,12 +500,12 @@ class Simulation:
         if len(self._planar_rays):
             self._planar_rays.lower(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m)
         if self._mover_prisms:  # where each is at this instant
-            self._mover_rays().lower(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m)
-        ranges[ranges > lidar.range_m] = np.inf
+            self._mover_caster.lower_translated(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m,
+                                                self._mover_offsets())
+        kernels = _lidar_kernels()
+        hits = kernels.cut(ranges, float(lidar.range_m))  # beyond the range: inf
         if lidar.noise_std_m > 0:
-            hit = np.isfinite(ranges)
-            noisy = ranges[hit] + rng.normal(0.0, lidar.noise_std_m, size=int(hit.sum()))
-            ranges[hit] = np.clip(noisy, 0.0, lidar.range_m)
+            kernels.add_noise(ranges, rng.normal(0.0, lidar.noise_std_m, size=hits), float(lidar.range_m))
         return LidarScan(origin=pose, angles_rad=angles, ranges_m=ranges, max_range_m=lidar.range_m,
                          cast_directions=(cos_rays, sin_rays))
 
@@ -432,13 +518,17 @@ class Simulation:
         return np.array([self.world.obstacle_xy(i, time_s) for i in self._movers], dtype=float).reshape(-1, 2)
 
     def _mover_rays(self) -> PlanarRayCaster:
-        """The movers' prisms where they are at this instant: as placed at this step (every physics step places
-        them), or, before the first step, where their motions say."""
+        """The movers' prisms where they are at this instant (a caster of its own)."""
+        return self._mover_caster.translated(self._mover_offsets())
+
+    def _mover_offsets(self) -> np.ndarray:
+        """How far each mover's prism is from where it was cast at t = 0: as placed at this step (every physics
+        step places them), or, before the first step, where their motions say."""
         if self._placed_xy is not None:
             now = self._placed_xy[self._prism_rows]
         else:
             now = np.array([self.world.obstacle_xy(i, self.time_s) for i in self._mover_prisms]).reshape(-1, 2)
-        return self._mover_caster.translated(now - self._mover_prism_xy)
+        return now - self._mover_prism_xy
 
     def clearance_m(self) -> float:
         """True distance from the robot's collision shapes to the nearest obstacle.
@@ -454,10 +544,15 @@ class Simulation:
     def clearances_m(self) -> tuple[float, float]:
         """`clearance_m()` and `mover_clearance_m()` at once, each obstacle queried once: the least over all
         obstacles is the lesser of the least over the static ones and the least over the movers (each part's
-        bound skips only obstacles no nearer than what it has found), so the two are those methods' values."""
-        gaps = self._bounding_gaps()
-        movers = self._clearance_to(gaps, self._movers)
-        return min(self._clearance_to(gaps, self._static_obstacles), movers), movers
+        bound skips only obstacles no nearer than what it has found), so the two are those methods' values.
+        The bounding gaps and each part's obstacles to query, nearest first, come from one compiled pass."""
+        pose = self.pose()
+        gaps, movers_near, movers_bound, static_near, static_bound = _clearance_kernel()(
+            self._centres, self._radii, pose.x, pose.y, self.robot.footprint_radius_m, self._mover_mask,
+            CLEARANCE_QUERY_M)
+        gaps_list: list[float] = gaps.tolist()
+        movers = self._exact_clearance(gaps_list, movers_near.tolist(), movers_bound)
+        return min(self._exact_clearance(gaps_list, static_near.tolist(), static_bound), movers), movers
 
     def _bounding_gaps(self) -> list[float]:
         """Per obstacle, the gap between the robot's footprint circle and the obstacle's bounding circle: a
@@ -482,6 +577,21 @@ class Simulation:
             if gaps[k] >= best:
                 break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
             points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[k], CLEARANCE_QUERY_M)
+            best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
+        return best  # negative: penetration
+
+    def _exact_clearance(self, gaps: list[float], near: list[int], best: float) -> float:
+        """`_clearance_to`'s queries: `best` (a lower bound of the others' clearance) lowered by the closest-point
+        queries of the obstacles `near`, nearest bounding circle first, until no farther one can be nearer.
+
+        Each query asks only up to the least found so far (CLEARANCE_QUERY_M at most): Bullet reports a pair of
+        shapes within its threshold the same whatever the threshold, so what it leaves out is no nearer than
+        `best`, which it would not have lowered; and fewer points are built."""
+        closest_points, robot, ids = self._closest_points, self._robot_id, self._obstacle_ids
+        for k in near:
+            if gaps[k] >= best:
+                break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
+            points = closest_points(robot, ids[k], min(best, CLEARANCE_QUERY_M))
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
 
