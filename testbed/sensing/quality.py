@@ -158,7 +158,7 @@ class TrackingQuality:
                 errors, movers = self.velocity_errors, self.movers
                 for (vx, vy), j in zip(estimated, rows[matched].tolist()):
                     tx, ty = velocity_of(movers[j])
-                    dx, dy = vx - float(tx), vy - float(ty)
+                    dx, dy = vx - tx, vy - ty  # (an int's difference with a float: the float's own)
                     errors.append(math.sqrt(dx * dx + dy * dy))
         if self._scans % PHANTOM_EVERY == 0:
             estimate = surface()

@@ -314,6 +314,7 @@ class Simulation:
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
         self._closest_points = c.getClosestPoints  # looked up once (BulletClient's lookup costs per call)
+        self._base_pose, self._euler = c.getBasePositionAndOrientation, c.getEulerFromQuaternion
         self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
         self._pose: tuple[int, Pose2D] | None = None  # (physics step, the robot's pose then)
@@ -468,8 +469,8 @@ class Simulation:
     def pose(self) -> Pose2D:
         """The robot's pose now: asked of the engine once per physics step (only a step moves the robot)."""
         if self._pose is None or self._pose[0] != self._physics_steps:
-            position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
-            yaw = self._client.getEulerFromQuaternion(orientation)[2]
+            position, orientation = self._base_pose(self._robot_id)
+            yaw = self._euler(orientation)[2]
             self._pose = (self._physics_steps, Pose2D(float(position[0]), float(position[1]), float(yaw)))
         return self._pose[1]
 
