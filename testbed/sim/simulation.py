@@ -585,14 +585,13 @@ class Simulation:
         """`_clearance_to`'s queries: `best` (a lower bound of the others' clearance) lowered by the closest-point
         queries of the obstacles `near`, nearest bounding circle first, until no farther one can be nearer.
 
-        Each query asks only up to the least found so far (CLEARANCE_QUERY_M at most): Bullet reports a pair of
-        shapes within its threshold the same whatever the threshold, so what it leaves out is no nearer than
-        `best`, which it would not have lowered; and fewer points are built."""
+        Each query asks up to CLEARANCE_QUERY_M, not only up to the least found so far: Bullet's penetration
+        depth for a pair can move in the tenth decimal with the threshold (found on a deep contact)."""
         closest_points, robot, ids = self._closest_points, self._robot_id, self._obstacle_ids
         for k in near:
             if gaps[k] >= best:
                 break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
-            points = closest_points(robot, ids[k], min(best, CLEARANCE_QUERY_M))
+            points = closest_points(robot, ids[k], CLEARANCE_QUERY_M)
             best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
         return best  # negative: penetration
 
