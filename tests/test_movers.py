@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,18 +20,7 @@ from testbed.sim.simulation import Contact, Simulation
 
 STAND = Command(np.zeros(2), 0.0, 0.0)
 
-CROSSING = """\
-name: crossing
-bounds: [-6, -6, 10, 6]
-start: [0, 0]
-goal: [5, 0]
-obstacles:
-  - {type: box, xy: [3, -3], size: [1, 0.6], yaw: 0.3}
-  - {type: cylinder, radius: 0.4, motion: {keyframes: [[0, 2, 4], [3, 2, -4], [5, 4, -1], [8, 2, 4]],
-     interpolation: spline}}
-  - {type: box, xy: [-3, 3], size: [0.6, 0.8], motion: {velocity: [1.1, -0.7]}}
-  - {type: cylinder, radius: 0.3, motion: {waypoints: [[-2, -4], [-2, 4]], speed_m_s: 1.5}}
-"""
+CROSSING = (Path(__file__).parent / "data" / "crossing_movers.yaml").read_text()
 
 
 def _world(tmp_path, text):

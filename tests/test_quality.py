@@ -1,5 +1,7 @@
 """The per-scan metrics' compiled loops and shortcuts against the plain numpy they replaced, to the bit."""
 
+from pathlib import Path
+
 import numpy as np
 
 from planners.geometry import Circle, signed_distance
@@ -8,18 +10,7 @@ from testbed.scenario.world import load_world
 from testbed.sensing.quality import MATCH_M, PHANTOM_M, _kernels, load_kernels
 from testbed.sim.simulation import CLEARANCE_QUERY_M, Simulation
 
-CROSSING = """\
-name: crossing
-bounds: [-6, -6, 10, 6]
-start: [0, 0]
-goal: [5, 0]
-obstacles:
-  - {type: box, xy: [2, -2], size: [1, 0.6], yaw: 0.3}
-  - {type: cylinder, radius: 0.4, motion: {keyframes: [[0, 2, 4], [3, 2, -4], [5, 4, -1], [8, 2, 4]],
-     interpolation: spline}}
-  - {type: box, xy: [-3, 3], size: [0.6, 0.8], motion: {velocity: [1.1, -0.7]}}
-  - {type: cylinder, radius: 0.3, motion: {waypoints: [[-4, -4], [-4, 4]], speed_m_s: 1.5}}
-"""
+CROSSING = Path(__file__).parent / "data" / "crossing_movers.yaml"  # also tests/test_movers.py's
 
 
 def _reference_match(positions, centres):
@@ -59,9 +50,7 @@ def test_the_disc_kernels_are_signed_distance():
 
 def test_movers_xy_are_the_motions_own(tmp_path):
     """As placed at this step (the same values as the motions give), and from the motions at any other time."""
-    path = tmp_path / "crossing.yaml"
-    path.write_text(CROSSING)
-    world = load_world(path)
+    world = load_world(CROSSING)
     with Simulation(world, get_robot("compact")) as sim:
         for _ in range(30):
             for time_s in (sim.time_s, sim.time_s + 0.01):
@@ -72,9 +61,7 @@ def test_movers_xy_are_the_motions_own(tmp_path):
 
 def test_clearances_are_the_least_exact_distance(tmp_path):
     """Against every obstacle asked exactly (within CLEARANCE_QUERY_M) and the bounding circles' gap beyond."""
-    path = tmp_path / "crossing.yaml"
-    path.write_text(CROSSING)
-    world = load_world(path)
+    world = load_world(CROSSING)
     with Simulation(world, get_robot("compact")) as sim:
         client, robot = sim._client, sim._robot_id
         sim.drive(0.6, 0.3)
