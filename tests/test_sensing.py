@@ -513,7 +513,7 @@ def test_the_estimator_gives_the_reference_tracks_on_seeded_scenes():
 def test_loading_the_estimators_kernels_leaves_nothing_to_compile_at_the_first_scan():
     from testbed.sensing.estimation import _kernels, load_kernels
 
-    names = ("cell_keys", "any_within", "any_on_circle", "absorb")
+    names = ("add_groups", "forget_cells", "nearest_per_run", "edges")
     load_kernels()
     before = {name: len(getattr(_kernels(), name).signatures) for name in names}
     rng = np.random.default_rng(3)
@@ -558,9 +558,12 @@ def test_keeping_cells_gives_what_indexing_dividing_and_reducing_gave():
             assert track.box == (np.inf, np.inf, -np.inf, -np.inf)
 
 
-def test_forgetting_carries_the_stack_on_as_building_it_again_gives():
-    """ObstacleMap.forget carries the stacked samples on (the kept rows, the kept tracks' starts): the same arrays
-    as stacking the tracks afresh, after new scans, a whole track dropped and every one."""
+def test_forgetting_gives_each_obstacle_what_dropping_its_cells_gives():
+    """ObstacleMap.forget keeps the obstacles' cells in one stack: each obstacle's cells, points and box as
+    TrackedObstacle.drop gives them (the others' untouched), those left with none gone, and the stack the kept
+    obstacles' samples laid end to end; after new scans, a whole obstacle dropped and every one."""
+    from testbed.sensing.estimation import run_starts
+
     rng = np.random.default_rng(8)
     estimate = ObstacleMap()
     scene = [((1.5, 0.2), 0.3), ((-1.0, 2.0), 0.5), ((2.5, -2.0), 0.4)]
@@ -568,25 +571,38 @@ def test_forgetting_carries_the_stack_on_as_building_it_again_gives():
         estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), scene, 360, 2 * math.pi, 0.0))
     assert len(estimate.tracks) == 3
 
-    def as_built_again() -> None:
-        carried, carried_starts = estimate._stack()
-        estimate._stacked = None
-        rebuilt, starts = estimate._stack()
-        assert np.array_equal(carried, rebuilt) and np.array_equal(carried_starts, starts)
+    def forget_and_compare(cleared: np.ndarray) -> None:
+        expected = []
+        starts = estimate.surface_runs()[1]
+        for k, track in enumerate(estimate.tracks):
+            if cleared[starts[k]:starts[k] + len(track.keys)].any():
+                track.drop(cleared, int(starts[k]))
+            if len(track.keys):
+                expected.append(track)
+        estimate.forget(cleared)
+        got = estimate.tracks
+        assert len(got) == len(expected)
+        for a, b in zip(got, expected):
+            assert np.array_equal(a.keys, b.keys) and np.array_equal(a.sums, b.sums)
+            assert np.array_equal(a.counts, b.counts) and np.array_equal(a.points, b.points) and a.box == b.box
+            assert np.array_equal(a.centre, b.centre) and a.radius == b.radius
+        points, starts = estimate.surface_runs()
+        if expected:
+            assert np.array_equal(points, np.concatenate([t.points for t in expected]))
+            assert np.array_equal(starts, run_starts([len(t.keys) for t in expected]))
+        else:
+            assert not len(points) and not len(starts)
 
     for share in (0.3, 0.5):
-        estimate.forget(rng.random(len(estimate.surface_points())) < share)
-        as_built_again()
+        forget_and_compare(rng.random(len(estimate.surface_points())) < share)
         estimate.update(_scene_scan(rng, (0.0, 0.0, 0.0), [*scene, ((3.0, 3.0), 0.4)], 360, 2 * math.pi, 0.0))
-        as_built_again()
     first = np.zeros(len(estimate.surface_points()), dtype=bool)
     first[: len(estimate.tracks[0].keys)] = True
     count = len(estimate.tracks)
-    estimate.forget(first)
+    forget_and_compare(first)
     assert len(estimate.tracks) == count - 1
-    as_built_again()
-    estimate.forget(np.ones(len(estimate.surface_points()), dtype=bool))
-    assert not estimate.tracks and len(estimate._stack()[1]) == 0
+    forget_and_compare(np.ones(len(estimate.surface_points()), dtype=bool))
+    assert not estimate.tracks and estimate.track_count == 0
 
 
 def test_segment_splits_where_the_numpy_expression_did():

@@ -191,9 +191,7 @@ class PhysicsEnv(_Recording):
         """The scan into the estimate: the static map, the tracks, and what the planner is given of both."""
         groups, runs = self.map.segment_runs(scan)
         withheld = self.tracker.update(groups, scan, self.time_s, runs)
-        for group, held in zip(groups, withheld):
-            if not held:  # a mover's points are its own, not the static map's
-                self.map.add_group(group)
+        self.map.add_groups(runs, np.array(withheld, dtype=bool))  # a mover's points are its own, not the map's
         movers = self.tracker.movers
         clear_seen_free(self.map, self.tracker, scan)
         points = self.map.nearest_points(position)
@@ -226,10 +224,10 @@ class PhysicsEnv(_Recording):
         self._mover_surface = []
         if parts:
             velocities = np.array([d[:2] for d in discs], dtype=float)
-            stacked, nearest, local, owner = carried_runs(np.vstack(parts), run_starts([len(m) for m in parts]),
+            stacked, nearest, local, owner = carried_runs(np.concatenate(parts), run_starts([len(m) for m in parts]),
                                                           velocities, np.array(carried), position, LOCAL_RADIUS_M)
-            points = np.vstack([points, nearest])
-            surface = np.vstack([surface, local])
+            points = np.concatenate([points, nearest])
+            surface = np.concatenate([surface, local])
             movers_seen = Movers(local, velocities[owner], np.array([d[2:4] for d in discs], dtype=float), velocities,
                                  np.array([d[4] for d in discs], dtype=float))
             self._mover_surface = [stacked]

@@ -120,7 +120,9 @@ class TrackedObstacle:
 
     def add_points(self, points: np.ndarray, box: tuple[float, float, float, float]) -> None:
         """Add surface samples whose bounding box is `box`."""
-        self._absorb(_kernels().cell_keys(points, CELL_M, KEY_OFFSET), points, _ONE_EACH, box)
+        self.keys, self.sums, self.counts, self._points = _kernels().absorb_points(self.keys, self.sums, self.counts,
+                                                                                   points, CELL_M, KEY_OFFSET)
+        self._grow(box)
 
     def keep(self, mask: np.ndarray) -> None:
         """Only the cells where `mask` is true (free space seen where the others were)."""
@@ -144,6 +146,9 @@ class TrackedObstacle:
         those held."""
         self.keys, self.sums, self.counts, self._points = _kernels().absorb(self.keys, self.sums, self.counts, keys,
                                                                             sums, counts)
+        self._grow(box)
+
+    def _grow(self, box: tuple[float, float, float, float]) -> None:
         self.box = (min(self.box[0], box[0]), min(self.box[1], box[1]), max(self.box[2], box[2]),
                     max(self.box[3], box[3]))
         self._circle = None
@@ -154,9 +159,48 @@ class ObstacleMap:
 
     def __init__(self, params: EstimatorParams = EstimatorParams()) -> None:
         self.params = params
-        self.tracks: list[TrackedObstacle] = []  # changed only by add_group and forget: they drop _stacked
-        self._stacked: tuple[np.ndarray, np.ndarray] | None = None  # every sample, and where each track's begin
+        # Every tracked obstacle's cells laid end to end (each obstacle's sorted by key, as TrackedObstacle keeps
+        # them), in the obstacles' order: one set of arrays, so that adding, forgetting and looking up are one
+        # compiled call a group or a scan, not several per obstacle. Changed only by add_group and forget.
+        self._keys = np.zeros(0, dtype=np.int64)
+        self._sums = np.zeros((0, 2))
+        self._counts = np.zeros(0)
+        self._points = np.zeros((0, 2))  # sums / counts
+        self._starts = np.zeros(0, dtype=np.int64)  # the row each obstacle's cells begin at
+        self._boxes = np.zeros((0, 4))  # each obstacle's box (TrackedObstacle.box)
+        self._circles = np.zeros((0, 3))  # each one's fitted circle (centre x, y, radius), where _fitted
+        self._fitted = np.zeros(0, dtype=bool)  # (fitted once asked for, kept until the obstacle changes)
         self._sines: tuple[float, Any, Any] | None = None  # a spacing, and the sines its breakpoints take
+
+    @property
+    def tracks(self) -> list[TrackedObstacle]:
+        """The tracked obstacles, each on its own (copies of its cells)."""
+        out = []
+        for k in range(len(self._starts)):
+            start, stop = self._run(k)
+            track = TrackedObstacle(self.params.max_circle_radius_m)
+            track.keys, track.sums = self._keys[start:stop].copy(), self._sums[start:stop].copy()
+            track.counts, track._points = self._counts[start:stop].copy(), self._points[start:stop].copy()
+            lo_x, lo_y, hi_x, hi_y = self._boxes[k].tolist()
+            track.box = (lo_x, lo_y, hi_x, hi_y)
+            track._circle = self._circle(k)
+            out.append(track)
+        return out
+
+    @property
+    def track_count(self) -> int:
+        return len(self._starts)
+
+    def _run(self, k: int) -> tuple[int, int]:
+        starts = self._starts
+        return int(starts[k]), int(starts[k + 1]) if k + 1 < len(starts) else len(self._keys)
+
+    def _circle(self, k: int) -> tuple[np.ndarray, float]:
+        if not self._fitted[k]:
+            start, stop = self._run(k)
+            centre, radius = fit_circle(self._points[start:stop], self.params.max_circle_radius_m)
+            self._circles[k, :2], self._circles[k, 2], self._fitted[k] = centre, radius, True
+        return self._circles[k, :2].copy(), float(self._circles[k, 2])
 
     def segment(self, scan: LidarScan) -> list[np.ndarray]:
         """Groups of world-frame hit points, in scan order, split where neighbouring hits jump apart."""
@@ -190,71 +234,61 @@ class ObstacleMap:
         return np.maximum(p.split_distance_m, adaptive)
 
     def update(self, scan: LidarScan) -> None:
-        for group in self.segment(scan):
-            self.add_group(group)
+        groups, runs = self.segment_runs(scan)
+        self.add_groups(runs, np.zeros(len(groups), dtype=bool))
 
     def add_group(self, group: np.ndarray) -> None:
         """The group joins the obstacles it touches (merged into the earliest), or starts a new one."""
-        reach = self.params.association_m
-        lo_x, lo_y, hi_x, hi_y = _kernels().bounds(group)
-        within_reach = (lo_x - reach, lo_y - reach, hi_x + reach, hi_y + reach)
-        joined = [i for i, track in enumerate(self.tracks) if track.overlaps(within_reach)
-                  and (track.is_near(group, reach) or track.is_on_circle(group, reach / 2))]
-        if not joined:
-            self.tracks.append(TrackedObstacle(self.params.max_circle_radius_m))
-            joined = [len(self.tracks) - 1]
-        keep = self.tracks[joined[0]]
-        for i in joined[1:]:
-            keep.merge(self.tracks[i])
-        keep.add_points(group, (lo_x, lo_y, hi_x, hi_y))
-        for i in reversed(joined[1:]):
-            del self.tracks[i]
-        self._stacked = None
+        self.add_groups((group, np.zeros(1, dtype=np.int64), np.full(1, len(group), dtype=np.int64)),
+                        np.zeros(1, dtype=bool))
+
+    def add_groups(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], withheld: np.ndarray) -> None:
+        """`add_group` of each group but those `withheld`, in order: the groups laid end to end (the points, and
+        the row each group begins and ends at, as `segment_runs` gives them). One compiled call does them all,
+        but for the circles it needs fitted on the way (each a call back here)."""
+        hits, group_starts, group_stops = runs
+        first = 0
+        while first >= 0:
+            (self._keys, self._sums, self._counts, self._points, self._starts, self._boxes, self._circles,
+             self._fitted, first, fit) = _kernels().add_groups(
+                self._keys, self._sums, self._counts, self._points, self._starts, self._boxes, self._circles,
+                self._fitted, hits, group_starts, group_stops, withheld, first, self.params.association_m, CELL_M,
+                KEY_OFFSET)
+            if first >= 0:
+                self._circle(fit)
 
     def forget(self, cleared: np.ndarray, counts: np.ndarray | None = None) -> None:
         """Drop the samples where `cleared` (one flag per row of `surface_points()`) is true, and the
         obstacles left with none; `counts`, where given: how many flags each obstacle's rows hold."""
-        points, starts = self._stack()
+        starts = self._starts
         if counts is None:
             counts = np.add.reduceat(cleared.astype(np.int64), starts) if len(starts) else np.zeros(0, dtype=np.int64)
-        for k in np.flatnonzero(counts).tolist():  # only the obstacles that lose a sample
-            self.tracks[k].drop(cleared, int(starts[k]))
-        self.tracks = [t for t in self.tracks if len(t.keys)]
-        # The stack without the cleared rows is the kept tracks' points laid end to end (keep keeps the order).
-        self._stacked = ((_kernels().rows_kept(points, cleared), run_starts([len(t.keys) for t in self.tracks]))
-                         if self.tracks else None)
-
-    def _stack(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every tracked obstacle's samples in one array, and the row each obstacle's begin at: built once
-        per change, for the several look-ups of a scan."""
-        if self._stacked is None:
-            if self.tracks:
-                self._stacked = (np.vstack([t.points for t in self.tracks]),
-                                 run_starts([len(t.keys) for t in self.tracks]))
-            else:
-                self._stacked = (np.zeros((0, 2)), np.zeros(0, dtype=np.int64))
-        return self._stacked
+        (self._keys, self._sums, self._counts, self._points, self._starts, self._boxes,
+         kept) = _kernels().forget_cells(self._keys, self._sums, self._counts, self._points, starts, self._boxes,
+                                         cleared, counts)
+        self._circles, self._fitted = self._circles[kept], (self._fitted & (counts == 0))[kept]
 
     def nearest_points(self, position: np.ndarray) -> np.ndarray:
         """Each tracked obstacle's surface sample nearest to `position`, (N, 2): the paper's P_i."""
-        if not self.tracks:
+        if not len(self._starts):
             return np.zeros((0, 2))
-        points, starts = self._stack()
-        return points[nearest_in_runs(points, starts, position)]
+        points = self._points
+        return points[nearest_in_runs(points, self._starts, position)]
 
     def surface_points(self) -> np.ndarray:
         """Every tracked obstacle's surface samples, (M, 2), in the tracks' order."""
-        return self._stack()[0]
+        return self._points
 
     def surface_runs(self) -> tuple[np.ndarray, np.ndarray]:
         """`surface_points()`, and the row each tracked obstacle's samples begin at."""
-        return self._stack()
+        return self._points, self._starts
 
     def circles(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (N, 2) and radii (N,) of the circle estimates."""
-        if not self.tracks:
+        if not len(self._starts):
             return np.zeros((0, 2)), np.zeros(0)
-        return np.array([t.centre for t in self.tracks]), np.array([t.radius for t in self.tracks])
+        fitted = [self._circle(k) for k in range(len(self._starts))]
+        return np.array([c for c, _ in fitted]), np.array([r for _, r in fitted])
 
 
 def run_starts(sizes: list[int] | np.ndarray) -> np.ndarray:
@@ -488,20 +522,6 @@ def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, flags: np.ndar
     return out_keys, out_sums, out_counts, points, (lo_x, lo_y, hi_x, hi_y)
 
 
-def _rows_kept(points: np.ndarray, dropped: np.ndarray) -> np.ndarray:
-    """points[~dropped], in one pass."""
-    n = 0
-    for i in range(len(points)):
-        n += 0 if dropped[i] else 1
-    out = np.empty((n, 2))
-    j = 0
-    for i in range(len(points)):
-        if not dropped[i]:
-            out[j, 0], out[j, 1] = points[i, 0], points[i, 1]
-            j += 1
-    return out
-
-
 def _circle_system(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """fit_circle's mean (a column's sum in row order, as numpy's reduction along the rows takes it, over the
     count), and its least-squares system: rows [x, y, 1] and x * x + y * y of the points less the mean."""
@@ -533,7 +553,11 @@ class _Kernels:
     within: Callable[..., Any]
     carried_runs: Callable[..., Any]
     circle_system: Callable[..., Any]
-    rows_kept: Callable[..., Any]
+    absorb_points: Callable[..., Any]
+    joins: Callable[..., Any]
+    absorb_group: Callable[..., Any]
+    forget_cells: Callable[..., Any]
+    add_groups: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
@@ -544,10 +568,13 @@ def _kernels() -> _Kernels:
     def compile(function: Callable[..., Any]) -> Callable[..., Any]:
         return numba.njit(cache=True)(function)
 
-    return _Kernels(compile(_cell_keys), compile(_any_within), compile(_any_on_circle), compile(_absorb),
+    from testbed.sensing import map_kernels as stacked  # (it compiles the loops it calls: cell_keys, absorb, ...)
+
+    return _Kernels(stacked.cell_keys, stacked.any_within, stacked.any_on_circle, stacked.absorb,
                     compile(_nearest_per_run), compile(_kept),
-                    compile(_bounds), compile(_edges), compile(_within), compile(_carried_runs),
-                    compile(_circle_system), compile(_rows_kept))
+                    stacked.bounds, compile(_edges), compile(_within), compile(_carried_runs),
+                    compile(_circle_system), stacked.absorb_points, stacked.joins,
+                    stacked.absorb_group, stacked.forget_cells, stacked.add_groups)
 
 
 def load_kernels() -> None:
@@ -561,7 +588,12 @@ def load_kernels() -> None:
     fit_circle(np.zeros((1, 2)), 1.0)
     track.keep(np.array([True, False, True]))
     track.drop(np.array([True, False]), 0)
-    _kernels().rows_kept(np.zeros((1, 2)), np.zeros(1, dtype=bool))
+    estimate = ObstacleMap()
+    estimate.add_group(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]))
+    estimate.add_group(np.array([[2.0, 0.0], [2.1, 0.0], [2.0, 0.1]]))
+    estimate.add_group(np.array([[1.0, 0.0], [1.1, 0.0], [1.0, 0.1]]))
+    estimate.add_group(np.array([[0.0, 0.05], [2.05, 0.05]]))  # near both: they merge
+    estimate.forget(np.arange(len(estimate.surface_points())) % 2 == 0)
     _kernels().bounds(np.zeros((1, 2)))
     _kernels().edges(np.ones(2), np.zeros((2, 2)), np.sin(0.01), np.sin(0.25), 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)

@@ -265,8 +265,8 @@ class MoverTracker:
         ahead = [time_s - t.last_time_s for t in self.tracks]
         assigned: dict[int, int] = {}
         if candidates and self.tracks:
-            expected = np.array([(t.state[0] + t.state[2] * dt, t.state[1] + t.state[3] * dt)
-                                 for t, dt in zip(self.tracks, ahead)])
+            states = np.array([t.state for t in self.tracks])  # x + vx * dt, y + vy * dt, elementwise
+            expected = states[:, :2] + states[:, 2:] * np.array(ahead)[:, None]
             joins = kernels.associate(fits[chosen, 1:3], expected, p.gate_m)
             assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
@@ -530,12 +530,12 @@ def _ray_beyond_loop(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, 
 
 def clear_seen_free(static: ObstacleMap, tracker: MoverTracker, scan: LidarScan) -> int:
     """Static samples this scan's rays passed well beyond, removed once anything has been seen to move; how many."""
-    if not tracker.confirmations or not static.tracks:
+    if not tracker.confirmations or not static.track_count:
         return 0
     points, starts = static.surface_runs()
-    stops = np.append(starts[1:], len(points))
+    stops = np.concatenate((starts[1:], (len(points),)))
     cleared, counts = _ray_beyond_runs(points, starts, stops, scan, tracker.params.clear_margin_m)
-    total = int(counts.sum())
+    total = int(np.add.reduce(counts))
     if total:
         static.forget(cleared, counts)
     return total

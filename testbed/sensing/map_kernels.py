@@ -1,0 +1,202 @@
+"""The stacked obstacle map's compiled steps (`ObstacleMap.add_group` and `forget`, estimation.py), each one call
+a group or a scan. Imported by `estimation._kernels` only, on first use, so that numba loads then, not at import;
+the loops of estimation.py they call are compiled here, as module globals (what numba's disk cache needs of the
+functions a cached function calls)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from testbed.sensing import estimation
+
+cell_keys = numba.njit(cache=True)(estimation._cell_keys)
+absorb = numba.njit(cache=True)(estimation._absorb)
+any_within = numba.njit(cache=True)(estimation._any_within)
+
+
+
+@numba.njit(cache=True)
+def absorb_points(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, cell_m: float,
+                  key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    return absorb(keys, sums, counts, cell_keys(points, cell_m, key_offset), points, np.zeros(0))
+
+
+@numba.njit(cache=True)
+def joins(group: np.ndarray, points: np.ndarray, starts: np.ndarray, boxes: np.ndarray, low_x: float,
+          low_y: float, high_x: float, high_y: float, reach_m: float) -> np.ndarray:
+    """ObstacleMap.add_group's tests of each obstacle (rows starts[k].. of points, box boxes[k]): 0 where
+    its box misses (low_x, low_y, high_x, high_y) (TrackedObstacle.overlaps), else 1 where one of its samples
+    is closer than reach_m to a group point (TrackedObstacle.is_near), else 2."""
+    out = np.zeros(len(starts), dtype=np.int64)
+    for k in range(len(starts)):
+        if boxes[k, 0] <= high_x and boxes[k, 1] <= high_y and low_x <= boxes[k, 2] and low_y <= boxes[k, 3]:
+            stop = starts[k + 1] if k + 1 < len(starts) else len(points)
+            out[k] = 1 if stop > starts[k] and any_within(group, points[starts[k]:stop], reach_m) else 2
+    return out
+
+
+@numba.njit(cache=True)
+def absorb_group(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
+                 boxes: np.ndarray, joined: np.ndarray, group: np.ndarray, lo_x: float, lo_y: float, hi_x: float,
+                 hi_y: float, cell_m: float, key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                       np.ndarray, np.ndarray, np.ndarray]:
+    """The stacked cells with the obstacles `joined` (ascending; none: a new one, last) merged into the first
+    of them, in order (TrackedObstacle.merge), and then the group's points added (TrackedObstacle.add_points,
+    its box lo_x..hi_y): the cells, their points, the obstacles' starts and boxes (each min and max taken as
+    Python's min and max take them)."""
+    tracks, rows = len(starts), len(keys)
+    keep = joined[0] if len(joined) else tracks
+    if len(joined):
+        start = starts[keep]
+        stop = starts[keep + 1] if keep + 1 < tracks else rows
+        held_keys, held_sums, held_counts = keys[start:stop].copy(), sums[start:stop].copy(), counts[start:stop].copy()
+        box = boxes[keep].copy()
+    else:
+        held_keys, held_sums, held_counts = np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0)
+        box = np.array([np.inf, np.inf, -np.inf, -np.inf])
+    removed = np.zeros(tracks + 1, dtype=np.bool_)
+    for j in joined[1:]:
+        removed[j] = True
+        start = starts[j]
+        stop = starts[j + 1] if j + 1 < tracks else rows
+        held_keys, held_sums, held_counts, _ = absorb(held_keys, held_sums, held_counts, keys[start:stop],
+                                                      sums[start:stop], counts[start:stop])
+        for c in range(2):
+            box[c] = boxes[j, c] if boxes[j, c] < box[c] else box[c]
+            box[c + 2] = boxes[j, c + 2] if boxes[j, c + 2] > box[c + 2] else box[c + 2]
+    held_keys, held_sums, held_counts, held_points = absorb(held_keys, held_sums, held_counts,
+                                                            cell_keys(group, cell_m, key_offset), group,
+                                                            np.zeros(0))
+    added = (lo_x, lo_y, hi_x, hi_y)
+    for c in range(2):
+        box[c] = added[c] if added[c] < box[c] else box[c]
+        box[c + 2] = added[c + 2] if added[c + 2] > box[c + 2] else box[c + 2]
+    size = len(held_keys)
+    for k in range(tracks):
+        if k == keep or removed[k]:
+            size -= (starts[k + 1] if k + 1 < tracks else rows) - starts[k]
+    size += rows
+    out_tracks = tracks - (len(joined) - 1 if len(joined) else -1)
+    out_keys, out_sums, out_counts = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+    out_points, out_starts, out_boxes = np.empty((size, 2)), np.empty(out_tracks, dtype=np.int64), np.empty(
+        (out_tracks, 4))
+    n, t = 0, 0
+    for k in range(tracks + 1):
+        if removed[k] or (k == tracks and keep != tracks):
+            continue
+        out_starts[t] = n
+        if k == keep:
+            for i in range(len(held_keys)):
+                out_keys[n], out_counts[n] = held_keys[i], held_counts[i]
+                out_sums[n, 0], out_sums[n, 1] = held_sums[i, 0], held_sums[i, 1]
+                out_points[n, 0], out_points[n, 1] = held_points[i, 0], held_points[i, 1]
+                n += 1
+            out_boxes[t] = box
+        else:
+            for i in range(starts[k], starts[k + 1] if k + 1 < tracks else rows):
+                out_keys[n], out_counts[n] = keys[i], counts[i]
+                out_sums[n, 0], out_sums[n, 1] = sums[i, 0], sums[i, 1]
+                out_points[n, 0], out_points[n, 1] = points[i, 0], points[i, 1]
+                n += 1
+            out_boxes[t] = boxes[k]
+        t += 1
+    return out_keys, out_sums, out_counts, out_points, out_starts, out_boxes
+
+
+@numba.njit(cache=True)
+def forget_cells(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
+                 boxes: np.ndarray, cleared: np.ndarray, losing: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The stacked cells without the cleared rows: those of each obstacle that loses some (`losing` > 0)
+    as TrackedObstacle.drop keeps them (their points, sums / counts, and box taken afresh: `_kept`), the
+    others' as they were; the obstacles left with none dropped. The cells, their points, the kept obstacles'
+    starts and boxes, and which were kept."""
+    tracks, rows = len(starts), len(keys)
+    size = 0
+    for i in range(rows):
+        size += 0 if cleared[i] else 1
+    out_keys, out_sums, out_counts = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(size)
+    out_points = np.empty((size, 2))
+    kept = np.zeros(tracks, dtype=np.bool_)
+    new_starts, new_boxes = np.empty(tracks, dtype=np.int64), np.empty((tracks, 4))
+    n, t = 0, 0
+    for k in range(tracks):
+        first = n
+        start, stop = starts[k], starts[k + 1] if k + 1 < tracks else rows
+        if losing[k] > 0:
+            lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+            for i in range(start, stop):
+                if not cleared[i]:
+                    out_keys[n], out_counts[n] = keys[i], counts[i]
+                    out_sums[n, 0], out_sums[n, 1] = sums[i, 0], sums[i, 1]
+                    x, y = sums[i, 0] / counts[i], sums[i, 1] / counts[i]
+                    out_points[n, 0], out_points[n, 1] = x, y
+                    lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+                    n += 1
+            box = (lo_x, lo_y, hi_x, hi_y)
+        else:
+            for i in range(start, stop):
+                out_keys[n], out_counts[n] = keys[i], counts[i]
+                out_sums[n, 0], out_sums[n, 1] = sums[i, 0], sums[i, 1]
+                out_points[n, 0], out_points[n, 1] = points[i, 0], points[i, 1]
+                n += 1
+            box = (boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
+        if n > first:
+            kept[k] = True
+            new_starts[t] = first
+            new_boxes[t, 0], new_boxes[t, 1], new_boxes[t, 2], new_boxes[t, 3] = box
+            t += 1
+    return out_keys, out_sums, out_counts, out_points, new_starts[:t].copy(), new_boxes[:t].copy(), kept
+
+
+bounds = numba.njit(cache=True)(estimation._bounds)
+any_on_circle = numba.njit(cache=True)(estimation._any_on_circle)
+
+
+@numba.njit(cache=True)
+def add_groups(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
+               boxes: np.ndarray, circles: np.ndarray, fitted: np.ndarray, hits: np.ndarray, group_starts: np.ndarray,
+               group_stops: np.ndarray, withheld: np.ndarray, first: int, reach_m: float, cell_m: float,
+               key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                         np.ndarray, np.ndarray, int, int]:
+    """`ObstacleMap.add_group` of each group (rows group_starts[g]..group_stops[g] of `hits`) from `first` on that
+    is not `withheld`, in order; `circles` holds each obstacle's fitted centre x, y and radius where `fitted`.
+    Stops at a group that needs the circle of an obstacle not fitted yet (a least-squares fit, left to numpy):
+    the map as it stands, and that group and obstacle; (-1, -1) once every group is in."""
+    tolerance_m = reach_m / 2
+    for g in range(first, len(group_starts)):
+        if withheld[g]:
+            continue
+        group = hits[group_starts[g]:group_stops[g]]
+        lo_x, lo_y, hi_x, hi_y = bounds(group)
+        codes = joins(group, points, starts, boxes, lo_x - reach_m, lo_y - reach_m, hi_x + reach_m, hi_y + reach_m,
+                      reach_m)
+        joined = np.empty(len(starts), dtype=np.int64)
+        n = 0
+        for k in range(len(starts)):
+            if codes[k] == 2:
+                if not fitted[k]:
+                    return keys, sums, counts, points, starts, boxes, circles, fitted, g, k
+                if not any_on_circle(group, circles[k, 0], circles[k, 1], circles[k, 2], tolerance_m):
+                    continue
+            if codes[k] != 0:
+                joined[n] = k
+                n += 1
+        joined = joined[:n]
+        keys, sums, counts, points, starts, boxes = absorb_group(keys, sums, counts, points, starts, boxes, joined,
+                                                                 group, lo_x, lo_y, hi_x, hi_y, cell_m, key_offset)
+        # The circles go as the obstacles do: the merged ones' dropped, the one the group joined (or started) not
+        # fitted yet.
+        kept = np.ones(len(fitted), dtype=np.bool_)
+        for j in joined[1:]:
+            kept[j] = False
+        new_circles, new_fitted = np.empty((len(starts), 3)), np.zeros(len(starts), dtype=np.bool_)
+        t = 0
+        for k in range(len(fitted)):
+            if kept[k]:
+                new_circles[t] = circles[k]
+                new_fitted[t] = fitted[k] and not (n > 0 and k == joined[0])
+                t += 1
+        circles, fitted = new_circles, new_fitted  # (a new obstacle: the last, not fitted)
+    return keys, sums, counts, points, starts, boxes, circles, fitted, -1, -1
