@@ -93,6 +93,12 @@ def test_the_association_takes_the_nearest_pairs_first_as_the_numpy_expression_d
         for associate in (_associate, _kernels().associate):
             joins = associate(measured, expected, 0.6)
             assert {k: j for k, j in enumerate(joins.tolist()) if j >= 0} == _associate_reference(measured, expected, 0.6)
+        # The tracks' states given instead, each predicted ahead in the kernel: as predicted by numpy beforehand.
+        states = np.column_stack([expected, rng.uniform(-2, 2, (len(expected), 2))])
+        ahead = rng.uniform(0, 0.6, len(expected))
+        predicted = states[:, :2] + states[:, 2:] * ahead[:, None]
+        for associate in (_associate, _kernels().associate):
+            assert np.array_equal(associate(measured, states, 0.6, ahead), _kernels().associate(measured, predicted, 0.6))
 
 
 def test_a_mover_gets_a_moving_track_with_its_velocity_and_leaves_no_smear():

@@ -160,14 +160,23 @@ def _chosen(points: np.ndarray, starts: np.ndarray, fits: np.ndarray, x: float, 
     return out[:n].copy()
 
 
-def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float) -> np.ndarray:
+def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float,
+               ahead: np.ndarray | None = None) -> np.ndarray:
     """Per measurement, the track it joins (-1: none): the nearest pairs first (ties in row order), each
-    measurement and each track taken once, none farther apart than `gate_m`."""
+    measurement and each track taken once, none farther apart than `gate_m`. `ahead`, where given: `expected`
+    holds the tracks' states (x, y, vx, vy), their centres predicted `ahead` (x + vx * dt, y + vy * dt)."""
     count_m, count_t = len(measured), len(expected)
+    centres = np.empty((count_t, 2))
+    for j in range(count_t):
+        if ahead is None:
+            centres[j, 0], centres[j, 1] = expected[j, 0], expected[j, 1]
+        else:
+            centres[j, 0] = expected[j, 0] + expected[j, 2] * ahead[j]
+            centres[j, 1] = expected[j, 1] + expected[j, 3] * ahead[j]
     distance = np.empty(count_m * count_t)
     for k in range(count_m):
         for j in range(count_t):
-            dx, dy = measured[k, 0] - expected[j, 0], measured[k, 1] - expected[j, 1]
+            dx, dy = measured[k, 0] - centres[j, 0], measured[k, 1] - centres[j, 1]
             distance[k * count_t + j] = np.sqrt(dx * dx + dy * dy)
     within = np.flatnonzero(distance <= gate_m)
     order = within[np.argsort(distance[within], kind="mergesort")]  # stable: the flat order among ties
@@ -211,7 +220,7 @@ def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray,
 def load_kernels() -> None:
     """Compile the loops, or load them compiled from the disk cache, now rather than at the first scan."""
     cluster_centre(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
-    _kernels().associate(np.zeros((1, 2)), np.zeros((1, 2)), 0.5)
+    _kernels().associate(np.zeros((1, 2)), np.zeros((1, 4)), 0.5, np.zeros(1))
     _kernels().ray_beyond(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), 0.0, 0.0, 0.0,
                           np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
     _kernels().chosen(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 4)), 0.0, 0.0, 1.0, 1.0)
@@ -265,9 +274,8 @@ class MoverTracker:
         ahead = [time_s - t.last_time_s for t in self.tracks]
         assigned: dict[int, int] = {}
         if candidates and self.tracks:
-            states = np.array([t.state for t in self.tracks])  # x + vx * dt, y + vy * dt, elementwise
-            expected = states[:, :2] + states[:, 2:] * np.array(ahead)[:, None]
-            joins = kernels.associate(fits[chosen, 1:3], expected, p.gate_m)
+            states = np.array([t.state for t in self.tracks])  # each predicted: x + vx * dt, y + vy * dt
+            joins = kernels.associate(fits[chosen, 1:3], states, p.gate_m, np.array(ahead))
             assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
