@@ -329,7 +329,7 @@ def _tracks(tracks: list[Track]) -> Tracks:
 def _rays(scan: LidarScan) -> Rays:
     """The scan in the world frame: each ray's end at its hit, or at the sensor's range."""
     hit = np.isfinite(scan.ranges_m)
-    reach = np.where(hit, scan.ranges_m, scan.max_range_m)
+    reach = scan.reach_m  # (np.where(hit, ranges, max range), taken once a scan: the tracker's too)
     origin = np.array([scan.origin.x, scan.origin.y])
     ends = origin + reach[:, None] * np.column_stack(scan.directions)
     return Rays(origin, ends, hit)
