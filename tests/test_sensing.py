@@ -723,18 +723,3 @@ def test_the_compiled_circle_system_and_hit_points_are_numpys():
                                     scan.origin.y + ranges[hit] * sin_rays[hit]])
         assert np.array_equal(scan.hit_points(), expected)
         assert scan.spacing_rad == float(np.mean(np.diff(angles)))
-
-
-def test_the_least_squares_call_is_numpys_lstsq_to_the_bit():
-    """fit_circle's least squares, LAPACK's call made without numpy's wrapper: lstsq's solution on circle systems
-    of every size, near-collinear (walls) too."""
-    from testbed.sensing.estimation import _least_squares
-
-    rng = np.random.default_rng(11)
-    for _ in range(2000):
-        n = int(rng.integers(3, 300))
-        a = np.column_stack([rng.normal(size=(n, 2)) * rng.uniform(0.001, 3.0), np.ones(n)])
-        if rng.random() < 0.3:
-            a[:, 1] = a[:, 0] * 0.5 + rng.normal(size=n) * 1e-9
-        b = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
-        assert np.array_equal(_least_squares(a, b), np.linalg.lstsq(a, b, rcond=None)[0])

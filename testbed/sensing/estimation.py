@@ -52,28 +52,13 @@ def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, flo
     # The mean, [local, 1] and |local|^2 (local = points - mean) as numpy's expressions give them, in one pass.
     centroid, a, b = _kernels().circle_system(points)
     if len(points) >= 3:
-        sol = _least_squares(a, b)
+        sol, *_ = np.linalg.lstsq(a, b, rcond=None)
         centre_local = sol[:2] / 2
         radius_sq = sol[2] + centre_local @ centre_local
         if radius_sq > 0 and np.sqrt(radius_sq) <= max_radius_m:
             return centroid + centre_local, float(np.sqrt(radius_sq))
     radius = float(np.max(np.linalg.norm(points - centroid, axis=1))) if len(points) else 0.0
     return centroid, radius
-
-
-def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.linalg.lstsq(a, b, rcond=None)[0] for a float (M, N) `a` and (M,) `b`: the LAPACK call it makes (its
-    gufunc, with its rcond: eps * max(M, N)), without the cost of its wrapper; where that fails (NaN), lstsq itself
-    (which raises, as it did). `tests/test_sensing.py` holds the two equal."""
-    try:
-        from numpy.linalg import _umath_linalg
-    except ImportError:  # (a numpy without it: its public call)
-        return np.linalg.lstsq(a, b, rcond=None)[0]
-    with np.errstate(all="ignore"):  # (lstsq's own: failure alone is an error, and that is tested below)
-        x = _umath_linalg.lstsq(a, b[:, None], np.finfo(np.float64).eps * max(a.shape), signature="ddd->ddid")[0]
-    if not np.isfinite(x).all():
-        return np.linalg.lstsq(a, b, rcond=None)[0]
-    return x[:, 0]
 
 
 class TrackedObstacle:
