@@ -678,9 +678,10 @@ def test_segment_splits_where_the_numpy_expression_did():
 
 
 def test_the_compiled_movers_arrays_are_numpys_expressions():
-    """`carried_runs` and `points_within` against the numpy expressions they replaced, to the bit: runs carried
+    """`carried_runs` and `near_points` (the local surface) against the numpy expressions they replaced, to the bit: runs carried
     on by their velocities (or not), each run's first nearest point, the points within a radius and their runs."""
-    from testbed.sensing.estimation import carried_runs, nearest_in_runs, points_within, run_starts
+    from planners.arcs import near_points
+    from testbed.sensing.estimation import carried_runs, nearest_in_runs, run_starts
 
     rng = np.random.default_rng(5)
     for _ in range(300):
@@ -699,7 +700,7 @@ def test_the_compiled_movers_arrays_are_numpys_expressions():
         assert np.array_equal(out, stacked) and np.array_equal(nearest, expected_nearest)
         assert np.array_equal(within, stacked[local])
         assert np.array_equal(owner, np.repeat(np.arange(len(runs)), sizes)[local])
-        assert np.array_equal(points_within(stacked, position, 3.0), stacked[local])
+        assert np.array_equal(near_points(stacked, position, 3.0), stacked[local])
 
 
 def test_the_compiled_circle_system_and_hit_points_are_numpys():

@@ -19,13 +19,14 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from planners.arcs import near_points
 from planners.base import LOCAL_RADIUS_M, Command, Movers, Observation, Rays, Tracks
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
 from planners.registry import Registry
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
-from testbed.sensing.estimation import ObstacleMap, carried_runs, points_within, run_starts
+from testbed.sensing.estimation import ObstacleMap, carried_runs, run_starts
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
 from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
@@ -33,10 +34,6 @@ from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarSca
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
 ISOLATED_M = 0.5  # a cylinder counts as isolated (its centre error means something) this far from any other obstacle
-
-
-def _within(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
-    return points_within(points, centre, radius_m)
 
 
 class Transition(NamedTuple):
@@ -196,7 +193,7 @@ class PhysicsEnv(_Recording):
         movers = self.tracker.movers
         clear_seen_free(self.map, self.tracker, scan)
         points = self.map.nearest_points(position)
-        surface = _within(self.map.surface_points(), position, LOCAL_RADIUS_M)
+        surface = near_points(self.map.surface_points(), position, LOCAL_RADIUS_M)
         # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
         # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
         joined = self.tracker.joined
@@ -391,7 +388,7 @@ class PointMassEnv(_Recording):
         on_circles = self._centres + self._radii[:, None] * offset / norm[:, None]
         others = [nearest_point(s, self.position) for s in self._others]
         points = np.vstack([on_circles, np.array(others).reshape(-1, 2)])
-        surface = _within(self._outlines, self.position, LOCAL_RADIUS_M)
+        surface = near_points(self._outlines, self.position, LOCAL_RADIUS_M)
         return Observation(self.position.copy(), self.yaw, self.time_s, points, surface)
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:

@@ -305,12 +305,6 @@ def nearest_in_runs(points: np.ndarray, starts: np.ndarray, position: np.ndarray
     return _kernels().nearest_per_run(points, starts, float(position[0]), float(position[1]))
 
 
-def points_within(points: np.ndarray, centre: np.ndarray, radius_m: float) -> np.ndarray:
-    """The points within `radius_m` of `centre`: offset = points - centre, offset_x ** 2 + offset_y ** 2 (as
-    products) <= radius_m ** 2, in one compiled pass."""
-    return _kernels().within(points, float(centre[0]), float(centre[1]), radius_m * radius_m)
-
-
 def carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray, carried_s: np.ndarray,
                  position: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Runs of points (each from its row in `starts` to the next's), each carried on by its velocity for its
@@ -321,22 +315,6 @@ def carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray,
 
 
 # The loops over points, compiled by _kernels.
-
-
-def _within(points: np.ndarray, x: float, y: float, radius_sq: float) -> np.ndarray:
-    keep = np.empty(len(points), dtype=np.bool_)
-    n = 0
-    for i in range(len(points)):
-        dx, dy = points[i, 0] - x, points[i, 1] - y
-        keep[i] = dx * dx + dy * dy <= radius_sq
-        n += keep[i]
-    out = np.empty((n, 2))
-    j = 0
-    for i in range(len(points)):
-        if keep[i]:
-            out[j, 0], out[j, 1] = points[i, 0], points[i, 1]
-            j += 1
-    return out
 
 
 def _carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray, carried_s: np.ndarray, x: float,
@@ -378,37 +356,6 @@ def _carried_runs(points: np.ndarray, starts: np.ndarray, velocities: np.ndarray
     return out, nearest, local, owner
 
 
-def _cell_keys(points: np.ndarray, cell_m: float, key_offset: int) -> np.ndarray:
-    """The key of the cell each point lies in (see KEY_OFFSET)."""
-    keys = np.empty(len(points), dtype=np.int64)
-    for i in range(len(points)):
-        column, row = np.int64(np.floor(points[i, 0] / cell_m)), np.int64(np.floor(points[i, 1] / cell_m))
-        keys[i] = (column << 32) + row + key_offset
-    return keys
-
-
-def _any_within(points: np.ndarray, samples: np.ndarray, reach_m: float) -> bool:
-    """Is a sample closer than reach_m to a point? Only samples in the points' box grown by reach_m can be."""
-    lo_x, lo_y = points[:, 0].min() - reach_m - 1e-9, points[:, 1].min() - reach_m - 1e-9
-    hi_x, hi_y = points[:, 0].max() + reach_m + 1e-9, points[:, 1].max() + reach_m + 1e-9
-    for j in range(len(samples)):
-        sx, sy = samples[j, 0], samples[j, 1]
-        if lo_x <= sx <= hi_x and lo_y <= sy <= hi_y:
-            for i in range(len(points)):
-                dx, dy = points[i, 0] - sx, points[i, 1] - sy
-                if np.sqrt(dx * dx + dy * dy) < reach_m:
-                    return True
-    return False
-
-
-def _any_on_circle(points: np.ndarray, cx: float, cy: float, radius_m: float, tolerance_m: float) -> bool:
-    for i in range(len(points)):
-        dx, dy = points[i, 0] - cx, points[i, 1] - cy
-        if abs(np.sqrt(dx * dx + dy * dy) - radius_m) < tolerance_m:
-            return True
-    return False
-
-
 def _nearest_per_run(points: np.ndarray, starts: np.ndarray, x: float, y: float) -> np.ndarray:
     """Per run of rows (each from its start to the next's), the row nearest (x, y): the first of equals."""
     out = np.empty(len(starts), dtype=np.int64)
@@ -422,50 +369,6 @@ def _nearest_per_run(points: np.ndarray, starts: np.ndarray, x: float, y: float)
                 best, best_sq = i, sq
         out[k] = best
     return out
-
-
-def _absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
-            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sorted cells (keys, sums, counts) with more samples added: first summed per cell in the order given,
-    then onto the cell's held sums, or as a new cell in its sorted place; and the cells' points (sums / counts).
-    No `add_counts`: one each."""
-    one_each = len(add_counts) == 0
-    order = np.argsort(add_keys, kind="mergesort")  # stable: a cell's samples stay in the order given
-    new_keys = np.empty(len(add_keys), dtype=np.int64)
-    new_sums = np.zeros((len(add_keys), 2))
-    new_counts = np.zeros(len(add_keys))
-    n_new = 0
-    for i in order:
-        if n_new == 0 or add_keys[i] != new_keys[n_new - 1]:
-            new_keys[n_new] = add_keys[i]
-            n_new += 1
-        new_sums[n_new - 1, 0] += add_sums[i, 0]
-        new_sums[n_new - 1, 1] += add_sums[i, 1]
-        new_counts[n_new - 1] += 1.0 if one_each else add_counts[i]
-    size = len(keys) + n_new
-    out_keys = np.empty(size, dtype=np.int64)
-    out_sums = np.empty((size, 2))
-    out_counts = np.empty(size)
-    held, added, n = 0, 0, 0
-    while held < len(keys) or added < n_new:
-        if added == n_new or (held < len(keys) and keys[held] < new_keys[added]):
-            out_keys[n], out_sums[n], out_counts[n] = keys[held], sums[held], counts[held]
-            held += 1
-        elif held == len(keys) or new_keys[added] < keys[held]:
-            out_keys[n], out_sums[n], out_counts[n] = new_keys[added], new_sums[added], new_counts[added]
-            added += 1
-        else:  # a cell held already
-            out_keys[n] = keys[held]
-            out_sums[n, 0] = sums[held, 0] + new_sums[added, 0]
-            out_sums[n, 1] = sums[held, 1] + new_sums[added, 1]
-            out_counts[n] = counts[held] + new_counts[added]
-            held += 1
-            added += 1
-        n += 1
-    points = np.empty((n, 2))
-    for i in range(n):
-        points[i, 0], points[i, 1] = out_sums[i, 0] / out_counts[i], out_sums[i, 1] / out_counts[i]
-    return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy(), points
 
 
 def _edges(ranges: np.ndarray, points: np.ndarray, sine: float, incidence_sine: float, noise_m: float,
@@ -489,16 +392,6 @@ def _edges(ranges: np.ndarray, points: np.ndarray, sine: float, incidence_sine: 
         hit, last_ray, last_range = hit + 1, ray, ranges[ray]
     edges[n] = len(points)
     return edges[:n + 1]
-
-
-def _bounds(points: np.ndarray) -> tuple[float, float, float, float]:
-    """The points' box: low x, low y, high x, high y (what min and max along the rows give; inf, inf, -inf,
-    -inf for no points)."""
-    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
-    for i in range(len(points)):
-        x, y = points[i, 0], points[i, 1]
-        lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
-    return lo_x, lo_y, hi_x, hi_y
 
 
 def _kept(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, flags: np.ndarray, start: int, kept: bool) -> tuple[
@@ -550,7 +443,6 @@ class _Kernels:
     kept: Callable[..., Any]
     bounds: Callable[..., Any]
     edges: Callable[..., Any]
-    within: Callable[..., Any]
     carried_runs: Callable[..., Any]
     circle_system: Callable[..., Any]
     absorb_points: Callable[..., Any]
@@ -572,7 +464,7 @@ def _kernels() -> _Kernels:
 
     return _Kernels(stacked.cell_keys, stacked.any_within, stacked.any_on_circle, stacked.absorb,
                     compile(_nearest_per_run), compile(_kept),
-                    stacked.bounds, compile(_edges), compile(_within), compile(_carried_runs),
+                    stacked.bounds, compile(_edges), compile(_carried_runs),
                     compile(_circle_system), stacked.absorb_points, stacked.joins,
                     stacked.absorb_group, stacked.forget_cells, stacked.add_groups)
 
@@ -597,5 +489,4 @@ def load_kernels() -> None:
     _kernels().bounds(np.zeros((1, 2)))
     _kernels().edges(np.ones(2), np.zeros((2, 2)), np.sin(0.01), np.sin(0.25), 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)
-    points_within(np.zeros((1, 2)), np.zeros(2), 1.0)
     carried_runs(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), np.zeros(1), np.zeros(2), 1.0)

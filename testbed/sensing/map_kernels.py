@@ -1,18 +1,104 @@
 """The stacked obstacle map's compiled steps (`ObstacleMap.add_group` and `forget`, estimation.py), each one call
-a group or a scan. Imported by `estimation._kernels` only, on first use, so that numba loads then, not at import;
-the loops of estimation.py they call are compiled here, as module globals (what numba's disk cache needs of the
-functions a cached function calls)."""
+a group or a scan, and the loops over one obstacle's cells they call. Imported by `estimation._kernels` only, on
+first use, so that numba loads then, not at import; each loop a module global (what numba's disk cache needs of the
+functions a cached function calls). `tests/test_sensing.py` holds the estimator to a plain numpy reference."""
 
 from __future__ import annotations
 
 import numba
 import numpy as np
 
-from testbed.sensing import estimation
+# The loops over one obstacle's cells and samples, and the steps over the stack that call them.
 
-cell_keys = numba.njit(cache=True)(estimation._cell_keys)
-absorb = numba.njit(cache=True)(estimation._absorb)
-any_within = numba.njit(cache=True)(estimation._any_within)
+
+@numba.njit(cache=True)
+def cell_keys(points: np.ndarray, cell_m: float, key_offset: int) -> np.ndarray:
+    """The key of the cell each point lies in (see KEY_OFFSET)."""
+    keys = np.empty(len(points), dtype=np.int64)
+    for i in range(len(points)):
+        column, row = np.int64(np.floor(points[i, 0] / cell_m)), np.int64(np.floor(points[i, 1] / cell_m))
+        keys[i] = (column << 32) + row + key_offset
+    return keys
+
+
+@numba.njit(cache=True)
+def any_within(points: np.ndarray, samples: np.ndarray, reach_m: float) -> bool:
+    """Is a sample closer than reach_m to a point? Only samples in the points' box grown by reach_m can be."""
+    lo_x, lo_y = points[:, 0].min() - reach_m - 1e-9, points[:, 1].min() - reach_m - 1e-9
+    hi_x, hi_y = points[:, 0].max() + reach_m + 1e-9, points[:, 1].max() + reach_m + 1e-9
+    for j in range(len(samples)):
+        sx, sy = samples[j, 0], samples[j, 1]
+        if lo_x <= sx <= hi_x and lo_y <= sy <= hi_y:
+            for i in range(len(points)):
+                dx, dy = points[i, 0] - sx, points[i, 1] - sy
+                if np.sqrt(dx * dx + dy * dy) < reach_m:
+                    return True
+    return False
+
+
+@numba.njit(cache=True)
+def any_on_circle(points: np.ndarray, cx: float, cy: float, radius_m: float, tolerance_m: float) -> bool:
+    for i in range(len(points)):
+        dx, dy = points[i, 0] - cx, points[i, 1] - cy
+        if abs(np.sqrt(dx * dx + dy * dy) - radius_m) < tolerance_m:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
+            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sorted cells (keys, sums, counts) with more samples added: first summed per cell in the order given,
+    then onto the cell's held sums, or as a new cell in its sorted place; and the cells' points (sums / counts).
+    No `add_counts`: one each."""
+    one_each = len(add_counts) == 0
+    order = np.argsort(add_keys, kind="mergesort")  # stable: a cell's samples stay in the order given
+    new_keys = np.empty(len(add_keys), dtype=np.int64)
+    new_sums = np.zeros((len(add_keys), 2))
+    new_counts = np.zeros(len(add_keys))
+    n_new = 0
+    for i in order:
+        if n_new == 0 or add_keys[i] != new_keys[n_new - 1]:
+            new_keys[n_new] = add_keys[i]
+            n_new += 1
+        new_sums[n_new - 1, 0] += add_sums[i, 0]
+        new_sums[n_new - 1, 1] += add_sums[i, 1]
+        new_counts[n_new - 1] += 1.0 if one_each else add_counts[i]
+    size = len(keys) + n_new
+    out_keys = np.empty(size, dtype=np.int64)
+    out_sums = np.empty((size, 2))
+    out_counts = np.empty(size)
+    held, added, n = 0, 0, 0
+    while held < len(keys) or added < n_new:
+        if added == n_new or (held < len(keys) and keys[held] < new_keys[added]):
+            out_keys[n], out_sums[n], out_counts[n] = keys[held], sums[held], counts[held]
+            held += 1
+        elif held == len(keys) or new_keys[added] < keys[held]:
+            out_keys[n], out_sums[n], out_counts[n] = new_keys[added], new_sums[added], new_counts[added]
+            added += 1
+        else:  # a cell held already
+            out_keys[n] = keys[held]
+            out_sums[n, 0] = sums[held, 0] + new_sums[added, 0]
+            out_sums[n, 1] = sums[held, 1] + new_sums[added, 1]
+            out_counts[n] = counts[held] + new_counts[added]
+            held += 1
+            added += 1
+        n += 1
+    points = np.empty((n, 2))
+    for i in range(n):
+        points[i, 0], points[i, 1] = out_sums[i, 0] / out_counts[i], out_sums[i, 1] / out_counts[i]
+    return out_keys[:n].copy(), out_sums[:n].copy(), out_counts[:n].copy(), points
+
+
+@numba.njit(cache=True)
+def bounds(points: np.ndarray) -> tuple[float, float, float, float]:
+    """The points' box: low x, low y, high x, high y (what min and max along the rows give; inf, inf, -inf,
+    -inf for no points)."""
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+    for i in range(len(points)):
+        x, y = points[i, 0], points[i, 1]
+        lo_x, lo_y, hi_x, hi_y = min(lo_x, x), min(lo_y, y), max(hi_x, x), max(hi_y, y)
+    return lo_x, lo_y, hi_x, hi_y
 
 
 
@@ -150,8 +236,6 @@ def forget_cells(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points:
     return out_keys, out_sums, out_counts, out_points, new_starts[:t].copy(), new_boxes[:t].copy(), kept
 
 
-bounds = numba.njit(cache=True)(estimation._bounds)
-any_on_circle = numba.njit(cache=True)(estimation._any_on_circle)
 
 
 @numba.njit(cache=True)
