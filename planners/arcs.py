@@ -109,8 +109,8 @@ def _kernels() -> _Kernels:
 
 
 def load_kernels() -> None:
-    """Compile the rollout's and the near points' loops, or load them compiled from the disk cache, now rather
-    than at the first step."""
+    """Compile the rollout's, the near points' and the depth inside the bounds' loops, or load them compiled from
+    the disk cache, now rather than at the first step."""
     rollout((0.0, 0.0, 0.0), np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.linspace(0.0, 1.0, 3))
     near_points(np.zeros((2, 2)), np.zeros(2), 1.0)
     depth_inside(np.zeros((1, 2, 3)), 1, (-1.0, -1.0, 1.0, 1.0), 0.1)

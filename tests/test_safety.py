@@ -252,6 +252,15 @@ def test_the_rim_limit_on_floats_and_on_one_of_an_array_are_numpys_to_the_bit():
             assert type(on_floats) is float and np.float64(on_floats).tobytes() == np.float64(expected).tobytes()
             ours, turn = _rim_limited_as_array(float(v[k]), float(w[k]), limits)
             assert np.float64(ours).tobytes() == in_array[k].tobytes() and turn == w[k]
+        # Where the layer's own 15 ways out put the method's command (rows 0, 13 and 14: numpy may take another
+        # loop for an array's tail than for its body).
+        for vk in special:
+            for wk in special:
+                for row in (0, 13, 14):
+                    v15, w15 = rng.uniform(-3, 3, 15), rng.uniform(-12, 12, 15)
+                    v15[row], w15[row] = vk, wk
+                    ours, _ = _rim_limited_as_array(vk, wk, limits)
+                    assert np.float64(ours).tobytes() == rim_limited(v15, w15, limits)[row].tobytes()
 
 
 def test_the_compiled_depth_inside_the_bounds_is_the_numpy_expressions():

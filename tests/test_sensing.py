@@ -467,8 +467,9 @@ class _Reference:
 def _assert_same_tracks(ours, reference, where):
     assert len(ours.tracks) == len(reference.tracks), where
     for i, (a, b) in enumerate(zip(ours.tracks, reference.tracks)):
-        for name in ("keys", "sums", "counts", "lo", "hi"):
+        for name in ("keys", "sums", "counts"):
             assert np.array_equal(getattr(a, name), getattr(b, name)), (where, i, name)
+        assert np.array_equal(np.array(a.box), np.concatenate([b.lo, b.hi])), (where, i, "box")
         assert np.array_equal(a.points, b.points), (where, i)
 
 

@@ -55,6 +55,7 @@ class StuckLimit(Wrapper):
         self.window_s = env.stuck_window_s if window_s is None else window_s
         self.progress_m = env.stuck_progress_m if progress_m is None else progress_m
         self._last: Observation | None = None
+        self._goal = np.zeros(2)  # the goal, set at each reset
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         obs, info = self.env.reset(seed)

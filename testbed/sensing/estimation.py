@@ -32,7 +32,6 @@ from testbed.sim.simulation import LidarScan
 from testbed.sim.simulation import load_kernels as load_scan_kernels
 
 CELL_M = 0.05
-_ONE_EACH = np.zeros(0)  # counts given to absorb for samples that count one each (never written)
 KEY_OFFSET = 2**31  # a cell's key: (cx << 32) + cy + offset, so sorted keys hold each column's cells in order of cy
 
 
@@ -64,8 +63,9 @@ def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, flo
 class TrackedObstacle:
     """One estimated obstacle: its surface samples on a 5 cm grid, averaged per cell, and a fitted circle.
 
-    The cells' keys are kept sorted, so that new samples find their cells by a merge; the points and
-    the circle are computed when first asked for after a change (the circle only where it is used).
+    The map itself holds every obstacle's cells in one stack (`ObstacleMap`); this is its read-out by obstacle
+    (`ObstacleMap.tracks`), and the per-obstacle reference the stacked steps are tested against. The cells' keys
+    are kept sorted; the circle is fitted when first asked for after a change.
     """
 
     def __init__(self, max_radius_m: float) -> None:
@@ -96,28 +96,6 @@ class TrackedObstacle:
             self._circle = fit_circle(self.points, self.max_radius_m)
         return self._circle
 
-    @property
-    def lo(self) -> np.ndarray:
-        return np.array(self.box[:2])
-
-    @property
-    def hi(self) -> np.ndarray:
-        return np.array(self.box[2:])
-
-    def overlaps(self, box: tuple[float, float, float, float]) -> bool:
-        """Does the samples' bounding box overlap `box` (low x, low y, high x, high y)?"""
-        lo_x, lo_y, hi_x, hi_y = self.box
-        return lo_x <= box[2] and lo_y <= box[3] and box[0] <= hi_x and box[1] <= hi_y
-
-    def is_near(self, points: np.ndarray, reach_m: float) -> bool:
-        """Is one of the samples closer than `reach_m` to one of `points`?"""
-        return bool(len(self.keys)) and _kernels().any_within(points, self.points, reach_m)
-
-    def is_on_circle(self, points: np.ndarray, tolerance_m: float) -> bool:
-        """Does one of `points` lie on the fitted circle, within `tolerance_m`?"""
-        (cx, cy), radius = self.centre.tolist(), self.radius
-        return _kernels().any_on_circle(points, cx, cy, radius, tolerance_m)
-
     def add_points(self, points: np.ndarray, box: tuple[float, float, float, float]) -> None:
         """Add surface samples whose bounding box is `box`."""
         self.keys, self.sums, self.counts, self._points = _kernels().absorb_points(self.keys, self.sums, self.counts,
@@ -137,17 +115,6 @@ class TrackedObstacle:
                                                                                     self.counts, flags, start, kept)
         self._circle = None
 
-    def merge(self, other: TrackedObstacle) -> None:
-        self._absorb(other.keys, other.sums, other.counts, other.box)
-
-    def _absorb(self, keys: np.ndarray, sums: np.ndarray, counts: np.ndarray,
-                box: tuple[float, float, float, float]) -> None:
-        """Add samples by cell: the sums (and counts; none: one each) of each cell, added in the order given, go onto
-        those held."""
-        self.keys, self.sums, self.counts, self._points = _kernels().absorb(self.keys, self.sums, self.counts, keys,
-                                                                            sums, counts)
-        self._grow(box)
-
     def _grow(self, box: tuple[float, float, float, float]) -> None:
         self.box = (min(self.box[0], box[0]), min(self.box[1], box[1]), max(self.box[2], box[2]),
                     max(self.box[3], box[3]))
@@ -161,7 +128,7 @@ class ObstacleMap:
         self.params = params
         # Every tracked obstacle's cells laid end to end (each obstacle's sorted by key, as TrackedObstacle keeps
         # them), in the obstacles' order: one set of arrays, so that adding, forgetting and looking up are one
-        # compiled call a group or a scan, not several per obstacle. Changed only by add_group and forget.
+        # compiled call a group or a scan, not several per obstacle. Changed only by add_groups and forget.
         self._keys = np.zeros(0, dtype=np.int64)
         self._sums = np.zeros((0, 2))
         self._counts = np.zeros(0)
@@ -435,38 +402,29 @@ def _circle_system(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 @dataclass(frozen=True)
 class _Kernels:
-    cell_keys: Callable[..., Any]
-    any_within: Callable[..., Any]
-    any_on_circle: Callable[..., Any]
-    absorb: Callable[..., Any]
     nearest_per_run: Callable[..., Any]
     kept: Callable[..., Any]
-    bounds: Callable[..., Any]
     edges: Callable[..., Any]
     carried_runs: Callable[..., Any]
     circle_system: Callable[..., Any]
     absorb_points: Callable[..., Any]
-    joins: Callable[..., Any]
-    absorb_group: Callable[..., Any]
     forget_cells: Callable[..., Any]
     add_groups: Callable[..., Any]
 
 
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
-    """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
+    """This module's loops compiled by numba (cached on disk beside it) and map_kernels' (compiled there), on
+    first use: not at import."""
     import numba
 
     def compile(function: Callable[..., Any]) -> Callable[..., Any]:
         return numba.njit(cache=True)(function)
 
-    from testbed.sensing import map_kernels as stacked  # (it compiles the loops it calls: cell_keys, absorb, ...)
+    from testbed.sensing import map_kernels as stacked  # (it compiles the loops its steps call)
 
-    return _Kernels(stacked.cell_keys, stacked.any_within, stacked.any_on_circle, stacked.absorb,
-                    compile(_nearest_per_run), compile(_kept),
-                    stacked.bounds, compile(_edges), compile(_carried_runs),
-                    compile(_circle_system), stacked.absorb_points, stacked.joins,
-                    stacked.absorb_group, stacked.forget_cells, stacked.add_groups)
+    return _Kernels(compile(_nearest_per_run), compile(_kept), compile(_edges), compile(_carried_runs),
+                    compile(_circle_system), stacked.absorb_points, stacked.forget_cells, stacked.add_groups)
 
 
 def load_kernels() -> None:
@@ -475,8 +433,6 @@ def load_kernels() -> None:
     load_scan_kernels()
     track = TrackedObstacle(1.0)
     track.add_points(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), (0.0, 0.0, 0.1, 0.1))
-    track.is_near(np.zeros((1, 2)), 0.2)
-    track.is_on_circle(np.zeros((1, 2)), 0.1)
     fit_circle(np.zeros((1, 2)), 1.0)
     track.keep(np.array([True, False, True]))
     track.drop(np.array([True, False]), 0)
@@ -486,7 +442,6 @@ def load_kernels() -> None:
     estimate.add_group(np.array([[1.0, 0.0], [1.1, 0.0], [1.0, 0.1]]))
     estimate.add_group(np.array([[0.0, 0.05], [2.05, 0.05]]))  # near both: they merge
     estimate.forget(np.arange(len(estimate.surface_points())) % 2 == 0)
-    _kernels().bounds(np.zeros((1, 2)))
     _kernels().edges(np.ones(2), np.zeros((2, 2)), np.sin(0.01), np.sin(0.25), 0.03, 0.2)
     _kernels().nearest_per_run(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), 0.0, 0.0)
     carried_runs(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), np.zeros(1), np.zeros(2), 1.0)

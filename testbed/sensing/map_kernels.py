@@ -112,8 +112,8 @@ def absorb_points(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points
 def joins(group: np.ndarray, points: np.ndarray, starts: np.ndarray, boxes: np.ndarray, low_x: float,
           low_y: float, high_x: float, high_y: float, reach_m: float) -> np.ndarray:
     """ObstacleMap.add_group's tests of each obstacle (rows starts[k].. of points, box boxes[k]): 0 where
-    its box misses (low_x, low_y, high_x, high_y) (TrackedObstacle.overlaps), else 1 where one of its samples
-    is closer than reach_m to a group point (TrackedObstacle.is_near), else 2."""
+    its box misses the group's (low_x, low_y, high_x, high_y), else 1 where one of its samples is closer than
+    reach_m to a group point, else 2."""
     out = np.zeros(len(starts), dtype=np.int64)
     for k in range(len(starts)):
         if boxes[k, 0] <= high_x and boxes[k, 1] <= high_y and low_x <= boxes[k, 2] and low_y <= boxes[k, 3]:
@@ -128,9 +128,9 @@ def absorb_group(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points:
                  hi_y: float, cell_m: float, key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                        np.ndarray, np.ndarray, np.ndarray]:
     """The stacked cells with the obstacles `joined` (ascending; none: a new one, last) merged into the first
-    of them, in order (TrackedObstacle.merge), and then the group's points added (TrackedObstacle.add_points,
-    its box lo_x..hi_y): the cells, their points, the obstacles' starts and boxes (each min and max taken as
-    Python's min and max take them)."""
+    of them, in order (their cells absorbed by `absorb`), and then the group's points added (as
+    TrackedObstacle.add_points adds them; its box lo_x..hi_y): the cells, their points, the obstacles' starts
+    and boxes (each min and max taken as Python's min and max take them)."""
     tracks, rows = len(starts), len(keys)
     keep = joined[0] if len(joined) else tracks
     if len(joined):

@@ -198,7 +198,7 @@ class TrackingQuality:
                 "phantom_fraction": float(np.mean(self.phantom_shares)) if self.phantom_shares else None}
 
 
-# --- compiled loops (numba, on first use; `tests/test_tracking.py` holds them to the numpy they replaced) ----------
+# --- compiled loops (numba, on first use; `tests/test_quality.py` holds them to the numpy they replaced) ----------
 
 
 def _match(positions: np.ndarray, centres: np.ndarray, match_m: float) -> tuple[np.ndarray, np.ndarray]:

@@ -246,7 +246,7 @@ def load_kernels() -> None:
 
 
 class Simulation:
-    """A world with a wheeled robot in it. Queried through `pose()`, `scan()`, `clearance()`."""
+    """A world with a wheeled robot in it. Queried through `pose()`, `scan()`, `clearances_m()`."""
 
     def __init__(self, world: World, robot: RobotSpec, *, physics_dt_s: float = PHYSICS_DT_S,
                  engine_rays_only: bool = False) -> None:
@@ -296,7 +296,7 @@ class Simulation:
         # Movers: their bodies, their shapes at t = 0 (for the closed-form rays) and their AABB centres' offsets.
         self._movers = tuple(self.world.movers)
         self._mover_prisms = tuple(i for i in self._movers if planar[i])
-        # The movers' prisms as cast at t = 0, moved to where they are at each scan (`_mover_rays`).
+        # The movers' prisms as cast at t = 0, moved to where they are at each scan (`_mover_offsets`).
         self._mover_caster = PlanarRayCaster([self.world.obstacles[i].shape() for i in self._mover_prisms])
         self._mover_prism_xy = np.array([self.world.obstacles[i].xy for i in self._mover_prisms]).reshape(-1, 2)
         self._placed_xy: np.ndarray | None = None  # each mover's xy as placed at this step, in self._movers' order
@@ -309,7 +309,6 @@ class Simulation:
         self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                               for i, m in enumerate(self.world.motions) if m is not None]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
-        self._static_obstacles = tuple(i for i in range(len(self._obstacle_ids)) if i not in moving)
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
@@ -518,10 +517,6 @@ class Simulation:
             return self._placed_xy
         return np.array([self.world.obstacle_xy(i, time_s) for i in self._movers], dtype=float).reshape(-1, 2)
 
-    def _mover_rays(self) -> PlanarRayCaster:
-        """The movers' prisms where they are at this instant (a caster of its own)."""
-        return self._mover_caster.translated(self._mover_offsets())
-
     def _mover_offsets(self) -> np.ndarray:
         """How far each mover's prism is from where it was cast at t = 0: as placed at this step (every physics
         step places them), or, before the first step, where their motions say."""
@@ -534,7 +529,8 @@ class Simulation:
     def clearance_m(self) -> float:
         """True distance from the robot's collision shapes to the nearest obstacle.
 
-        Exact below CLEARANCE_QUERY_M; beyond that a lower bound from bounding circles.
+        Exact below CLEARANCE_QUERY_M; beyond that a lower bound from bounding circles. Each obstacle asked on
+        its own, as `clearances_m` (the loop's, in one pass) is tested against.
         """
         return self._clearance_to(self._bounding_gaps(), range(len(self._obstacle_ids)))
 
