@@ -136,14 +136,13 @@ class SafetyLayer:
         self._mover_times_s = np.linspace(0.0, p.safety_mover_horizon_s, samples + 1)[1:]
         self._near_count = int(np.count_nonzero(self._mover_times_s <= p.safety_horizon_s + 1e-9))
         self._mover_margins_m = p.safety_margin_m + p.safety_mover_spread_m_s * self._mover_times_s
-        # ... and rule 6's ways out but the method's own (the first and the last two), rim-limited.
+        # ... and rule 6's ways out but the method's own (the first and the last two, set at each step).
         turn = min(limits.max_yaw_rate_rad_s, p.safety_escape_turn_rate_rad_s)
         half, top = 0.5 * limits.max_speed_m_s, limits.max_speed_m_s
         options = np.array([(0.0, 0.0), (0.0, 0.0), (-p.safety_reverse_m_s, 0.0), (-half, 0.0), (0.0, turn),
                             (0.0, -turn), (half, turn / 2), (half, -turn / 2), (half, turn), (half, -turn), (top, 0.0),
                             (top, turn / 2), (top, -turn / 2), (0.0, 0.0), (0.0, 0.0)])
-        options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
-        self._option_v, self._option_w = options[:, 0].copy(), options[:, 1].copy()
+        self._options = options
         self._option_rows = np.arange(len(options))
 
     @property
@@ -192,9 +191,11 @@ class SafetyLayer:
         """6 of the module's rules: the command kept if the movers' predicted discs leave it the margin."""
         p, limits = self.params, self.limits
         times, near, margins = self._mover_times_s, self._near_count, self._mover_margins_m
-        v, w = self._option_v.copy(), self._option_w.copy()  # the ways out; the method's own first and last
-        for k, scale in ((0, 1.0), (len(v) - 2, 0.5), (len(v) - 1, 0.25)):
-            v[k], w[k] = _rim_limited_as_array(scale * safe.linear_m_s, scale * safe.angular_rad_s, limits)
+        options = self._options.copy()  # the ways out; the method's own first and last
+        for k, scale in ((0, 1.0), (len(options) - 2, 0.5), (len(options) - 1, 0.25)):
+            options[k] = (scale * safe.linear_m_s, scale * safe.angular_rad_s)
+        options[:, 0] = rim_limited(options[:, 0], options[:, 1], limits)
+        v, w = options[:, 0], options[:, 1]
         poses = rollout(pose, v, w, times)  # (O, T, 3)
         if p.safety_unconfirmed == "on":
             movers = self._with_unconfirmed(obs, movers)
@@ -365,17 +366,6 @@ class SafetyLayer:
         if turn_ok(-sense):
             return _with(command, 0.0, -sense * turn_rate, "turning", clearance, speed)
         return _with(command, 0.0, 0.0, "stopped", clearance, speed)
-
-
-def _rim_limited_as_array(linear_m_s: float, angular_rad_s: float, limits: RobotLimits) -> tuple[float, float]:
-    """`rim_limited` on one command as it would be in an array of them (numpy's maximum and clip on arrays: of two
-    equal bounds, signed zeros, the second), with the turn rate: one of rule 6's ways out."""
-    if limits.track_width_m <= 0:
-        return linear_m_s, angular_rad_s
-    room = limits.max_speed_m_s - abs(angular_rad_s) * limits.track_width_m / 2
-    room = 0.0 if 0.0 > room else room
-    low = linear_m_s if linear_m_s > -room else -room
-    return (low if low < room else room), angular_rad_s
 
 
 def _wanted_sense(obs: Observation, command: Command) -> float:

@@ -232,12 +232,9 @@ def test_the_compiled_near_points_are_the_numpy_expressions():
         assert ours.shape == expected.shape and np.array_equal(ours, expected)
 
 
-def test_the_rim_limit_on_floats_and_on_one_of_an_array_are_numpys_to_the_bit():
-    """rim_limited on floats (plain Python) as numpy's maximum and clip gave on floats, and the safety layer's
-    `_rim_limited_as_array` as rim_limited gives in an array of commands: signed zeros and a turn with no room
-    for speed included."""
-    from planners.safety import _rim_limited_as_array
-
+def test_the_rim_limit_on_floats_is_numpys_to_the_bit():
+    """rim_limited on floats (plain Python) as numpy's maximum and clip gave on floats: signed zeros and a turn
+    with no room for speed included."""
     rng = np.random.default_rng(14)
     for track in (0.39, 1.0, 4.0):
         limits = RobotLimits(0.34, 2.0, 3.0, (0.25, 0.2), track_width_m=track)
@@ -245,22 +242,10 @@ def test_the_rim_limit_on_floats_and_on_one_of_an_array_are_numpys_to_the_bit():
         v = np.concatenate([np.repeat(special, len(special)), rng.uniform(-3, 3, 3000)])
         w = np.concatenate([np.tile(special, len(special)), rng.uniform(-12, 12, 3000)])
         room = np.maximum(0.0, limits.max_speed_m_s - np.abs(w) * limits.track_width_m / 2)
-        in_array = rim_limited(v, w, limits)
         for k in range(len(v)):
             on_floats = rim_limited(float(v[k]), float(w[k]), limits)
             expected = float(np.clip(float(v[k]), -float(room[k]), float(room[k])))
             assert type(on_floats) is float and np.float64(on_floats).tobytes() == np.float64(expected).tobytes()
-            ours, turn = _rim_limited_as_array(float(v[k]), float(w[k]), limits)
-            assert np.float64(ours).tobytes() == in_array[k].tobytes() and turn == w[k]
-        # Where the layer's own 15 ways out put the method's command (rows 0, 13 and 14: numpy may take another
-        # loop for an array's tail than for its body).
-        for vk in special:
-            for wk in special:
-                for row in (0, 13, 14):
-                    v15, w15 = rng.uniform(-3, 3, 15), rng.uniform(-12, 12, 15)
-                    v15[row], w15[row] = vk, wk
-                    ours, _ = _rim_limited_as_array(vk, wk, limits)
-                    assert np.float64(ours).tobytes() == rim_limited(v15, w15, limits)[row].tobytes()
 
 
 def test_the_compiled_depth_inside_the_bounds_is_the_numpy_expressions():
