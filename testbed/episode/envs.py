@@ -112,7 +112,6 @@ class PhysicsEnv(_Recording):
         self.control_period_s = CONTROL_DT_S
         self.sim: Simulation | None = None
         self._shapes = world_shapes(world)
-        self._moving = bool(world.movers)  # World.movers is worked out on every call: asked once here
         moving = set(world.movers)
         circles = _isolated_circles(tuple(s for i, s in enumerate(self._shapes) if i not in moving))
         self._circle_centres = np.array([c.centre for c in circles], dtype=float).reshape(-1, 2)
@@ -160,7 +159,7 @@ class PhysicsEnv(_Recording):
         estimate_ms = (t2 - t1) * 1e3
         self._estimate_ms.append(estimate_ms)
         self.last_hits = scan.hit_points()
-        if self._moving:
+        if self.world.movers:
             self._judge_tracking(movers)
         if len(self.last_hits) and not self._seen.all():  # a circle once seen stays seen: only the others tested
             unseen = np.flatnonzero(~self._seen)
@@ -173,7 +172,7 @@ class PhysicsEnv(_Recording):
             self._seen[unseen] = np.any(gap < SEEN_TOLERANCE_M, axis=0)
         self._rows.append((self.time_s, pose.x, pose.y, pose.yaw))
         self._last_clearance, mover_clearance = self.sim.clearances_m()
-        if self._moving:
+        if self.world.movers:
             self._mover_clearances.append(mover_clearance)
         self._clearance = min(self._clearance, self._last_clearance)
         t3 = time.perf_counter()

@@ -10,6 +10,7 @@ import hashlib
 import math
 import re
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -56,9 +57,9 @@ class World:
     # Per obstacle, how it moves (None: it stands still); empty where nothing moves. Movers are never in a map.
     motions: tuple[AnyMotion | None, ...] = ()
 
-    @property
+    @cached_property
     def movers(self) -> tuple[int, ...]:
-        """Indices of the obstacles that move."""
+        """Indices of the obstacles that move (worked out once a world: the control loop asks at every step)."""
         return tuple(i for i, m in enumerate(self.motions) if m is not None)
 
     def obstacle_xy(self, index: int, time_s: float) -> tuple[float, float]:
