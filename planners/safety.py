@@ -45,7 +45,11 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    the method's command taking back what the evasion had gained. (Over the short horizon alone, backing
    slowly from a mover that comes on faster looked best until the moment it was hit.) With
    `safety_unconfirmed=on`, the tracks not yet classed moving but estimated at least
-   `safety_unconfirmed_speed_m_s` fast count as movers in 6 too (off by default).
+   `safety_unconfirmed_speed_m_s` fast count as movers in 6 too (off by default). With
+   `safety_blind_backing=on` (off by default), a way out backing faster than `safety_reverse_m_s` meets a
+   conflict in 6 from the first pose where the rear of the footprint leaves the space a scan of the last
+   `safety_seen_free_s` saw free (`planners.seen`): a lidar that does not see behind had backed the robot at
+   speed into a mover come from behind.
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -63,6 +67,7 @@ from planners.arcs import depth_inside, near_points, rim_limited, rollout, turn_
 from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
 from planners.geometry import first_pose_within, footprint_clearance, pose_clearance
 from planners.movers import predicted_gaps
+from planners.seen import RecentFreeSpace
 
 SAFETY_MODES = ("on", "off")
 
@@ -85,6 +90,12 @@ class SafetyParams:
     # (a cylinder coming head on was classed only 0.5 m off); "off", the default: no gain on held-out generated worlds.
     safety_unconfirmed: str = "off"
     safety_unconfirmed_speed_m_s: float = 0.5
+    # "on": among movers, a way out that backs faster than safety_reverse_m_s meets a conflict where the rear of
+    # the footprint leaves the space a scan of the last safety_seen_free_s saw free (a lidar that does not see
+    # behind had backed the robot at speed into a mover come from behind); "off", the default: no gain on
+    # held-out generated worlds.
+    safety_blind_backing: str = "off"
+    safety_seen_free_s: float = 1.0
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
@@ -97,8 +108,9 @@ class SafetyParams:
     def __post_init__(self) -> None:
         if self.safety not in SAFETY_MODES:
             raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
-        if self.safety_unconfirmed not in SAFETY_MODES:
-            raise ValueError(f"safety_unconfirmed must be one of {', '.join(SAFETY_MODES)}")
+        for name in ("safety_unconfirmed", "safety_blind_backing"):
+            if getattr(self, name) not in SAFETY_MODES:
+                raise ValueError(f"{name} must be one of {', '.join(SAFETY_MODES)}")
         if self.safety_margin_m < 0 or self.safety_slow_clearance_m <= self.safety_margin_m:
             raise ValueError("safety_margin_m must be non-negative and below safety_slow_clearance_m")
         if self.safety_horizon_s <= 0 or self.safety_samples < 2 or self.safety_turn_check_rad <= 0:
@@ -108,8 +120,8 @@ class SafetyParams:
         if self.safety_recover_gain_m < 0 or not 0 <= self.safety_inside_floor_m <= self.safety_margin_m:
             raise ValueError("safety_recover_gain_m must be non-negative, safety_inside_floor_m within "
                              "[0, safety_margin_m]")
-        for name in ("safety_mover_spread_m_s", "safety_unconfirmed_speed_m_s", "safety_min_speed_m_s",
-                     "safety_reverse_m_s", "safety_braking_speed_m_s", "safety_creep_m_s",
+        for name in ("safety_mover_spread_m_s", "safety_unconfirmed_speed_m_s", "safety_seen_free_s",
+                     "safety_min_speed_m_s", "safety_reverse_m_s", "safety_braking_speed_m_s", "safety_creep_m_s",
                      "safety_escape_turn_rate_rad_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be non-negative")
@@ -144,6 +156,8 @@ class SafetyLayer:
                             (top, turn / 2), (top, -turn / 2), (0.0, 0.0), (0.0, 0.0)])
         self._options = options
         self._option_rows = np.arange(len(options))
+        on = p.safety_blind_backing == "on"
+        self._free = RecentFreeSpace(p.safety_seen_free_s, p.safety_margin_m) if on else None  # what was seen free
 
     @property
     def reach_m(self) -> float:
@@ -155,6 +169,8 @@ class SafetyLayer:
     def note_pose(self, obs: Observation) -> None:
         """A step not filtered (nothing to mind): its pose kept, so the next filtered step measures its speed."""
         self._last = (obs.time_s, float(obs.position_m[0]), float(obs.position_m[1]))
+        if self._free is not None:
+            self._free.add(obs.time_s, obs.rays)
 
     def measured_speed_m_s(self, obs: Observation) -> float:
         """Forward speed from the last pose to this one (0 on the first call; a second call at the same pose
@@ -171,6 +187,8 @@ class SafetyLayer:
         return self._speed_m_s
 
     def filter(self, obs: Observation, command: Command) -> Command:
+        if self._free is not None:
+            self._free.add(obs.time_s, obs.rays)
         movers = obs.movers if obs.movers is not None and len(obs.movers.disc_radii_m) else None
         if movers is None:
             surface = obs.surface_points_m if len(obs.surface_points_m) else obs.obstacle_points_m
@@ -208,6 +226,8 @@ class SafetyLayer:
         # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
         # first conflict.
         conflict = gaps < margins
+        if self._free is not None:  # backing at speed into space not seen free: a conflict from there on
+            conflict = conflict | (np.arange(len(times))[None, :] >= self._first_unseen(poses, v)[:, None])
         least = gaps.min(axis=1)
         first = conflict.argmax(axis=1)
         conflicts = np.asarray(conflict.any(axis=1))
@@ -236,6 +256,23 @@ class SafetyLayer:
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(least[best]))
         return Command(safe.direction, float(v[best]), float(w[best]), info)
+
+    def _first_unseen(self, poses: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(O,) per option, the first of its poses whose footprint's rear (its back and the two points 45 degrees
+        either side) lies outside the space seen free, for the options backing faster than `safety_reverse_m_s`;
+        the number of poses (none) for the others."""
+        out = np.full(len(v), poses.shape[1])
+        fast = np.flatnonzero(v < -self.params.safety_reverse_m_s - 1e-9)
+        if not len(fast) or self._free is None:
+            return out
+        along = poses[fast]  # (F, T, 3)
+        r = self.limits.footprint_radius_m
+        angles = along[:, :, 2:3] + math.pi + np.array([-math.pi / 4, 0.0, math.pi / 4])  # (F, T, 3)
+        rear = np.stack([along[:, :, 0:1] + r * np.cos(angles), along[:, :, 1:2] + r * np.sin(angles)], axis=-1)
+        seen = self._free.seen_free(rear.reshape(-1, 2)).reshape(len(fast), poses.shape[1], 3)
+        unseen = np.logical_not(np.all(seen, axis=2))
+        out[fast] = np.where(unseen.any(axis=1), unseen.argmax(axis=1), poses.shape[1])
+        return out
 
     def _with_unconfirmed(self, obs: Observation, movers: Movers) -> Movers:
         """The movers' discs and those of the tracks not yet classed moving whose estimated speed is at least

@@ -3,13 +3,16 @@ layer does not stand in the way of a mover coming at the robot, and DWA refuses 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from planners.base import Command, Movers, Observation, RobotLimits, Task, Tracks, predicted
+from planners.base import Command, Movers, Observation, Rays, RobotLimits, Task, Tracks, predicted
 from planners.dwa import Dwa, DwaParams
 from planners.movers import predicted_gaps
 from planners.safety import SafetyLayer, SafetyParams
+from planners.seen import RecentFreeSpace
 
 LIMITS = RobotLimits(footprint_radius_m=0.34, max_speed_m_s=2.0, max_yaw_rate_rad_s=3.0,
                      half_extents_m=(0.255, 0.215), max_accel_m_s2=3.0, max_yaw_accel_rad_s2=6.0)
@@ -261,3 +264,55 @@ def test_a_fast_track_not_yet_classed_moving_counts_as_a_mover_only_with_safety_
     assert SafetyLayer(LIMITS, slow_enough).filter(obs, stand).info.get("safety") != "evading"
     with pytest.raises(ValueError, match="safety_unconfirmed must be one of on, off"):
         SafetyParams(safety_unconfirmed="yes")
+
+
+def _fan(origin, facing_rad, free_m=5.0, fov_rad=1.5 * np.pi, count=271, hit_at=None):
+    """A lidar scan from `origin`: `count` rays over `fov_rad` about `facing_rad`, each free to `free_m`; with
+    `hit_at` (ray index, range) one ray hit something there."""
+    bearings = facing_rad + np.linspace(-fov_rad / 2, fov_rad / 2, count)
+    ranges = np.full(count, free_m)
+    hit = np.zeros(count, dtype=bool)
+    if hit_at is not None:
+        ranges[hit_at[0]], hit[hit_at[0]] = hit_at[1], True
+    origin = np.asarray(origin, dtype=float)
+    return Rays(origin, origin + ranges[:, None] * np.column_stack([np.cos(bearings), np.sin(bearings)]), hit)
+
+
+def test_the_space_seen_free_by_hand():
+    # A 270-degree fan facing +x (1-degree rays, free to 5 m; the ray straight ahead hit at 3 m, a 0.05 m margin):
+    # seen free ahead short of the hit and to the side short of the range; behind (the blind 90 degrees) and past
+    # the range unseen. A later scan facing -x sees behind; once older than the memory, the first is forgotten.
+    space = RecentFreeSpace(memory_s=1.0, margin_m=0.05)
+    space.add(0.0, _fan((0.0, 0.0), 0.0, hit_at=(135, 3.0)))
+    points = np.array([[2.9, 0.0], [2.97, 0.0], [-2.0, 0.0], [0.0, 4.9], [0.0, 5.1], [-1.0, -1.2]])
+    assert space.seen_free(points).tolist() == [True, False, False, True, False, True]
+    space.add(0.0, _fan((0.0, 0.0), np.pi))  # a second call of the same step is ignored
+    assert not space.seen_free(np.array([[-2.0, 0.0]]))[0]
+    space.add(0.5, _fan((0.0, 0.0), np.pi))
+    assert space.seen_free(points).tolist() == [True, False, True, True, False, True]  # (2.97, 0): neither's
+    space.add(1.6, _fan((0.0, 0.0), np.pi))  # the scan at 0 s is forgotten (the one at 0.5 s too)
+    assert space.seen_free(points).tolist() == [False, False, True, True, False, True]
+    with pytest.raises(ValueError, match="memory_s"):
+        RecentFreeSpace(memory_s=-1.0, margin_m=0.0)
+
+
+def test_with_blind_backing_on_the_layer_backs_at_speed_only_into_space_seen_free():
+    # A mover coming head on at a standing robot facing +x: the layer backs straight at half the top speed (as in
+    # test_the_evasion_stays_inside_the_worlds_bounds). With safety_blind_backing on and the space behind never
+    # seen (a 270-degree lidar facing +x), it takes another way out; where a scan of the last second saw behind
+    # free, it backs as before.
+    stand = Command(np.zeros(2), 0.0, 0.0)
+    coming = replace(_obs(np.array([[0.0, 3.0]]), (1.4, 0.0), (-1.2, 0.0)), rays=_fan((0.0, 0.0), 0.0))
+    assert _drive(SafetyLayer(LIMITS, SafetyParams()).filter(coming, stand)) == (-1.0, 0.0)
+    params = SafetyParams(safety_blind_backing="on")
+    blind = SafetyLayer(LIMITS, params).filter(coming, stand)
+    assert blind.info["safety"] == "evading" and blind.linear_m_s >= -params.safety_reverse_m_s
+    seen = SafetyLayer(LIMITS, params)
+    seen.note_pose(replace(coming, time_s=0.5, rays=_fan((0.0, 0.0), np.pi)))  # it had faced -x half a second ago
+    assert _drive(seen.filter(coming, stand)) == (-1.0, 0.0)
+    with pytest.raises(ValueError, match="safety_blind_backing"):
+        SafetyParams(safety_blind_backing="maybe")
+
+
+def _drive(command: Command) -> tuple[float, float]:
+    return command.linear_m_s, command.angular_rad_s
