@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import json
+import os
 import sqlite3
 import subprocess
 import sys
@@ -256,9 +257,30 @@ def test_the_metrics_table_drives_json_store_and_export(tmp_path):
     with ResultsDB(tmp_path / "results.sqlite") as db:
         columns = {row[1] for row in db.conn.execute("PRAGMA table_info(episodes)")}
     assert set(metric_names()) <= columns
-    assert {"numpy_version", "opencv_version", "pybullet_version", "ompl_version"} <= columns
+    assert {"numpy_version", "opencv_version", "pybullet_version", "ompl_version", "numpy_simd"} <= columns
     report_columns = [m.report for m in METRICS if m.report]
     assert "median length ratio" in report_columns
+
+
+def test_every_row_records_the_simd_extensions_numpy_dispatches_to_there(tmp_path):
+    """Two machines' rows of one seed agree to the bit only where NumPy dispatches to the same SIMD extensions: each
+    row says which (a run with one turned off by NumPy's own variable says so too)."""
+    from testbed.experiments.compare import run_suite
+    from testbed.experiments.jobs import make_jobs, numpy_simd
+    from testbed.scenario.library import bundled_worlds
+
+    jobs = make_jobs([load_world(bundled_worlds()["fig1a"])], ["apf"], {}, "husky", [0], "pointmass", tmp_path, "none")
+    with ResultsDB(tmp_path / "results.sqlite") as db:
+        run_suite(jobs, db, workers=1)
+        (row,) = list(db.rows())
+    found = numpy_simd().split()
+    assert row["numpy_simd"] == " ".join(found)
+    if not found:
+        pytest.skip("NumPy dispatches to no SIMD extension on this machine")
+    code = "from testbed.experiments.jobs import numpy_simd; print(numpy_simd())"
+    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True,
+                         env={**os.environ, "NPY_DISABLE_CPU_FEATURES": found[-1]}).stdout.split()
+    assert found[-1] not in off and set(off) <= set(found)
 
 
 OLD_SCHEMA = """CREATE TABLE episodes (key TEXT PRIMARY KEY, world_file TEXT, world_sha256 TEXT, project_version TEXT,
@@ -280,12 +302,12 @@ def test_a_database_of_the_previous_schema_is_migrated_and_keeps_its_rows(tmp_pa
     with sqlite3.connect(path) as conn:
         conn.executescript(OLD_SCHEMA)
     with ResultsDB(path) as db:
-        # Since then: two version columns, what the planner knew of the map, and eighteen metrics (SPL, BARN's clock
+        # Since then: two version columns and NumPy's SIMD extensions, what the planner knew of the map, and eighteen metrics (SPL, BARN's clock
         # and two scores, surface error, coverage, the 95th-percentile step, the late steps, who moved into whom and
         # what the robot was doing then, the time ratio, the clearance to movers, the time in danger and the four of
         # tracking).
-        assert set(db.added_columns) == {"numpy_version", "opencv_version", "map", "spl", "barn_time_s", "barn_score",
-                                         "barn_score_2022", "surface_error_mean_m", "surface_error_p95_m",
+        assert set(db.added_columns) == {"numpy_version", "opencv_version", "numpy_simd", "map", "spl", "barn_time_s",
+                                         "barn_score", "barn_score_2022", "surface_error_mean_m", "surface_error_p95_m",
                                          "estimate_coverage", "p95_step_ms", "deadline_misses", "collision_by",
                                          "collision_robot_motion", "time_ratio", "min_mover_clearance_m", "time_in_danger",
                                          "mover_velocity_error_m_s", "track_latency_s", "movers_tracked",

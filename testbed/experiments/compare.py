@@ -147,11 +147,16 @@ def run_suite(jobs: Sequence[EpisodeJob], db: ResultsDB, *, workers: int, progre
         row = outcome.value if outcome.ok else error_row(job, str(outcome.value).strip().splitlines()[0])
         filmed = outcome.ok and bool(row.get("video_frames"))
         extra = {"world_file": job.world_file, "world_sha256": job.world_sha256,
-                 "video": job.video if filmed else None, **versions}
+                 "video": job.video if filmed else None, **versions, **_ran_on(row)}
         db.insert(job.key, row, extra)
         if progress is not None:
             progress.update(job, row)
     return todo
+
+
+def _ran_on(row: dict[str, Any]) -> dict[str, Any]:
+    """What the worker that ran the episode said of its machine (NumPy's SIMD extensions), over the driver's."""
+    return {"numpy_simd": row["numpy_simd"]} if "numpy_simd" in row else {}
 
 
 def film_again(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend: Backend = Backend(), *,
@@ -183,7 +188,7 @@ def film_again(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend:
                   f"re-run {got})", file=sys.stderr)
             continue
         db.insert(job.key, outcome.value, {"world_file": job.world_file, "world_sha256": job.world_sha256,
-                                           "video": job.video, **versions})
+                                           "video": job.video, **versions, **_ran_on(outcome.value)})
         filmed += 1
     return filmed
 

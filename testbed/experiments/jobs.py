@@ -42,7 +42,27 @@ class EpisodeJob:
 def library_versions() -> dict[str, str]:
     from importlib.metadata import version
 
-    return {"project_version": __version__, **{f"{name}_version": version(dist) for name, dist in VERSIONED}}
+    return {"project_version": __version__, **{f"{name}_version": version(dist) for name, dist in VERSIONED},
+            "numpy_simd": numpy_simd()}
+
+
+def numpy_simd() -> str:
+    """The SIMD extensions NumPy dispatches its kernels to here ("X86_V3 X86_V4 AVX512_ICL"; "" where it does not
+    say). The last bits of its transcendental functions depend on them, and a closed loop can carry a last bit into
+    another ending: two machines' rows of one seed agree to the bit only where this does (README, "Comparisons")."""
+    import importlib
+
+    for name in ("numpy._core._multiarray_umath", "numpy.core._multiarray_umath"):  # NumPy 2, NumPy 1
+        try:
+            umath = importlib.import_module(name)
+            break
+        except ImportError:
+            continue
+    else:
+        return ""
+    dispatch = getattr(umath, "__cpu_dispatch__", [])
+    found = getattr(umath, "__cpu_features__", {})
+    return " ".join(name for name in dispatch if found.get(name))
 
 
 def episode_key(world: World, planner: str, params: dict[str, Any], robot: str, seed: int, model: str) -> str:
@@ -102,7 +122,7 @@ def execute(job: EpisodeJob) -> dict[str, Any]:
         observers.append(EpisodeVideo(video_path, world, title=f"{world.name} {job.planner} s{job.seed}"))
     result = run_episode(world, job.planner, robot=job.robot, seed=job.seed, model=job.model, params=job.params,
                          max_wall_time_s=EPISODE_WALL_LIMIT_S - 30, observers=observers)
-    return result_row(result)
+    return {**result_row(result), "numpy_simd": numpy_simd()}  # the worker's own (on a cluster, its machine's)
 
 
 def result_row(result: EpisodeResult) -> dict[str, Any]:

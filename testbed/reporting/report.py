@@ -46,7 +46,8 @@ def _slug(world: World) -> str:
 def _versions_line(rows: Sequence[dict[str, Any]]) -> str:
     """'Versions: testbed 0.1.0, pybullet 3.2.7, ...' from the stored rows (mixed runs list each value)."""
     parts = []
-    for label, column in (("testbed", "project_version"), *((n, f"{n}_version") for n, _ in VERSIONED)):
+    for label, column in (("testbed", "project_version"), *((n, f"{n}_version") for n, _ in VERSIONED),
+                          ("NumPy's SIMD", "numpy_simd")):
         values = sorted({str(r.get(column)) for r in rows if r.get(column)})
         if values:
             parts.append(f"{label} {' / '.join(values)}")

@@ -31,7 +31,7 @@ SCHEMA_VERSION = 1  # raised only for a change that adding columns cannot expres
 _JSON_COLUMNS = ("params", "planner_stats")
 _ARRAY_COLUMNS = ("trajectory", "global_path")
 _KEY_COLUMNS = ("key", "world_file", "world_sha256", "project_version",
-                *(f"{name}_version" for name, _ in VERSIONED), "video", "created_at")
+                *(f"{name}_version" for name, _ in VERSIONED), "numpy_simd", "video", "created_at")
 
 
 def _result_columns() -> list[str]:
