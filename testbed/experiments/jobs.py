@@ -10,6 +10,7 @@ import hashlib
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -46,10 +47,12 @@ def library_versions() -> dict[str, str]:
             "numpy_simd": numpy_simd()}
 
 
+@lru_cache(maxsize=1)
 def numpy_simd() -> str:
     """The SIMD extensions NumPy dispatches its kernels to here ("X86_V3 X86_V4 AVX512_ICL"; "" where it does not
     say). The last bits of its transcendental functions depend on them, and a closed loop can carry a last bit into
-    another ending: two machines' rows of one seed agree to the bit only where this does (README, "Comparisons")."""
+    another ending: two machines' rows of one seed agree to the bit only where this does (README, "Comparisons").
+    Fixed for a process (NumPy reads its variable at import): worked out once."""
     import importlib
 
     for name in ("numpy._core._multiarray_umath", "numpy.core._multiarray_umath"):  # NumPy 2, NumPy 1

@@ -570,16 +570,12 @@ class Simulation:
             elif gaps[k] < best:
                 best = gaps[k]
         near.sort(key=gaps.__getitem__)  # stable: equal gaps in the obstacles' order
-        for k in near:
-            if gaps[k] >= best:
-                break  # the bounding-circle gap is a lower bound: no farther obstacle can be nearer
-            points = self._client.getClosestPoints(self._robot_id, self._obstacle_ids[k], CLEARANCE_QUERY_M)
-            best = min(best, min((p[8] for p in points), default=CLEARANCE_QUERY_M))
-        return best  # negative: penetration
+        return self._exact_clearance(gaps, near, best)
 
     def _exact_clearance(self, gaps: list[float], near: list[int], best: float) -> float:
-        """`_clearance_to`'s queries: `best` (a lower bound of the others' clearance) lowered by the closest-point
-        queries of the obstacles `near`, nearest bounding circle first, until no farther one can be nearer.
+        """The exact part of a clearance (`_clearance_to`'s and `clearances_m`'s): `best` (a lower bound of the
+        others' clearance) lowered by the closest-point queries of the obstacles `near`, nearest bounding circle
+        first, until no farther one can be nearer.
 
         Each query asks up to CLEARANCE_QUERY_M, not only up to the least found so far: Bullet's penetration
         depth for a pair can move in the tenth decimal with the threshold (found on a deep contact)."""
