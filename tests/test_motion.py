@@ -100,6 +100,44 @@ def test_velocity_is_the_derivative_of_position(motion):
         assert np.allclose((b - a) / (2 * h), motion.velocity(t), atol=1e-4), t
 
 
+SCHEDULED = [
+    Keyframes((0.0, 1.3, 2.0, 4.1), ((0.0, 0.0), (1.0, 2.0), (3.0, 1.0), (-1.0, 0.5)), "spline", "reverse"),
+    Keyframes((0.0, 1.3, 2.0, 4.1), ((0.0, 0.0), (1.0, 2.0), (3.0, 1.0), (0.0, 0.0)), "spline", "loop"),
+    Keyframes((0.0, 1.3, 2.0, 4.1), ((0.0, 0.0), (1.0, 2.0), (3.0, 1.0), (-1.0, 0.5)), "linear", "loop"),
+    Keyframes((0.0, 1.3, 2.0, 4.1), ((0.0, 0.0), (1.0, 2.0), (3.0, 1.0), (-1.0, 0.5)), "spline", "none"),
+    ConstantVelocity((0.1, 0.2), (1.3, -0.7), True, (-2.0, -1.0, 2.5, 1.5)),
+    ConstantVelocity((0.1, 0.2), (1.3, 0.0), True, (-2.0, -1.0, 2.5, 1.5)),
+    ConstantVelocity((0.1, 0.2), (1.3, -0.7), False),
+    Waypoints(((0.0, 0.0), (1.0, 2.0), (3.0, 1.0)), 1.1),
+]
+
+
+@pytest.mark.parametrize("motion", SCHEDULED, ids=["spline-reverse", "spline-closed-loop", "linear-loop",
+                                                   "spline-none", "bounce", "bounce-one-axis", "straight",
+                                                   "waypoints"])
+def test_positions_over_an_array_are_position_at_each_time_to_the_bit(motion):
+    # The physics places movers from these (a second of steps at a time): they must be position()'s own floats.
+    times = np.concatenate([np.arange(0, 7200) / 240, [-1.0, -0.0, 1e-12, 4.1, 8.2, 1e6]])
+    expected = np.array([motion.position(float(t)) for t in times])
+    assert np.array_equal(motion.positions(times), expected)
+
+
+def test_the_physics_places_movers_where_their_motions_say_at_every_step():
+    from testbed.scenario.robots import get_robot
+    from testbed.sim.simulation import MOVER_CHUNK_STEPS, Simulation
+
+    world = load_world_text(mover("{type: cylinder, xy: [0, 3], radius: 0.3, motion: {velocity: [1.3, -0.4]}}")
+                            + "  - {type: box, xy: [2, -3], size: [0.4, 0.4], motion: {waypoints: [[2, -3], "
+                            "[-3, -3]], speed_m_s: 0.9}}\n")
+    with Simulation(world, get_robot("husky")) as sim:
+        for step in range(1, 2 * MOVER_CHUNK_STEPS + 30):  # across two chunks' ends
+            sim.step(1, check_contacts=False)
+            placed = [sim._client.getBasePositionAndOrientation(sim._obstacle_ids[i])[0][:2] for i in (1, 2)]
+            for (x, y), i in zip(placed, (1, 2)):
+                assert (x, y) == pytest.approx(world.motions[i].position(step * sim.physics_dt_s), abs=1e-12)
+            assert np.array_equal(sim.movers_xy(sim.time_s), [world.motions[i].position(sim.time_s) for i in (1, 2)])
+
+
 def load_world_text(text: str, tmp_path_factory=None):
     import tempfile
     from pathlib import Path

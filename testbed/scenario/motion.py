@@ -43,6 +43,11 @@ class Motion(Protocol):
 
     def position(self, time_s: float) -> tuple[float, float]: ...
 
+    def positions(self, times_s: np.ndarray) -> np.ndarray:
+        """`position` at each of `times_s` (N,) as (N, 2), the same to the bit: the physics places movers
+        from a second's worth of these at a time."""
+        ...
+
     def velocity(self, time_s: float) -> tuple[float, float]: ...
 
     def path_points(self, horizon_s: float) -> np.ndarray:
@@ -134,6 +139,31 @@ class Keyframes:
         u, _ = self._clock(time_s)
         return self._at(*self._segment(u))
 
+    def positions(self, times_s: np.ndarray) -> np.ndarray:
+        # position()'s arithmetic, operation for operation, over an array (IEEE's rounding is the same).
+        t = np.asarray(times_s, dtype=float)
+        period = self.period_s
+        if self.repeat == "loop":
+            u = np.where(t >= 0, np.fmod(t, period), 0.0)
+        elif self.repeat == "reverse":
+            u = np.fmod(np.maximum(t, 0.0), 2 * period)
+            u = np.where(u < period, u, 2 * period - u)
+        else:
+            u = np.minimum(np.maximum(t, 0.0), period)
+        times = np.asarray(self.times_s, dtype=float)
+        i = np.clip(np.searchsorted(times, u, side="right") - 1, 0, len(times) - 2)
+        t0, t1 = times[i], times[i + 1]
+        f = (u - t0) / (t1 - t0)
+        p = np.asarray(self.points, dtype=float)
+        p0, p1 = p[i], p[i + 1]
+        f = f[:, None]
+        if self.interpolation == "linear":
+            return p0 + f * (p1 - p0)
+        f2, f3 = f * f, f * f * f
+        h00, h10, h01, h11 = 2 * f3 - 3 * f2 + 1, f3 - 2 * f2 + f, -2 * f3 + 3 * f2, f3 - f2
+        tangents = np.asarray(self.tangents, dtype=float)
+        return h00 * p0 + h10 * tangents[i] + h01 * p1 + h11 * tangents[i + 1]
+
     def velocity(self, time_s: float) -> tuple[float, float]:
         u, direction = self._clock(time_s)
         vx, vy = self._rate(*self._segment(u))
@@ -178,6 +208,16 @@ def _fold(start: float, rate: float, lo: float, hi: float, time_s: float) -> tup
     return (lo + u, rate) if u <= span else (lo + 2 * span - u, -rate)
 
 
+def _folds(start: float, rate: float, lo: float, hi: float, times_s: np.ndarray) -> np.ndarray:
+    """`_fold`'s position at each of `times_s`, the same to the bit."""
+    span = hi - lo
+    if span <= 0 or rate == 0:
+        return np.full(len(times_s), start)
+    u = np.fmod(start - lo + rate * times_s, 2 * span)
+    u = np.where(u < 0, u + 2 * span, u)
+    return np.where(u <= span, lo + u, lo + 2 * span - u)
+
+
 @dataclass(frozen=True)
 class ConstantVelocity:
     kind: ClassVar[str] = "velocity"
@@ -193,6 +233,14 @@ class ConstantVelocity:
         x, _ = _fold(self.origin[0], self.velocity_m_s[0], self.box[0], self.box[2], t)
         y, _ = _fold(self.origin[1], self.velocity_m_s[1], self.box[1], self.box[3], t)
         return x, y
+
+    def positions(self, times_s: np.ndarray) -> np.ndarray:
+        t = np.maximum(np.asarray(times_s, dtype=float), 0.0)
+        if not self.bounce:
+            (x, y), (vx, vy) = self.origin, self.velocity_m_s
+            return np.column_stack([x + vx * t, y + vy * t])
+        return np.column_stack([_folds(self.origin[0], self.velocity_m_s[0], self.box[0], self.box[2], t),
+                                _folds(self.origin[1], self.velocity_m_s[1], self.box[1], self.box[3], t)])
 
     def velocity(self, time_s: float) -> tuple[float, float]:
         if not self.bounce:
@@ -244,6 +292,16 @@ class Waypoints:
         (x0, y0), (x1, y1) = self.points[i], self.points[i + 1]
         f = s / (self.distances_m[i + 1] - self.distances_m[i])
         return x0 + f * (x1 - x0), y0 + f * (y1 - y0)
+
+    def positions(self, times_s: np.ndarray) -> np.ndarray:
+        distances = np.asarray(self.distances_m, dtype=float)
+        total = distances[-1]
+        u = np.fmod(self.speed_m_s * np.maximum(np.asarray(times_s, dtype=float), 0.0), 2 * total)
+        along = np.where(u < total, u, 2 * total - u)
+        i = np.minimum(np.searchsorted(distances, along, side="right") - 1, len(self.points) - 2)
+        f = ((along - distances[i]) / (distances[i + 1] - distances[i]))[:, None]
+        p = np.asarray(self.points, dtype=float)
+        return p[i] + f * (p[i + 1] - p[i])
 
     def velocity(self, time_s: float) -> tuple[float, float]:
         i, _, direction = self._place(time_s)

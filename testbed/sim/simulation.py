@@ -32,6 +32,7 @@ PHYSICS_DT_S = 1.0 / 240.0
 CONTROL_DT_S = 1.0 / 20.0
 GRAVITY_M_S2 = 9.81
 CLEARANCE_QUERY_M = 2.0  # closest-point queries are exact up to this distance
+MOVER_CHUNK_STEPS = 240  # physics steps of movers' positions worked out at once (a second at 240 Hz)
 STANDING_STILL_M_S = 0.05  # a robot slower than this at a contact is standing still: never at fault
 
 
@@ -306,8 +307,9 @@ class Simulation:
         self._jump_horizon_s = self.world.time_limit_s + 1.0
         self._jumping = [m for m in self.world.motions if m is not None and m.jumps_between(0.0, self._jump_horizon_s)]
         self._mover_speed_m_s = max((m.max_speed_m_s() for m in self.world.motions if m is not None), default=0.0)
-        self._mover_bodies = [(self._obstacle_ids[i], m, c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
-                              for i, m in enumerate(self.world.motions) if m is not None]
+        self._mover_motions = [m for m in self.world.motions if m is not None]  # in self._movers' order
+        self._mover_placements = [(self._obstacle_ids[i], c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
+                                  for i in self._movers]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
@@ -316,6 +318,9 @@ class Simulation:
         self._base_pose, self._euler = c.getBasePositionAndOrientation, c.getEulerFromQuaternion
         self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
+        # The movers' xy (and AABB centres) at physics steps _chunk_first_step onwards: (steps, movers, 2).
+        self._chunk_first_step = 0
+        self._chunk_xy = self._chunk_centres = np.empty((0, len(self._movers), 2))
         self._pose: tuple[int, Pose2D] | None = None  # (physics step, the robot's pose then)
 
         r = self.robot
@@ -401,15 +406,20 @@ class Simulation:
         """The episode's clock: physics steps since the simulation was built (movers' time)."""
         return self._physics_steps * self.physics_dt_s
 
-    def _place_movers(self, time_s: float) -> None:
+    def _place_movers(self) -> None:
+        """Each mover to where its motion has it at this physics step's time: from positions worked out
+        MOVER_CHUNK_STEPS steps ahead at a time, over all the steps at once (the same values as one at a time)."""
+        row = self._physics_steps - self._chunk_first_step
+        if not 0 <= row < len(self._chunk_xy):
+            times_s = np.arange(self._physics_steps, self._physics_steps + MOVER_CHUNK_STEPS) * self.physics_dt_s
+            self._chunk_xy = np.stack([m.positions(times_s) for m in self._mover_motions], axis=1)
+            self._chunk_centres = self._chunk_xy + self._mover_offset_rows
+            self._chunk_first_step, row = self._physics_steps, 0
         reset = self._reset_base  # the client's method looked up once: BulletClient's lookup costs per call
-        placed = []
-        for body, motion, orientation in self._mover_bodies:
-            x, y = motion.position(time_s)
-            reset(body, [x, y, 0.0], orientation)
-            placed.append((x, y))
-        self._placed_xy = np.array(placed).reshape(-1, 2)
-        self._centres[self._mover_rows] = self._placed_xy + self._mover_offset_rows
+        for (body, orientation), (x, y) in zip(self._mover_placements, self._chunk_xy[row].tolist()):
+            reset(body, (x, y, 0.0), orientation)
+        self._placed_xy = self._chunk_xy[row]
+        self._centres[self._mover_rows] = self._chunk_centres[row]
 
     def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
         """Advance the physics (movers first, to where they are at each step's end); the first contact
@@ -425,7 +435,7 @@ class Simulation:
         for _ in range(n_steps):
             self._physics_steps += 1
             if self._movers:
-                self._place_movers(self.time_s)
+                self._place_movers()
             # Among movers, the robot's velocity before the solver's contact impulse: who moved into whom.
             before = c.getBaseVelocity(self._robot_id)[0] if self._movers and obstacles and contact is None else None
             c.stepSimulation()
