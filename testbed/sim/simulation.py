@@ -315,6 +315,8 @@ class Simulation:
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
         self._closest_points = c.getClosestPoints  # looked up once (BulletClient's lookup costs per call)
+        self._step_simulation, self._contact_points = c.stepSimulation, c.getContactPoints
+        self._base_velocity, self._motor_control = c.getBaseVelocity, c.setJointMotorControl2
         self._base_pose, self._euler = c.getBasePositionAndOrientation, c.getEulerFromQuaternion
         self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
@@ -379,13 +381,12 @@ class Simulation:
 
     def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
         """Velocity targets for the wheel motors, clipped to the robot's limit."""
-        c = self._client
-        limit = self.robot.max_wheel_speed_rad_s
+        control, velocity_mode = self._motor_control, self._client.VELOCITY_CONTROL
+        limit, torque_nm = self.robot.max_wheel_speed_rad_s, self.robot.wheel_torque_limit_nm
         for joints, speed in ((self._left, left_rad_s), (self._right, right_rad_s)):
-            target = float(np.clip(speed, -limit, limit))
+            target = float(min(max(speed, -limit), limit))  # np.clip's on a finite float, signed zeros too
             for j in joints:
-                c.setJointMotorControl2(self._robot_id, j, c.VELOCITY_CONTROL, targetVelocity=target,
-                                        force=self.robot.wheel_torque_limit_nm)
+                control(self._robot_id, j, velocity_mode, targetVelocity=target, force=torque_nm)
 
     def drive(self, linear_m_s: float, angular_rad_s: float) -> None:
         """Unicycle command to differential wheel speeds (skid-steer slip is left to physics)."""
@@ -429,19 +430,19 @@ class Simulation:
         an obstacle within these steps (see `contact_free_m`, which counts the movers' speed, and
         `mover_jumps`, a looping mover's restart).
         """
-        c = self._client
         contact = None
         obstacles = self._obstacle_set if check_contacts else frozenset()
+        step_simulation = self._step_simulation
         for _ in range(n_steps):
             self._physics_steps += 1
             if self._movers:
                 self._place_movers()
             # Among movers, the robot's velocity before the solver's contact impulse: who moved into whom.
-            before = c.getBaseVelocity(self._robot_id)[0] if self._movers and obstacles and contact is None else None
-            c.stepSimulation()
+            before = self._base_velocity(self._robot_id)[0] if self._movers and obstacles and contact is None else None
+            step_simulation()
             if contact is None and obstacles:
                 # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
-                for p in c.getContactPoints(bodyA=self._robot_id):
+                for p in self._contact_points(bodyA=self._robot_id):
                     if p[2] in obstacles and p[8] <= 0.0:
                         contact = self._contact(self._obstacle_index[p[2]], p[7], before)
                         break
