@@ -446,6 +446,9 @@ def bound_walls(bounds: Sequence[float], radius_m: float, thickness_m: float = 1
 CHUNK = 4096  # queries per batch, to bound memory on large worlds
 
 
+PRUNE_SLACK_M = 1e-9  # a bound this near the least so far is measured all the same (the bound's own rounding)
+
+
 class GrownSet:
     """Grown obstacles as arrays, for exact batched queries: discs vectorised, rectangles one by one.
 
@@ -515,10 +518,22 @@ class GrownSet:
                 distance = footprint_distances(poses[lo:lo + CHUNK], self.centres, half) - self.radii[None]
                 best[lo:lo + CHUNK] = distance.min(axis=1)
         if self.others:
-            outline = from_pose_frames(poses, outline_samples(half))  # (P, K, 2)
-            for g in self.others:
-                assert isinstance(g.core, Rectangle)  # every shape but a disc
-                best = np.minimum(best, g.signed_distance(outline).min(axis=1))
-                corners = footprint_distances(poses, g.core.corners(), half).min(axis=1) - g.margin_m
-                best = np.minimum(best, corners)
+            samples = outline_samples(half)
+            # The footprint is at least its centre's distance from a rectangle less the circumscribed radius (its
+            # outline and corners too, inside included): a rectangle is measured only at the poses where that bound
+            # is under the least so far, the one with the lowest bound first. Each pose's figures are its own and
+            # the least does not depend on the order, so this is what measuring every pose against every one gives.
+            reach_m = max(footprint.footprint_radius_m, math.hypot(*half))  # circumscribed, whatever it says
+            lower = np.array([g.signed_distance(poses[:, :2]) for g in self.others]) - reach_m
+            lowest = np.argmin(lower, axis=0)
+            for first in (True, False):
+                for k, g in enumerate(self.others):
+                    assert isinstance(g.core, Rectangle)  # every shape but a disc
+                    rows = np.flatnonzero(((lowest == k) == first) & (lower[k] <= best + PRUNE_SLACK_M))
+                    if not len(rows):
+                        continue
+                    near = poses[rows]
+                    outline = g.signed_distance(from_pose_frames(near, samples)).min(axis=1)
+                    corners = footprint_distances(near, g.core.corners(), half).min(axis=1) - g.margin_m
+                    best[rows] = np.minimum(np.minimum(best[rows], outline), corners)
         return best

@@ -115,6 +115,37 @@ def test_the_bound_walls_grown_by_the_radius_end_exactly_at_the_bounds():
     assert np.all(walls.point_clearance(corners_out) < 0)
 
 
+def _every_pose_against_every_rectangle(grown: GrownSet, poses: np.ndarray, limits: RobotLimits) -> np.ndarray:
+    """`GrownSet.footprint_clearance` as it was: no pose passed over (the reference for its pruning)."""
+    from planners.geometry import from_pose_frames, outline_samples
+
+    half = limits.half_extents_m
+    best = np.full(len(poses), np.inf)
+    if len(grown.radii):
+        best = (footprint_distances(poses, grown.centres, half) - grown.radii[None]).min(axis=1)
+    outline = from_pose_frames(poses, outline_samples(half))
+    for g in grown.others:
+        best = np.minimum(best, g.signed_distance(outline).min(axis=1))
+        best = np.minimum(best, footprint_distances(poses, g.core.corners(), half).min(axis=1) - g.margin_m)
+    return best
+
+
+@pytest.mark.parametrize("discs", [0, 5])
+def test_the_footprint_clearance_passes_over_only_rectangles_that_cannot_be_nearest(discs):
+    # Long walls and small boxes, poses near, far and inside: the figures to the bit of measuring every pose.
+    rng = np.random.default_rng(11)
+    walls = [Rectangle((0.0, 10.0), (10.0, 0.1), 0.0), Rectangle((-10.0, 0.0), (0.1, 10.0), 0.0),
+             Rectangle((0.0, -10.0), (10.0, 0.1), 0.0)]
+    boxes = [Rectangle(tuple(c), tuple(h), float(y)) for c, h, y in
+             zip(rng.uniform(-8, 8, (6, 2)), rng.uniform(0.1, 1.0, (6, 2)), rng.uniform(-2, 2, 6))]
+    circles = [Circle(tuple(c), float(r)) for c, r in zip(rng.uniform(-8, 8, (discs, 2)), rng.uniform(0.1, 0.5, discs))]
+    grown = GrownSet([GrownShape(s, 0.05) for s in walls + boxes + circles])
+    poses = np.column_stack([rng.uniform(-10.5, 10.5, 800), rng.uniform(-10.5, 10.5, 800), rng.uniform(-4, 4, 800)])
+    measured = grown.footprint_clearance(poses, COMPACT)
+    assert np.array_equal(measured, _every_pose_against_every_rectangle(grown, poses, COMPACT))
+    assert (measured < 0).any() and (measured > 1.0).any()  # overlaps and clear poses both tried
+
+
 def test_the_footprint_against_grown_shapes_is_exact_for_discs_and_to_the_outline_spacing_for_rectangles():
     rng = np.random.default_rng(4)
     circles = [Circle(tuple(c), float(r)) for c, r in zip(rng.uniform(-3, 3, (6, 2)), rng.uniform(0.1, 0.4, 6))]
