@@ -554,6 +554,43 @@ def test_the_estimator_gives_the_reference_tracks_on_seeded_scenes():
     assert all(totals.values()), totals
 
 
+def test_a_group_joining_one_obstacle_is_merged_as_the_whole_stack_written_out_again():
+    """`join_one` (blocks copied, the group's cells merged; its cells all held already, or some new, before, among
+    and after the held ones) against `merge_joined`, which writes every row out again: the same arrays to the bit."""
+    from testbed.sensing import map_kernels
+    from testbed.sensing.estimation import CELL_M, KEY_OFFSET
+
+    rng = np.random.default_rng(5)
+    tried = {"all held": 0, "some new": 0}
+    for _ in range(60):
+        keys, sums, counts = np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0)
+        starts, boxes = [], []
+        for centre in rng.uniform(-5, 5, (int(rng.integers(1, 5)), 2)):  # obstacles, each its own sorted cells
+            samples = centre + rng.normal(0, 0.3, (int(rng.integers(5, 80)), 2))
+            k, sm, c, _ = map_kernels.absorb_points(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
+                                                    samples, CELL_M, KEY_OFFSET)
+            starts.append(len(keys))
+            boxes.append([*samples.min(axis=0), *samples.max(axis=0)])
+            keys, sums, counts = np.concatenate([keys, k]), np.vstack([sums, sm]), np.concatenate([counts, c])
+        points = sums / counts[:, None]
+        starts_a, boxes_a = np.array(starts, dtype=np.int64), np.array(boxes)
+        k = int(rng.integers(len(starts)))
+        stop = starts_a[k + 1] if k + 1 < len(starts) else len(keys)
+        held = points[starts_a[k]:stop]
+        if rng.random() < 0.5:  # on k's own cells only
+            group = held[rng.integers(len(held), size=int(rng.integers(1, 30)))] + rng.uniform(-1e-3, 1e-3, (1, 2))
+        else:
+            group = held[rng.integers(len(held))] + rng.normal(0, 0.6, (int(rng.integers(1, 30)), 2))
+        lo, hi = group.min(axis=0), group.max(axis=0)
+        args = (keys, sums, counts, points, starts_a, boxes_a)
+        tail = (group, lo[0], lo[1], hi[0], hi[1], CELL_M, KEY_OFFSET)
+        ours = map_kernels.join_one(*args, k, *tail)
+        theirs = map_kernels.merge_joined(*args, np.array([k], dtype=np.int64), *tail)
+        assert all(np.array_equal(a, b) for a, b in zip(ours, theirs))
+        tried["all held" if len(ours[0]) == len(keys) else "some new"] += 1
+    assert min(tried.values()) > 10, tried
+
+
 def test_loading_the_estimators_kernels_leaves_nothing_to_compile_at_the_first_scan():
     from testbed.sensing.estimation import _kernels, load_kernels
 

@@ -46,11 +46,10 @@ def any_on_circle(points: np.ndarray, cx: float, cy: float, radius_m: float, tol
 
 
 @numba.njit(cache=True)
-def absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
-            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sorted cells (keys, sums, counts) with more samples added: first summed per cell in the order given,
-    then onto the cell's held sums, or as a new cell in its sorted place; and the cells' points (sums / counts).
-    No `add_counts`: one each."""
+def cell_sums(add_keys: np.ndarray, add_sums: np.ndarray, add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                            np.ndarray]:
+    """Samples summed per cell, in the order given (keys ascending): what `absorb` adds to the held cells. No
+    `add_counts`: one each."""
     one_each = len(add_counts) == 0
     order = np.argsort(add_keys, kind="mergesort")  # stable: a cell's samples stay in the order given
     new_keys = np.empty(len(add_keys), dtype=np.int64)
@@ -64,6 +63,17 @@ def absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.
         new_sums[n_new - 1, 0] += add_sums[i, 0]
         new_sums[n_new - 1, 1] += add_sums[i, 1]
         new_counts[n_new - 1] += 1.0 if one_each else add_counts[i]
+    return new_keys[:n_new], new_sums[:n_new], new_counts[:n_new]
+
+
+@numba.njit(cache=True)
+def absorb(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, add_keys: np.ndarray, add_sums: np.ndarray,
+            add_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Sorted cells (keys, sums, counts) with more samples added: first summed per cell in the order given,
+    then onto the cell's held sums, or as a new cell in its sorted place; and the cells' points (sums / counts).
+    No `add_counts`: one each."""
+    new_keys, new_sums, new_counts = cell_sums(add_keys, add_sums, add_counts)
+    n_new = len(new_keys)
     size = len(keys) + n_new
     out_keys = np.empty(size, dtype=np.int64)
     out_sums = np.empty((size, 2))
@@ -123,6 +133,60 @@ def joins(group: np.ndarray, points: np.ndarray, starts: np.ndarray, boxes: np.n
 
 
 @numba.njit(cache=True)
+def join_one(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
+             boxes: np.ndarray, k: int, group: np.ndarray, lo_x: float, lo_y: float, hi_x: float, hi_y: float,
+             cell_m: float, key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                      np.ndarray]:
+    """`absorb_group` of a group joining obstacle k alone, in one pass: the rows between the group's cells copied
+    in blocks as they are, each of the group's cells merged as `absorb` merges it (a held cell's sums plus the
+    group's, or a new cell in its sorted place within k's; the same floats), and only those cells given new
+    points (sums / counts, as every cell's are)."""
+    new_keys, new_sums, new_counts = cell_sums(cell_keys(group, cell_m, key_offset), group, np.zeros(0))
+    rows, tracks = len(keys), len(starts)
+    start, stop = starts[k], starts[k + 1] if k + 1 < tracks else rows
+    fresh = 0  # the group's cells that k does not hold yet
+    at = np.searchsorted(keys[start:stop], new_keys) + start
+    for a in range(len(new_keys)):
+        fresh += 1 if at[a] >= stop or keys[at[a]] != new_keys[a] else 0
+    out_starts, out_boxes = starts.copy(), boxes.copy()
+    added_box = (lo_x, lo_y, hi_x, hi_y)
+    for c in range(2):
+        out_boxes[k, c] = added_box[c] if added_box[c] < out_boxes[k, c] else out_boxes[k, c]
+        out_boxes[k, c + 2] = added_box[c + 2] if added_box[c + 2] > out_boxes[k, c + 2] else out_boxes[k, c + 2]
+    if fresh == 0:  # (most often: a surface seen again) the stack as it is, but the group's cells
+        out_sums, out_counts, out_points = sums.copy(), counts.copy(), points.copy()
+        for a in range(len(new_keys)):
+            r = at[a]
+            out_sums[r, 0], out_sums[r, 1] = sums[r, 0] + new_sums[a, 0], sums[r, 1] + new_sums[a, 1]
+            out_counts[r] = counts[r] + new_counts[a]
+            out_points[r, 0], out_points[r, 1] = out_sums[r, 0] / out_counts[r], out_sums[r, 1] / out_counts[r]
+        return keys.copy(), out_sums, out_counts, out_points, out_starts, out_boxes
+    size = rows + fresh
+    out_keys, out_sums, out_counts, out_points = np.empty(size, dtype=np.int64), np.empty((size, 2)), np.empty(
+        size), np.empty((size, 2))
+    held, n = 0, 0  # rows of the input and of the output written so far
+    for a in range(len(new_keys) + 1):
+        upto = at[a] if a < len(new_keys) else rows  # the rows before this cell's place, as they are
+        span = upto - held
+        out_keys[n:n + span], out_counts[n:n + span] = keys[held:upto], counts[held:upto]
+        out_sums[n:n + span], out_points[n:n + span] = sums[held:upto], points[held:upto]
+        held, n = upto, n + span
+        if a == len(new_keys):
+            break
+        if held < stop and keys[held] == new_keys[a]:  # a cell held already: the group's sums onto its own
+            out_keys[n], out_counts[n] = keys[held], counts[held] + new_counts[a]
+            out_sums[n, 0], out_sums[n, 1] = sums[held, 0] + new_sums[a, 0], sums[held, 1] + new_sums[a, 1]
+            held += 1
+        else:
+            out_keys[n], out_counts[n] = new_keys[a], new_counts[a]
+            out_sums[n, 0], out_sums[n, 1] = new_sums[a, 0], new_sums[a, 1]
+        out_points[n, 0], out_points[n, 1] = out_sums[n, 0] / out_counts[n], out_sums[n, 1] / out_counts[n]
+        n += 1
+    out_starts[k + 1:] += fresh
+    return out_keys, out_sums, out_counts, out_points, out_starts, out_boxes
+
+
+@numba.njit(cache=True)
 def absorb_group(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
                  boxes: np.ndarray, joined: np.ndarray, group: np.ndarray, lo_x: float, lo_y: float, hi_x: float,
                  hi_y: float, cell_m: float, key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -131,6 +195,19 @@ def absorb_group(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points:
     of them, in order (their cells absorbed by `absorb`), and then the group's points added (as
     TrackedObstacle.add_points adds them; its box lo_x..hi_y): the cells, their points, the obstacles' starts
     and boxes (each min and max taken as Python's min and max take them)."""
+    if len(joined) == 1:  # the common case, in one pass
+        return join_one(keys, sums, counts, points, starts, boxes, joined[0], group, lo_x, lo_y, hi_x, hi_y, cell_m,
+                        key_offset)
+    return merge_joined(keys, sums, counts, points, starts, boxes, joined, group, lo_x, lo_y, hi_x, hi_y, cell_m,
+                        key_offset)
+
+
+@numba.njit(cache=True)
+def merge_joined(keys: np.ndarray, sums: np.ndarray, counts: np.ndarray, points: np.ndarray, starts: np.ndarray,
+                 boxes: np.ndarray, joined: np.ndarray, group: np.ndarray, lo_x: float, lo_y: float, hi_x: float,
+                 hi_y: float, cell_m: float, key_offset: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                       np.ndarray, np.ndarray, np.ndarray]:
+    """`absorb_group` for any obstacles joined (none, one or more), the whole stack written out again."""
     tracks, rows = len(starts), len(keys)
     keep = joined[0] if len(joined) else tracks
     if len(joined):
