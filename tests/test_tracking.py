@@ -322,6 +322,37 @@ def test_tracking_quality_by_hand_a_disc_and_a_box_mover():
     assert figures["phantom_fraction"] == 0.5
 
 
+def test_the_phantom_count_is_every_point_against_every_true_boundary():
+    """The count measures a shape only at the points still far and within its box (walls, turned boxes, discs
+    standing still and moving): the share of a naive count over every point and every shape, to the bit."""
+    from planners.geometry import Circle, Rectangle, signed_distance
+    from testbed.sensing.quality import PHANTOM_M, TrackingQuality
+
+    rng = np.random.default_rng(8)
+    shapes = [Rectangle((0.0, 10.0), (10.0, 0.1), 0.0), Rectangle((-10.0, 0.0), (0.1, 10.0), 0.0),
+              Rectangle((2.0, -3.0), (1.0, 0.3), 0.7), Circle((3.0, 3.0), 0.5), Circle((-4.0, 2.0), 0.4),
+              Rectangle((-2.0, -6.0), (0.4, 0.2), 0.0)]
+    movers = [4, 5]  # a disc and a box that move
+    quality = TrackingQuality(movers, shapes)
+    none = np.zeros((0, 2))
+    for scan in range(5):
+        now = [Circle((-4.0 + 0.3 * scan, 2.0), 0.4), Rectangle((-2.0, -6.0 + 0.2 * scan), (0.4, 0.2), 0.0)]
+        placed = shapes[:4] + now
+        # Samples on every boundary (within a few cm) and some where nothing is.
+        surface = np.vstack([np.column_stack([rng.uniform(-10, 10, 300), 10.0 + rng.normal(0, 0.06, 300)]),
+                             np.column_stack([-10.0 + rng.normal(0, 0.06, 300), rng.uniform(-10, 10, 300)]),
+                             now[0].centre + 0.42 * np.column_stack([np.cos(a := rng.uniform(0, 7, 40)), np.sin(a)]),
+                             rng.uniform(-11, 11, (200, 2))])
+        for _ in range(20):  # the count is taken on the first scan of every twenty
+            quality.observe(0.05 * scan, np.array([s.centre for s in now]), lambda p=placed: p,
+                            lambda i: (0.0, 0.0), none, none, none, lambda pts=surface: pts)
+        naive = np.ones(len(surface), dtype=bool)
+        for shape in placed:
+            naive &= np.abs(signed_distance(shape, surface)) > PHANTOM_M
+        assert quality.phantom_shares[-1] == float(np.mean(naive))
+    assert 0.05 < quality.phantom_shares[0] < 0.5
+
+
 def test_the_compiled_line_tests_decide_as_numpys_figures_do():
     """`_line_tests` (sums in order) against `_moves_along_a_line` (numpy's): on histories of steady and of jittery
     centres, the whole window's verdict and its recent part's are the same wherever they are decided, and the

@@ -94,6 +94,17 @@ MATCH_M = 1.0  # a moving track this near a true mover's centre is taken for it
 PHANTOM_EVERY = 20  # scans between two phantom counts (1 s at 20 Hz)
 
 
+def _box_near(shape: Shape, reach_m: float) -> tuple[float, float, float, float]:
+    """The shape's axis-aligned box grown by reach_m: a point outside it is farther than reach_m from the shape."""
+    (cx, cy) = shape.centre
+    if isinstance(shape, Circle):
+        ex = ey = shape.radius
+    else:
+        (hx, hy), c, s = shape.half_extents, abs(math.cos(shape.yaw)), abs(math.sin(shape.yaw))
+        ex, ey = hx * c + hy * s, hx * s + hy * c
+    return cx - ex - reach_m, cy - ey - reach_m, cx + ex + reach_m, cy + ey + reach_m
+
+
 class TrackingQuality:
     """How well the tracks follow the true movers, scan by scan: the velocity error of the tracks taken for a
     mover, the delay from the first hit on a mover to a moving track on it, and the share of the estimated
@@ -170,8 +181,11 @@ class TrackingQuality:
                 far &= _kernels().far_from_discs(estimate, np.ascontiguousarray(centres[self._disc_rows]),
                                                  self._mover_disc_radii, PHANTOM_M)
                 others = self._static_others + ([placed()[i] for i in self._other_movers] if self._other_movers else [])
-                for s in others:
-                    far &= np.abs(signed_distance(s, estimate)) > PHANTOM_M
+                for s in others:  # only the points still far and within its box grown by PHANTOM_M can change
+                    lo_x, lo_y, hi_x, hi_y = _box_near(s, PHANTOM_M + 1e-6)  # (a point's distance is its own)
+                    rows = np.flatnonzero(far & (estimate[:, 0] >= lo_x) & (estimate[:, 0] <= hi_x)
+                                          & (estimate[:, 1] >= lo_y) & (estimate[:, 1] <= hi_y))
+                    far[rows] = np.abs(signed_distance(s, estimate[rows])) > PHANTOM_M
                 self.phantom_shares.append(float(np.mean(far)))
         self._scans += 1
 
