@@ -753,6 +753,7 @@ def test_the_compiled_circle_system_and_hit_points_are_numpys():
         assert np.array_equal(centroid, points.mean(axis=0))
         assert np.array_equal(a, np.column_stack([local, np.ones(len(local))]))
         assert np.array_equal(b, np.sum(local**2, axis=1))
+        assert _kernels().enclosing_radius(points, centroid) == float(np.max(np.linalg.norm(points - centroid, axis=1)))
         angles = np.linspace(-2.3, 2.3, int(rng.integers(2, 900)))
         ranges = np.where(rng.random(len(angles)) < 0.3, np.inf, rng.uniform(0.1, 30, len(angles)))
         scan = LidarScan(Pose2D(*rng.uniform(-20, 20, 2), float(rng.uniform(-3, 3))), angles, ranges, 30.0)

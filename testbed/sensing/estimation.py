@@ -56,8 +56,7 @@ def fit_circle(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, flo
         radius_sq = sol[2] + centre_local @ centre_local
         if radius_sq > 0 and np.sqrt(radius_sq) <= max_radius_m:
             return centroid + centre_local, float(np.sqrt(radius_sq))
-    radius = float(np.max(np.linalg.norm(points - centroid, axis=1))) if len(points) else 0.0
-    return centroid, radius
+    return centroid, float(_kernels().enclosing_radius(points, centroid))
 
 
 class TrackedObstacle:
@@ -400,6 +399,19 @@ def _circle_system(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return centroid, a, b
 
 
+def _enclosing_radius(points: np.ndarray, centroid: np.ndarray) -> float:
+    """fit_circle's enclosing circle about the mean: the farthest point's distance, each as np.linalg.norm takes it
+    (the square root of x * x + y * y); 0 for no points."""
+    farthest = 0.0
+    for i in range(len(points)):
+        x, y = points[i, 0] - centroid[0], points[i, 1] - centroid[1]
+        distance = math.sqrt(x * x + y * y)
+        if math.isnan(distance):
+            return distance  # (np.max's)
+        farthest = distance if distance > farthest else farthest
+    return farthest
+
+
 @dataclass(frozen=True)
 class _Kernels:
     nearest_per_run: Callable[..., Any]
@@ -407,6 +419,7 @@ class _Kernels:
     edges: Callable[..., Any]
     carried_runs: Callable[..., Any]
     circle_system: Callable[..., Any]
+    enclosing_radius: Callable[..., Any]
     absorb_points: Callable[..., Any]
     forget_cells: Callable[..., Any]
     add_groups: Callable[..., Any]
@@ -424,7 +437,8 @@ def _kernels() -> _Kernels:
     from testbed.sensing import map_kernels as stacked  # (it compiles the loops its steps call)
 
     return _Kernels(compile(_nearest_per_run), compile(_kept), compile(_edges), compile(_carried_runs),
-                    compile(_circle_system), stacked.absorb_points, stacked.forget_cells, stacked.add_groups)
+                    compile(_circle_system), compile(_enclosing_radius), stacked.absorb_points, stacked.forget_cells,
+                    stacked.add_groups)
 
 
 def load_kernels() -> None:
