@@ -100,6 +100,65 @@ def test_a_fast_mover_hits_a_robot_that_stands_still_and_is_at_fault(tmp_path):
     env.close()
 
 
+# One cylinder crossing slowly, then for 0.2 s at 40 m/s (8 m), then slowly again, in a loop.
+BURST = """\
+name: burst
+bounds: [-10, -10, 10, 10]
+start: [-4.5, 1]
+goal: [-4.5, -3]
+start_yaw: 0
+obstacles:
+  - {type: cylinder, radius: 0.3, motion: {keyframes: [[0, -6, 4], [4, -2, 4], [4.2, 6, 4], [8.2, 6, -6], [12, -6, 4]]}}
+"""
+
+
+def test_the_contact_checks_count_each_movers_own_speed_over_the_period(tmp_path):
+    """A mover 4 m off in its slow stretch cannot touch the robot this control period (a global bound over its
+    40 m/s stretch would have checked); at its fast stretch, or 0.2 m off, it could; a wall 0.2 m off always could;
+    before anything is measured, the checks run. Each is what the bounds give by hand."""
+    world = _world(tmp_path, BURST)
+    period_s = 0.05
+    with Simulation(world, get_robot("compact")) as sim:
+        assert sim.contacts_possible(period_s)  # nothing measured yet
+        sim.step(12, check_contacts=False)
+        sim.clearances_m()
+        motion = world.motions[0]
+        assert motion.max_speed_between(sim.time_s, sim.time_s + period_s) == pytest.approx(1.0)
+        assert motion.max_speed_between(0.0, 100.0) == pytest.approx(40.0)
+        gap = sim._measured[3][0]
+        robot_reach = sim.contact_free_m(period_s) - 2.0 * 40.0 * period_s
+        assert robot_reach < gap < sim.contact_free_m(period_s)  # the one bound for all would check
+        assert not sim.contacts_possible(period_s)
+        sim.step(int(3.975 * 240) - 12, check_contacts=False)  # 3.975 s: the burst begins 0.025 s ahead
+        sim.clearances_m()
+        assert sim.contacts_possible(period_s)
+    near = BURST.replace("start: [-4.5, 1]", "start: [-5.5, 3.3]")
+    with Simulation(_world(tmp_path, near), get_robot("compact")) as sim:
+        sim.clearances_m()
+        assert sim.contacts_possible(period_s)
+    walled = BURST + "  - {type: box, xy: [-4.5, 1.6], size: [2, 0.2]}\n"
+    with Simulation(_world(tmp_path, walled), get_robot("compact")) as sim:
+        sim.clearances_m()
+        assert sim.contacts_possible(period_s)
+
+
+def test_a_keyframe_motions_top_speed_over_a_window_is_its_segments(tmp_path):
+    from testbed.scenario.motion import Keyframes
+
+    points = ((0.0, 0.0), (1.0, 0.0), (1.0, 5.0), (0.0, 0.0))  # 1 m in 1 s, 5 m in 2 s, |(-1, -5)| in 1 s
+    speeds = (1.0, 2.5, math.hypot(1.0, 5.0))
+    loop = Keyframes((0.0, 1.0, 3.0, 4.0), points, "linear", "loop")
+    assert loop.max_speed_between(0.1, 0.2) == speeds[0] and loop.max_speed_between(0.9, 1.1) == speeds[1]
+    assert loop.max_speed_between(1.5, 3.5) == speeds[2] and loop.max_speed_between(4.1, 4.2) == speeds[0]
+    assert loop.max_speed_between(3.9, 4.1) == max(speeds)  # round the loop's end: any segment
+    reverse = Keyframes((0.0, 1.0, 3.0, 4.0), points, "linear", "reverse")
+    assert reverse.max_speed_between(4.5, 4.6) == speeds[2]  # played backwards through the last segment
+    assert reverse.max_speed_between(6.0, 6.5) == speeds[1]
+    assert reverse.max_speed_between(3.9, 4.1) == max(speeds)  # turning back
+    still = Keyframes((0.0, 1.0, 3.0, 4.0), points, "linear", "none")
+    assert still.max_speed_between(0.2, 0.3) == speeds[0] and still.max_speed_between(3.9, 4.1) == max(speeds)
+
+
 def test_both_clearances_at_once_are_each_querys_own(tmp_path):
     """The static part and the movers queried once each give clearance_m() and mover_clearance_m() to the bit,
     near (exact queries) and far (bounding circles) alike."""

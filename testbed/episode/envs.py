@@ -242,10 +242,9 @@ class PhysicsEnv(_Recording):
         assert self.sim is not None
         started = time.perf_counter()
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
-        # Far from everything (the clearance measured at this control step), no contact can happen before the next.
+        # Far from everything (the clearances measured at this control step), no contact can happen before the next.
         duration_s = self.substeps * self.sim.physics_dt_s
-        near = self._last_clearance <= self.sim.contact_free_m(duration_s) or self.sim.mover_jumps(duration_s)
-        contact = self.sim.step(self.substeps, check_contacts=near)
+        contact = self.sim.step(self.substeps, check_contacts=self.sim.contacts_possible(duration_s))
         touched = contact is not None
         self.cost_s["physics"] += time.perf_counter() - started
         self.time_s = round(self.time_s + duration_s, 9)

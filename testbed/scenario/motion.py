@@ -23,6 +23,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, ClassVar, Protocol, Union
 
 import numpy as np
@@ -55,6 +56,11 @@ class Motion(Protocol):
         ...
 
     def max_speed_m_s(self) -> float: ...
+
+    def max_speed_between(self, t0_s: float, t1_s: float) -> float:
+        """The top speed within [t0, t1] as `max_speed_m_s` takes it (a spline's sampled): the contact checks'
+        bound on how far the obstacle can go in a control period."""
+        ...
 
     def jumps_between(self, t0_s: float, t1_s: float) -> bool:
         """Whether the position is discontinuous in (t0, t1]: a looping path starting again."""
@@ -175,7 +181,18 @@ class Keyframes:
         return [max(math.hypot(*self._rate(i, float(f))) for f in fractions) for i in range(len(self.points) - 1)]
 
     def max_speed_m_s(self) -> float:
-        return max(self.segment_speeds_m_s())
+        return max(self._segment_speeds)
+
+    @cached_property
+    def _segment_speeds(self) -> tuple[float, ...]:
+        return tuple(self.segment_speeds_m_s())
+
+    def max_speed_between(self, t0_s: float, t1_s: float) -> float:
+        (u0, d0), (u1, d1) = self._clock(t0_s), self._clock(t1_s)
+        if d0 != d1 or (u1 < u0 if d0 > 0 else u1 > u0):  # it wraps, turns back or comes to rest within: any
+            return max(self._segment_speeds)
+        (i0, _), (i1, _) = self._segment(min(u0, u1)), self._segment(max(u0, u1))
+        return max(self._segment_speeds[i0:i1 + 1])
 
     def jumps_between(self, t0_s: float, t1_s: float) -> bool:
         if self.repeat != "loop" or self.points[0] == self.points[-1]:
@@ -253,6 +270,9 @@ class ConstantVelocity:
     def max_speed_m_s(self) -> float:
         return math.hypot(*self.velocity_m_s)
 
+    def max_speed_between(self, t0_s: float, t1_s: float) -> float:
+        return self.max_speed_m_s()
+
     def jumps_between(self, t0_s: float, t1_s: float) -> bool:
         return False
 
@@ -310,6 +330,9 @@ class Waypoints:
         return scale * (x1 - x0), scale * (y1 - y0)
 
     def max_speed_m_s(self) -> float:
+        return self.speed_m_s
+
+    def max_speed_between(self, t0_s: float, t1_s: float) -> float:
         return self.speed_m_s
 
     def jumps_between(self, t0_s: float, t1_s: float) -> bool:

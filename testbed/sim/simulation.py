@@ -320,6 +320,8 @@ class Simulation:
         self._base_pose, self._euler = c.getBasePositionAndOrientation, c.getEulerFromQuaternion
         self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
+        # (physics step, static clearance, movers' clearance, each mover's bounding-circle gap), from clearances_m
+        self._measured: tuple[int, float, float, np.ndarray] | None = None
         # The movers' xy (and AABB centres) at physics steps _chunk_first_step onwards: (steps, movers, 2).
         self._chunk_first_step = 0
         self._chunk_xy = self._chunk_centres = np.empty((0, len(self._movers), 2))
@@ -466,6 +468,30 @@ class Simulation:
         robot_reach = 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s
         return robot_reach + 2.0 * self._mover_speed_m_s * duration_s + 0.05
 
+    def contacts_possible(self, duration_s: float) -> bool:
+        """Whether the robot could touch an obstacle within `duration_s`, from the clearances measured at this
+        physics step (`clearances_m`; without them, True): a static obstacle only within twice the farthest any
+        point of the robot can travel (plus 5 cm), a mover only within that plus twice the farthest it can go at
+        its own top speed over the window (its footprint's bounding-circle gap, a lower bound of its clearance),
+        and any mover where a looping path restarts. Tighter than `contact_free_m`'s one bound for all (DynaBARN's
+        splines reach 77 m/s for an instant, one segment of one loop), and as safe: the contact queries it skips
+        could find nothing."""
+        measured = self._measured
+        if measured is None or measured[0] != self._physics_steps or self.mover_jumps(duration_s):
+            return True
+        _, static_m, movers_m, mover_gaps = measured
+        if min(static_m, movers_m) > self.contact_free_m(duration_s):
+            return False  # (the one bound for all: the movers' least exact clearance is the tighter where it holds)
+        r = self.robot
+        reach_m = 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
+        if static_m <= reach_m:
+            return True
+        t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
+        for k in np.flatnonzero(mover_gaps <= reach_m + 2.0 * self._mover_speed_m_s * duration_s).tolist():
+            if mover_gaps[k] <= reach_m + 2.0 * self._mover_motions[k].max_speed_between(t0, t1) * duration_s:
+                return True
+        return False
+
     def mover_jumps(self, duration_s: float) -> bool:
         """Whether a mover's position jumps in the next `duration_s` (a looping path restarting): no speed
         bounds where it lands."""
@@ -560,7 +586,9 @@ class Simulation:
             CLEARANCE_QUERY_M)
         gaps_list: list[float] = gaps.tolist()
         movers = self._exact_clearance(gaps_list, movers_near.tolist(), movers_bound)
-        return min(self._exact_clearance(gaps_list, static_near.tolist(), static_bound), movers), movers
+        static = self._exact_clearance(gaps_list, static_near.tolist(), static_bound)
+        self._measured = (self._physics_steps, static, movers, gaps[self._mover_rows])  # for contacts_possible
+        return min(static, movers), movers
 
     def _bounding_gaps(self) -> list[float]:
         """Per obstacle, the gap between the robot's footprint circle and the obstacle's bounding circle: a
