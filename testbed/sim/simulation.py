@@ -429,8 +429,8 @@ class Simulation:
         between robot and an obstacle in these steps, or None.
 
         `check_contacts=False` skips the contact queries: for a caller that knows the robot cannot reach
-        an obstacle within these steps (see `contact_free_m`, which counts the movers' speed, and
-        `mover_jumps`, a looping mover's restart).
+        an obstacle within these steps (see `contacts_possible`, which counts each mover's speed and a looping
+        mover's restart).
         """
         contact = None
         obstacles = self._obstacle_set if check_contacts else frozenset()
