@@ -155,6 +155,12 @@ def test_a_keyframe_motions_top_speed_over_a_window_is_its_segments(tmp_path):
     assert reverse.max_speed_between(4.5, 4.6) == speeds[2]  # played backwards through the last segment
     assert reverse.max_speed_between(6.0, 6.5) == speeds[1]
     assert reverse.max_speed_between(3.9, 4.1) == max(speeds)  # turning back
+    # A window of a period or more holds every segment, wherever its ends fall (found in review: a 0.05 s loop).
+    short = Keyframes((0.0, 0.015, 0.02, 0.025), ((0.0, 0.0), (0.0, 0.0), (0.4, 0.0), (0.0, 0.0)), "linear", "loop")
+    assert short.max_speed_between(0.0, 0.05 + 1e-9) == pytest.approx(80.0)
+    assert Keyframes(short.times_s, short.points, "linear", "reverse").max_speed_between(0.0, 0.05 + 1e-9) == \
+        pytest.approx(80.0)
+    assert loop.max_speed_between(0.1, 4.2) == max(speeds)
     still = Keyframes((0.0, 1.0, 3.0, 4.0), points, "linear", "none")
     assert still.max_speed_between(0.2, 0.3) == speeds[0] and still.max_speed_between(3.9, 4.1) == max(speeds)
 

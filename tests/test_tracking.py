@@ -351,6 +351,18 @@ def test_the_phantom_count_is_every_point_against_every_true_boundary():
             naive &= np.abs(signed_distance(shape, surface)) > PHANTOM_M
         assert quality.phantom_shares[-1] == float(np.mean(naive))
     assert 0.05 < quality.phantom_shares[0] < 0.5
+    # One point left to measure among several, 1e-16 m from PHANTOM_M (found in review): numpy's product of a
+    # single row can round otherwise than the same row among others; the count must be the whole array's.
+    box = Rectangle((0.49395902215000165, 1.106732457369192), (1.9164092429485131, 2.7684335734145273),
+                    -2.762442740014783)
+    disc = Circle((20.0, 20.0), 1.0)
+    edge = np.array([[-1.3499491330820899, 0.2868707171268233]])  # (0.10000000000000009 alone, ...964 among others)
+    estimate = np.vstack([edge, disc.centre + np.column_stack([np.cos(a := np.linspace(0, 6, 10)), np.sin(a)])])
+    lone = TrackingQuality([], [box, disc])
+    lone.observe(0.0, np.zeros((0, 2)), lambda: [box, disc], lambda i: (0.0, 0.0), none, none, none,
+                 lambda: estimate)
+    naive = (np.abs(signed_distance(box, estimate)) > PHANTOM_M) & (np.abs(signed_distance(disc, estimate)) > PHANTOM_M)
+    assert lone.phantom_shares == [float(np.mean(naive))]
 
 
 def test_the_compiled_line_tests_decide_as_numpys_figures_do():

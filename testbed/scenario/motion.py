@@ -189,7 +189,8 @@ class Keyframes:
 
     def max_speed_between(self, t0_s: float, t1_s: float) -> float:
         (u0, d0), (u1, d1) = self._clock(t0_s), self._clock(t1_s)
-        if d0 != d1 or (u1 < u0 if d0 > 0 else u1 > u0):  # it wraps, turns back or comes to rest within: any
+        # A period or more, or it wraps, turns back or comes to rest within: any segment.
+        if t1_s - t0_s >= self.period_s or d0 != d1 or (u1 < u0 if d0 > 0 else u1 > u0):
             return max(self._segment_speeds)
         (i0, _), (i1, _) = self._segment(min(u0, u1)), self._segment(max(u0, u1))
         return max(self._segment_speeds[i0:i1 + 1])

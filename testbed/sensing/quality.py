@@ -185,7 +185,10 @@ class TrackingQuality:
                     lo_x, lo_y, hi_x, hi_y = _box_near(s, PHANTOM_M + 1e-6)  # (a point's distance is its own)
                     rows = np.flatnonzero(far & (estimate[:, 0] >= lo_x) & (estimate[:, 0] <= hi_x)
                                           & (estimate[:, 1] >= lo_y) & (estimate[:, 1] <= hi_y))
-                    far[rows] = np.abs(signed_distance(s, estimate[rows])) > PHANTOM_M
+                    # (One row of several is measured as one of two: numpy's product of a single row takes another
+                    # BLAS path, which can round the last bit otherwise.)
+                    picked = rows if len(rows) != 1 or len(estimate) == 1 else np.repeat(rows, 2)
+                    far[rows] = (np.abs(signed_distance(s, estimate[picked])) > PHANTOM_M)[:len(rows)]
                 self.phantom_shares.append(float(np.mean(far)))
         self._scans += 1
 

@@ -471,7 +471,8 @@ class Simulation:
     def contacts_possible(self, duration_s: float) -> bool:
         """Whether the robot could touch an obstacle within `duration_s`, from the clearances measured at this
         physics step (`clearances_m`; without them, True): a static obstacle only within twice the farthest any
-        point of the robot can travel (plus 5 cm), a mover only within that plus twice the farthest it can go at
+        point of the robot can travel (at its top speed and yaw rate, or at its speed now where that is the greater:
+        a mover's knock; plus 5 cm), a mover only within that plus twice the farthest it can go at
         its own top speed over the window (its footprint's bounding-circle gap, a lower bound of its clearance),
         and any mover where a looping path restarts. Tighter than `contact_free_m`'s one bound for all (DynaBARN's
         splines reach 77 m/s for an instant, one segment of one loop), and as safe: the contact queries it skips
@@ -480,10 +481,14 @@ class Simulation:
         if measured is None or measured[0] != self._physics_steps or self.mover_jumps(duration_s):
             return True
         _, static_m, movers_m, mover_gaps = measured
-        if min(static_m, movers_m) > self.contact_free_m(duration_s):
-            return False  # (the one bound for all: the movers' least exact clearance is the tighter where it holds)
+        # The robot's reach at its top speed and yaw rate, or faster where it goes faster now (a mover's knock).
         r = self.robot
-        reach_m = 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
+        linear, angular = self._base_velocity(self._robot_id)
+        speed_m_s = max(r.max_speed_m_s, math.hypot(linear[0], linear[1]))
+        yaw_rate_rad_s = max(r.max_yaw_rate_rad_s, abs(angular[2]))
+        reach_m = 2.0 * (speed_m_s + yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
+        if min(static_m, movers_m) > reach_m + 2.0 * self._mover_speed_m_s * duration_s:
+            return False  # (one bound for all: the movers' least exact clearance is the tighter where it holds)
         if static_m <= reach_m:
             return True
         t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
