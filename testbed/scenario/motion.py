@@ -177,15 +177,16 @@ class Keyframes:
 
     def segment_speeds_m_s(self) -> list[float]:
         """Top speed within each segment (a spline's sampled), m/s."""
-        fractions = np.linspace(0.0, 1.0, SPLINE_SAMPLES + 1) if self.interpolation == "spline" else [0.0]
-        return [max(math.hypot(*self._rate(i, float(f))) for f in fractions) for i in range(len(self.points) - 1)]
+        return list(self._segment_speeds)
 
     def max_speed_m_s(self) -> float:
         return max(self._segment_speeds)
 
     @cached_property
     def _segment_speeds(self) -> tuple[float, ...]:
-        return tuple(self.segment_speeds_m_s())
+        """Sampled once a motion: the file's check, the contact checks' bounds and max_speed_m_s all ask."""
+        fractions = np.linspace(0.0, 1.0, SPLINE_SAMPLES + 1) if self.interpolation == "spline" else [0.0]
+        return tuple(max(math.hypot(*self._rate(i, float(f))) for f in fractions) for i in range(len(self.points) - 1))
 
     def max_speed_between(self, t0_s: float, t1_s: float) -> float:
         (u0, d0), (u1, d1) = self._clock(t0_s), self._clock(t1_s)

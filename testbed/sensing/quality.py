@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, signed_distance
+from testbed.scenario.motion import shape_extent
 
 SURFACE_SPACING_M = 0.05  # the true surface is sampled this finely
 COVERED_M = 0.1  # a true surface sample is covered by an estimate sample this close
@@ -92,17 +93,6 @@ def estimate_quality(estimated_m: np.ndarray, shapes: Sequence[Shape], trajector
 PHANTOM_M = 0.1  # an estimated surface sample farther than this from every true surface stands where nothing is
 MATCH_M = 1.0  # a moving track this near a true mover's centre is taken for it
 PHANTOM_EVERY = 20  # scans between two phantom counts (1 s at 20 Hz)
-
-
-def _box_near(shape: Shape, reach_m: float) -> tuple[float, float, float, float]:
-    """The shape's axis-aligned box grown by reach_m: a point outside it is farther than reach_m from the shape."""
-    (cx, cy) = shape.centre
-    if isinstance(shape, Circle):
-        ex = ey = shape.radius
-    else:
-        (hx, hy), c, s = shape.half_extents, abs(math.cos(shape.yaw)), abs(math.sin(shape.yaw))
-        ex, ey = hx * c + hy * s, hx * s + hy * c
-    return cx - ex - reach_m, cy - ey - reach_m, cx + ex + reach_m, cy + ey + reach_m
 
 
 class TrackingQuality:
@@ -182,9 +172,10 @@ class TrackingQuality:
                                                  self._mover_disc_radii, PHANTOM_M)
                 others = self._static_others + ([placed()[i] for i in self._other_movers] if self._other_movers else [])
                 for s in others:  # only the points still far and within its box grown by PHANTOM_M can change
-                    lo_x, lo_y, hi_x, hi_y = _box_near(s, PHANTOM_M + 1e-6)  # (a point's distance is its own)
-                    rows = np.flatnonzero(far & (estimate[:, 0] >= lo_x) & (estimate[:, 0] <= hi_x)
-                                          & (estimate[:, 1] >= lo_y) & (estimate[:, 1] <= hi_y))
+                    (cx, cy), (ex, ey) = s.centre, shape_extent(s)  # (a point's distance is its own)
+                    ex, ey = ex + PHANTOM_M + 1e-6, ey + PHANTOM_M + 1e-6
+                    rows = np.flatnonzero(far & (np.abs(estimate[:, 0] - cx) <= ex)
+                                          & (np.abs(estimate[:, 1] - cy) <= ey))
                     # (One row of several is measured as one of two: numpy's product of a single row takes another
                     # BLAS path, which can round the last bit otherwise.)
                     picked = rows if len(rows) != 1 or len(estimate) == 1 else np.repeat(rows, 2)

@@ -465,8 +465,12 @@ class Simulation:
         any point of it can travel at top speed and yaw rate, plus the farthest the fastest mover can, plus
         5 cm (a bound on the relative speed: a fast mover meets a robot that stands still)."""
         r = self.robot
-        robot_reach = 2.0 * (r.max_speed_m_s + r.max_yaw_rate_rad_s * r.footprint_radius_m) * duration_s
+        robot_reach = self._robot_reach_m(duration_s, r.max_speed_m_s, r.max_yaw_rate_rad_s)
         return robot_reach + 2.0 * self._mover_speed_m_s * duration_s + 0.05
+
+    def _robot_reach_m(self, duration_s: float, speed_m_s: float, yaw_rate_rad_s: float) -> float:
+        """Twice the farthest any point of the robot can travel in `duration_s` at these rates."""
+        return 2.0 * (speed_m_s + yaw_rate_rad_s * self.robot.footprint_radius_m) * duration_s
 
     def contacts_possible(self, duration_s: float) -> bool:
         """Whether the robot could touch an obstacle within `duration_s`, from the clearances measured at this
@@ -484,15 +488,15 @@ class Simulation:
         # The robot's reach at its top speed and yaw rate, or faster where it goes faster now (a mover's knock).
         r = self.robot
         linear, angular = self._base_velocity(self._robot_id)
-        speed_m_s = max(r.max_speed_m_s, math.hypot(linear[0], linear[1]))
-        yaw_rate_rad_s = max(r.max_yaw_rate_rad_s, abs(angular[2]))
-        reach_m = 2.0 * (speed_m_s + yaw_rate_rad_s * r.footprint_radius_m) * duration_s + 0.05
-        if min(static_m, movers_m) > reach_m + 2.0 * self._mover_speed_m_s * duration_s:
+        reach_m = self._robot_reach_m(duration_s, max(r.max_speed_m_s, math.hypot(linear[0], linear[1])),
+                                      max(r.max_yaw_rate_rad_s, abs(angular[2]))) + 0.05
+        any_mover_m = reach_m + 2.0 * self._mover_speed_m_s * duration_s  # the fastest mover's, anywhere
+        if min(static_m, movers_m) > any_mover_m:
             return False  # (one bound for all: the movers' least exact clearance is the tighter where it holds)
         if static_m <= reach_m:
             return True
         t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
-        for k in np.flatnonzero(mover_gaps <= reach_m + 2.0 * self._mover_speed_m_s * duration_s).tolist():
+        for k in np.flatnonzero(mover_gaps <= any_mover_m).tolist():
             if mover_gaps[k] <= reach_m + 2.0 * self._mover_motions[k].max_speed_between(t0, t1) * duration_s:
                 return True
         return False
