@@ -120,7 +120,8 @@ class GuidedApf(TangentialApf):
             self._best_time_s = obs.time_s  # keep the old path; try again after another wait
             failed = True
             self._hold_s += self.params.charge_per_plan_s
-        self.record.add("first" if first else reason, time.perf_counter() - started, failed)
+        self.record.add("first" if first else reason, time.perf_counter() - started, failed,
+                        None if failed or self.params.map != "sensed" else self._last_plan_stats)
         if first and not failed:
             self._stats.update(first_plan=dict(self._last_plan_stats))
 

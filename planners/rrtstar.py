@@ -7,6 +7,10 @@ outside every obstacle grown by the tier's radius, inside the world's bounds. Mo
 checked exactly, as segments against the grown obstacles (a custom OMPL MotionValidator), so
 there is no checking resolution to miss a thin obstacle.
 Effort: at least `iterations`, then on until the first exact solution, up to `max_iterations`.
+On a sensed map (planners.sensed) the grid already holds a path where RRT* is asked for one, so RRT* goes
+on only up to `sensed_max_iterations`, and where it has found none by then (a passage too narrow for its
+samples: 200,000 iterations, 43 s, had been spent at each control step of a blocked path on DynaBARN), the
+robot follows the grid's own path, pulled taut, each of its segments checked as RRT*'s motions are.
 Reproducible: the seed is set with `ompl.util.RNG.setSeed` before the planner exists and the
 planner stops on iteration counts; a time budget is available but is not reproducible.
 The follower (planners.pursuit) slows and shortens its lookahead where the footprint's
@@ -26,7 +30,7 @@ import numpy as np
 from planners.base import PlannerEntry, PlanningError, Task
 from planners.freespace import ClearanceGrid
 from planners.geometry import GrownSet, GrownShape
-from planners.sensed import GridFreeSpace, MapParams, MapPathFollowing, SensedMap, reachable_tier
+from planners.sensed import GridFreeSpace, MapParams, MapPathFollowing, SensedMap, grid_path, reachable_tier
 from planners.shortest import Footprint, choose_footprint, footprint_tiers
 
 __all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrtstar", "plan_rrtstar_sensed"]
@@ -36,6 +40,7 @@ __all__ = ["PlanResult", "PlanningError", "RrtStar", "RrtStarParams", "plan_rrts
 class RrtStarParams(MapParams):
     iterations: int = 5000  # at least this many (reproducible)
     max_iterations: int = 200000  # past `iterations` only until the first exact solution, up to this cap
+    sensed_max_iterations: int = 20000  # the cap on a sensed map, where the grid's path is there to take instead
     informed: bool = True  # informed sampling once a solution exists (OMPL's InformedRRTstar)
     time_budget_s: float = 0.0  # > 0: stop on wall time instead; the result is marked not reproducible
     range_m: float = 1.0  # longest edge (tuned on barn-tune); 0 lets OMPL choose (a fifth of the space's extent)
@@ -46,8 +51,9 @@ class RrtStarParams(MapParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.iterations < 1 or self.max_iterations < self.iterations:
-            raise ValueError("iterations must be at least 1, max_iterations at least iterations")
+        if self.iterations < 1 or self.max_iterations < self.iterations or self.sensed_max_iterations < 1:
+            raise ValueError("iterations and sensed_max_iterations must be at least 1, max_iterations at least "
+                             "iterations")
         if self.time_budget_s < 0 or self.range_m < 0 or self.margin_m < 0 or self.goal_tolerance_m <= 0:
             raise ValueError("time_budget_s, range_m and margin_m must be non-negative, goal_tolerance_m positive")
         if not 0.0 <= self.goal_bias <= 1.0:
@@ -69,13 +75,15 @@ def plan_rrtstar(task: Task, params: RrtStarParams) -> PlanResult:
     footprint, optimum = choose_footprint(task, params.margin_m, within_bounds=True)
     grown = GrownSet([GrownShape(s, footprint.radius_m) for s in task.known_obstacles])
     try:
-        return _plan(task, params, ClearanceGrid.within_budget(grown, task.bounds), footprint, optimum.length_m)
+        return _exact(_plan(task, params, ClearanceGrid.within_budget(grown, task.bounds), footprint,
+                            optimum.length_m, params.max_iterations))
     finally:
         gc.collect()  # the validator and the space information refer to each other
 
 
 def plan_rrtstar_sensed(task: Task, params: RrtStarParams, sensed: SensedMap) -> PlanResult:
-    """Plan on the sensed map's grid, for the first footprint tier that reaches the goal on it."""
+    """Plan on the sensed map's grid, for the first footprint tier that reaches the goal on it; where RRT* finds
+    no path within `sensed_max_iterations`, the grid's own (module docstring)."""
     start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
     chosen = reachable_tier(sensed, footprint_tiers(task.robot, params.margin_m), start, goal)
     if chosen is None:
@@ -85,15 +93,24 @@ def plan_rrtstar_sensed(task: Task, params: RrtStarParams, sensed: SensedMap) ->
     if not space.point_free(start):  # nearer an obstacle than the tier allows: plan from the nearest free cell
         lead, start = start[None], sensed.costmap.path_from(start, max_cells=1)[0]
         task = replace(task, start_m=(float(start[0]), float(start[1])))
+    cap = max(params.iterations, min(params.max_iterations, params.sensed_max_iterations))
     try:
-        result = _plan(task, params, space, footprint, math.nan)
+        result = _plan(task, params, space, footprint, math.nan, cap)
     finally:
         gc.collect()
+    if result.stats["solution"] != "exact":
+        start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
+        path = grid_path(space, sensed.costmap, start, goal)
+        if len(path) < 2 or not all(space.segment_free(a, b) for a, b in zip(path[:-1], path[1:])):
+            _exact(result)  # (raises: no path of either kind)
+        result = PlanResult(path, {**result.stats, "solution": "grid",
+                                   "path_cost_m": float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))})
     return PlanResult(np.vstack([lead, result.path]), result.stats)
 
 
 def _plan(task: Task, params: RrtStarParams, free_space: ClearanceGrid | GridFreeSpace, footprint: Footprint,
-          optimum_m: float) -> PlanResult:
+          optimum_m: float, max_iterations: int) -> PlanResult:
+    """RRT* up to `max_iterations`: the exact solution's path, or an empty one (`stats["solution"]` says which)."""
     import ompl.base as ob
     import ompl.geometric as og
     import ompl.util as ou
@@ -153,7 +170,7 @@ def _plan(task: Task, params: RrtStarParams, free_space: ClearanceGrid | GridFre
         if params.time_budget_s > 0:
             return time.perf_counter() - started >= params.time_budget_s
         count = planner.numIterations()
-        return count >= params.max_iterations or (count >= params.iterations and bool(first))
+        return count >= max_iterations or (count >= params.iterations and bool(first))
 
     status = planner.solve(ob.PlannerTerminationCondition(done))
     planning_time_s = time.perf_counter() - started
@@ -182,11 +199,15 @@ def _plan(task: Task, params: RrtStarParams, free_space: ClearanceGrid | GridFre
         "informed": bool(params.informed),
         **_footprint_stats(footprint, optimum_m),
     }
-    if not exact:
-        raise PlanningError(
-            f"RRT* found no exact solution in {stats['iterations']} iterations "
-            f"({stats['solution']} solution only; footprint {footprint.label})")
     return PlanResult(path, stats)
+
+
+def _exact(result: PlanResult) -> PlanResult:
+    stats = result.stats
+    if stats["solution"] != "exact":
+        raise PlanningError(f"RRT* found no exact solution in {stats['iterations']} iterations "
+                            f"({stats['solution']} solution only; footprint {stats['footprint']})")
+    return result
 
 
 def _footprint_stats(footprint: Footprint, optimum_m: float) -> dict[str, Any]:

@@ -287,14 +287,18 @@ class PlanRecord:
 
     plans: int = 0
     failures: int = 0
+    grid_paths: int | None = None  # RRT*'s plans only: those that took the grid's path where it found none
     by_reason: dict[str, int] | None = None
     time_s: float = 0.0
     max_time_s: float = 0.0
 
-    def add(self, reason: str, seconds: float, failed: bool) -> None:
+    def add(self, reason: str, seconds: float, failed: bool, stats: dict[str, Any] | None = None) -> None:
+        """One plan; `stats`, where given: the plan's own (which solution it took)."""
         self.by_reason = self.by_reason or dict.fromkeys(REPLAN_REASONS, 0)
         self.plans += 1
         self.failures += failed
+        if stats is not None and "solution" in stats:  # (a plan of RRT*'s)
+            self.grid_paths = (self.grid_paths or 0) + (stats["solution"] == "grid")
         if reason in self.by_reason:
             self.by_reason[reason] += 1
         self.time_s += seconds
@@ -309,6 +313,7 @@ class PlanRecord:
     def stats(self) -> dict[str, Any]:
         reasons = self.by_reason or dict.fromkeys(REPLAN_REASONS, 0)
         return {"plans": self.plans, "replans": max(self.plans - 1, 0), "plan_failures": self.failures,
+                **({} if self.grid_paths is None else {"grid_paths": self.grid_paths}),
                 **{f"replans_{k}": v for k, v in reasons.items()},
                 "replan_time_s": self.time_s, "max_plan_time_s": self.max_time_s}
 
@@ -464,7 +469,7 @@ class MapPathFollowing(PathFollowing):
             self.record.add(reason, time.perf_counter() - started, failed=True)
             self.progress = Progress(obs.time_s)  # keep what it had; try again after another wait
             return self.params.charge_per_plan_s
-        self.record.add(reason, time.perf_counter() - started, failed=False)
+        self.record.add(reason, time.perf_counter() - started, failed=False, stats=None if prior is not None else stats)
         self._stats.update({k: v for k, v in stats.items() if k.startswith("footprint")})
         pursuit = replace(PursuitParams(), lookahead_time_s=self.params.lookahead_time_s)
         self.follower = PathFollower(path, self.task.robot, pursuit, obstacles=prior,

@@ -131,6 +131,48 @@ def test_plan_record_counts_plans_by_reason():
                               "max_plan_time_s": 1.0}
 
 
+def test_plan_record_counts_rrtstars_plans_that_took_the_grids_path():
+    record = PlanRecord()
+    record.add("first", 0.5, failed=False, stats={"solution": "exact"})
+    record.add("blocked", 0.25, failed=False, stats={"solution": "grid"})
+    record.add("blocked", 0.25, failed=True)
+    assert record.stats()["grid_paths"] == 1
+    shortest = PlanRecord()  # plans that are not RRT*'s (no solution reported): no such count
+    shortest.add("first", 0.5, failed=False, stats={"path_cost_m": 8.0})
+    assert "grid_paths" not in shortest.stats()
+
+
+def test_where_rrtstar_finds_no_path_within_its_sensed_cap_it_takes_the_grids_own():
+    """A wall 2.4 m wide across the way: RRT* held to 30 iterations does not get round it to the goal 8 m off in
+    1 m edges, so the plan is the grid's path, each segment free as RRT*'s motions are checked; with its
+    default cap it finds its own (exact) path."""
+    from planners.rrtstar import RrtStarParams, plan_rrtstar_sensed
+    from planners.shortest import footprint_tiers
+
+    task = TASK
+    sensed = SensedMap(task, 0.05)
+    sensed.update(_obs((0, 0), _wall_scan((0, 0), 4.0, 1.2)))
+    plan = plan_rrtstar_sensed(task, RrtStarParams(iterations=20, sensed_max_iterations=30), sensed)
+    assert plan.stats["solution"] == "grid" and plan.stats["iterations"] == 30
+    path = plan.path
+    assert np.array_equal(path[0], task.start_m) and np.array_equal(path[-1], task.goal_m)
+    radius = plan.stats["footprint_radius_m"]
+    assert radius in [f.radius_m for f in footprint_tiers(task.robot, 0.05)]
+    space = sensed.free_space(radius, np.array(task.goal_m))
+    assert all(space.segment_free(a, b) for a, b in zip(path[:-1], path[1:]))
+    assert abs(plan.stats["path_cost_m"] - float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))) < 1e-12
+    assert np.max(np.abs(path[:, 1])) > 1.2  # round the end of the wall
+    exact = plan_rrtstar_sensed(task, RrtStarParams(), sensed)
+    assert exact.stats["solution"] == "exact" and exact.stats["iterations"] <= 20000
+
+
+def test_rrtstars_sensed_cap_must_be_positive():
+    from planners.rrtstar import RrtStarParams
+
+    with pytest.raises(ValueError, match="sensed_max_iterations"):
+        RrtStarParams(sensed_max_iterations=0)
+
+
 def test_an_unknown_map_mode_is_refused_with_the_modes_listed():
     with pytest.raises(ParamError, match="map must be one of known, sensed"):
         parse_params(ShortestParams, ["map=prior"], "shortest")
