@@ -18,6 +18,7 @@ from typing import overload
 import numpy as np
 
 from planners.base import RobotLimits
+from planners.compiled import compiled
 
 
 def rollout(pose: tuple[float, float, float], linear_m_s: np.ndarray, angular_rad_s: np.ndarray,
@@ -102,10 +103,8 @@ class _Kernels:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    return _Kernels(numba.njit(cache=True)(_rollout_arcs), numba.njit(cache=True)(_within),
-                    numba.njit(cache=True)(_depth))
+    return _Kernels(compiled(_rollout_arcs), compiled(_within),
+                    compiled(_depth))
 
 
 def load_kernels() -> None:

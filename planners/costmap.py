@@ -21,6 +21,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from planners.compiled import compiled
+
 MAX_GRID_CELLS = 120_000  # the cell size grows past the one asked for to stay within this many cells
 
 
@@ -252,6 +254,4 @@ class _Kernels:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loop above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    return _Kernels(numba.njit(cache=True)(_clear_along_rays))
+    return _Kernels(compiled(_clear_along_rays))

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from planners.compiled import compiled
+
 
 @dataclass(frozen=True)
 class FieldTerms:
@@ -245,9 +247,4 @@ def load_kernels() -> None:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
-        return numba.njit(cache=True)(function)
-
-    return _Kernels(compile(_obstacle_terms), compile(_sides), compile(_turned))
+    return _Kernels(compiled(_obstacle_terms), compiled(_sides), compiled(_turned))

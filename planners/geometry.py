@@ -15,9 +15,11 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Protocol, Union
+from typing import Protocol, Union
 
 import numpy as np
+
+from planners.compiled import compiled
 
 
 @dataclass(frozen=True)
@@ -369,12 +371,7 @@ class _Kernels:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
-        return numba.njit(cache=True)(function)
-
-    return _Kernels(compile(_footprint_nearest), compile(_first_within), compile(_nearest), compile(_polyline))
+    return _Kernels(compiled(_footprint_nearest), compiled(_first_within), compiled(_nearest), compiled(_polyline))
 
 
 def load_kernels() -> None:

@@ -10,6 +10,7 @@ from functools import lru_cache
 import numpy as np
 
 from planners.base import Movers
+from planners.compiled import compiled
 
 
 def predicted_gaps(poses: np.ndarray, times_s: np.ndarray, movers: Movers, footprint_radius_m: float) -> np.ndarray:
@@ -59,9 +60,7 @@ def _nearest_gaps(poses: np.ndarray, times: np.ndarray, centres: np.ndarray, vel
 @lru_cache(maxsize=1)
 def _gaps_kernel() -> Callable[..., np.ndarray]:
     """`_nearest_gaps` compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    return numba.njit(cache=True)(_nearest_gaps)
+    return compiled(_nearest_gaps)
 
 
 def load_kernels() -> None:

@@ -262,7 +262,7 @@ def test_the_compiled_clearance_plan_is_the_python_it_replaced():
     """`_clearance_plan` (the bounding gaps, and per part the obstacles to query, least gap first) against
     `_bounding_gaps`' numpy and `_clearance_to`'s selection and stable sort, to the bit: random scenes, ties
     and gaps beyond the query distance included."""
-    from testbed.sim.simulation import CLEARANCE_QUERY_M, _clearance_kernel
+    from testbed.sim.simulation import CLEARANCE_QUERY_M, _kernels
 
     rng = np.random.default_rng(4)
     for _ in range(300):
@@ -273,7 +273,7 @@ def test_the_compiled_clearance_plan_is_the_python_it_replaced():
         x, y = (float(v) for v in np.round(rng.uniform(-1, 1, 2), 1))
         offsets = centres - (x, y)
         gaps = (np.sqrt(np.add.reduce(offsets * offsets, axis=1)) - radii - 0.34).tolist()
-        got_gaps, *parts = _clearance_kernel()(centres.reshape(-1, 2), radii, x, y, 0.34, moving, CLEARANCE_QUERY_M)
+        got_gaps, *parts = _kernels().clearance(centres.reshape(-1, 2), radii, x, y, 0.34, moving, CLEARANCE_QUERY_M)
         assert got_gaps.tolist() == gaps
         for (near, bound), part in zip((parts[:2], parts[2:]), (True, False)):
             among = [k for k in range(n) if moving[k] == part]

@@ -294,7 +294,7 @@ def test_the_compiled_range_cut_and_noise_are_numpys():
     """`_cut_ranges` and `_add_noise` against the numpy they replaced (`ranges[ranges > r] = inf`; the finite
     ones plus their noise, clipped to [0, r]), to the bit: ranges at, under and over the range, noise that
     clips at both ends."""
-    from testbed.sim.simulation import _lidar_kernels
+    from testbed.sim.simulation import _kernels as _sim_kernels
 
     rng = np.random.default_rng(6)
     for _ in range(200):
@@ -304,11 +304,11 @@ def test_the_compiled_range_cut_and_noise_are_numpys():
         ours, theirs = ranges.copy(), ranges.copy()
         theirs[theirs > 30.0] = np.inf
         hit = np.isfinite(theirs)
-        assert _lidar_kernels().cut(ours, 30.0) == int(hit.sum())
+        assert _sim_kernels().cut(ours, 30.0) == int(hit.sum())
         assert np.array_equal(ours, theirs)
         noise = rng.normal(0.0, float(rng.choice([0.01, 1.0])), size=int(hit.sum()))
         theirs[hit] = np.clip(theirs[hit] + noise, 0.0, 30.0)
-        _lidar_kernels().add_noise(ours, noise, 30.0)
+        _sim_kernels().add_noise(ours, noise, 30.0)
         assert np.array_equal(ours, theirs)
 
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from planners.compiled import compiled
 from testbed.sim.simulation import LidarScan
 from testbed.sim.simulation import load_kernels as load_scan_kernels
 
@@ -429,15 +430,10 @@ class _Kernels:
 def _kernels() -> _Kernels:
     """This module's loops compiled by numba (cached on disk beside it) and map_kernels' (compiled there), on
     first use: not at import."""
-    import numba
-
-    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
-        return numba.njit(cache=True)(function)
-
     from testbed.sensing import map_kernels as stacked  # (it compiles the loops its steps call)
 
-    return _Kernels(compile(_nearest_per_run), compile(_kept), compile(_edges), compile(_carried_runs),
-                    compile(_circle_system), compile(_enclosing_radius), stacked.absorb_points, stacked.forget_cells,
+    return _Kernels(compiled(_nearest_per_run), compiled(_kept), compiled(_edges), compiled(_carried_runs),
+                    compiled(_circle_system), compiled(_enclosing_radius), stacked.absorb_points, stacked.forget_cells,
                     stacked.add_groups)
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from planners.compiled import compiled
 from planners.geometry import Circle, GrownSet, GrownShape, Shape, signed_distance
 from testbed.scenario.motion import shape_extent
 
@@ -263,12 +264,7 @@ class _Kernels:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
-        return numba.njit(cache=True)(function)
-
-    return _Kernels(compile(_match), compile(_discs_hit), compile(_far_from_discs))
+    return _Kernels(compiled(_match), compiled(_discs_hit), compiled(_far_from_discs))
 
 
 def load_kernels() -> None:

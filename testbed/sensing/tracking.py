@@ -46,10 +46,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
+from planners.compiled import compiled
 from testbed.sensing.estimation import ObstacleMap, run_starts
 from testbed.sim.simulation import LidarScan
 
@@ -201,13 +202,8 @@ class _Kernels(NamedTuple):
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
-    import numba
-
-    def compile(function: Callable[..., Any]) -> Callable[..., Any]:
-        return numba.njit(cache=True)(function)
-
-    return _Kernels(compile(_cluster_fits), compile(_associate), compile(_ray_beyond_loop), compile(_line_tests),
-                    compile(_chosen))
+    return _Kernels(compiled(_cluster_fits), compiled(_associate), compiled(_ray_beyond_loop), compiled(_line_tests),
+                    compiled(_chosen))
 
 
 def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:

@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from planners.compiled import compiled
 from planners.geometry import Circle, Rectangle, Shape
 
 
@@ -181,9 +182,7 @@ class _Kernels(NamedTuple):
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """`_runs` and `_cast_runs` compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    return _Kernels(numba.njit(cache=True)(_runs), numba.njit(cache=True)(_cast_runs))
+    return _Kernels(compiled(_runs), compiled(_cast_runs))
 
 
 def load_kernels() -> None:

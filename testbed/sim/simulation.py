@@ -13,14 +13,15 @@ when the simulation is built (the robot's settling onto its suspension happens b
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from planners.compiled import compiled
 from testbed.errors import WorldError
 from testbed.scenario.obstacles import Obstacle
 from testbed.scenario.robots import RobotSpec
@@ -136,7 +137,7 @@ class LidarScan:
     @cached_property
     def _hit_points(self) -> np.ndarray:
         cos_rays, sin_rays = self.directions
-        return _hit_points_kernel()(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+        return _kernels().hit_points(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
 
 
 def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float,
@@ -153,14 +154,6 @@ def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndar
             out[j, 0], out[j, 1] = x + ranges[i] * cos_rays[i], y + ranges[i] * sin_rays[i]
             j += 1
     return out
-
-
-@lru_cache(maxsize=1)
-def _hit_points_kernel() -> Any:
-    """`_hit_points_loop` compiled by numba (cached on disk beside this module), on first use: not at import."""
-    import numba
-
-    return numba.njit(cache=True)(_hit_points_loop)
 
 
 def _cut_ranges(ranges: np.ndarray, range_m: float) -> int:
@@ -215,35 +208,27 @@ def _clearance_plan(centres: np.ndarray, radii: np.ndarray, x: float, y: float, 
     return gaps, near[0, :counts[0]], bounds[0], near[1, :counts[1]], bounds[1]
 
 
-@lru_cache(maxsize=1)
-def _clearance_kernel() -> Any:
-    """`_clearance_plan` compiled by numba (cached on disk beside this module), on first use."""
-    import numba
-
-    return numba.njit(cache=True)(_clearance_plan)
-
-
-@dataclass(frozen=True)
-class _LidarKernels:
-    cut: Any
-    add_noise: Any
+class _Kernels(NamedTuple):
+    hit_points: Callable[..., np.ndarray]
+    cut: Callable[..., int]
+    add_noise: Callable[..., None]
+    clearance: Callable[..., tuple[np.ndarray, np.ndarray, float, np.ndarray, float]]
 
 
 @lru_cache(maxsize=1)
-def _lidar_kernels() -> _LidarKernels:
-    """`_cut_ranges` and `_add_noise` compiled by numba (cached on disk beside this module), on first use."""
-    import numba
-
-    return _LidarKernels(numba.njit(cache=True)(_cut_ranges), numba.njit(cache=True)(_add_noise))
+def _kernels() -> _Kernels:
+    """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
+    return _Kernels(compiled(_hit_points_loop), compiled(_cut_ranges), compiled(_add_noise), compiled(_clearance_plan))
 
 
 def load_kernels() -> None:
     """Compile the scan's loops, or load them compiled from the disk cache, now rather than at the first scan."""
-    _hit_points_kernel()(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
+    kernels = _kernels()
+    kernels.hit_points(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
     ranges = np.array([1.0, np.inf, 3.0])
-    _lidar_kernels().cut(ranges, 2.0)
-    _lidar_kernels().add_noise(ranges, np.zeros(1), 2.0)
-    _clearance_kernel()(np.zeros((2, 2)), np.ones(2), 0.0, 0.0, 0.5, np.array([True, False]), CLEARANCE_QUERY_M)
+    kernels.cut(ranges, 2.0)
+    kernels.add_noise(ranges, np.zeros(1), 2.0)
+    kernels.clearance(np.zeros((2, 2)), np.ones(2), 0.0, 0.0, 0.5, np.array([True, False]), CLEARANCE_QUERY_M)
 
 
 class Simulation:
@@ -395,8 +380,9 @@ class Simulation:
         if not (math.isfinite(linear_m_s) and math.isfinite(angular_rad_s)):
             raise ValueError(f"non-finite drive command ({linear_m_s}, {angular_rad_s}): not sent to the engine")
         r = self.robot
-        v = float(np.clip(linear_m_s, -r.max_speed_m_s, r.max_speed_m_s))
-        w = float(np.clip(angular_rad_s, -r.max_yaw_rate_rad_s, r.max_yaw_rate_rad_s))
+        # np.clip's floats (a finite command, signed zeros too), without its cost at every control step.
+        v = float(min(max(linear_m_s, -r.max_speed_m_s), r.max_speed_m_s))
+        w = float(min(max(angular_rad_s, -r.max_yaw_rate_rad_s), r.max_yaw_rate_rad_s))
         half_track = r.track_width_m / 2
         # Where a wheel would pass its limit, give up forward speed and keep the turn rate.
         rim_limit = r.max_speed_m_s
@@ -548,7 +534,7 @@ class Simulation:
         if self._mover_prisms:  # where each is at this instant
             self._mover_caster.lower_translated(ranges, pose.xy, world_angles, cos_rays, sin_rays, lidar.range_m,
                                                 self._mover_offsets())
-        kernels = _lidar_kernels()
+        kernels = _kernels()
         hits = kernels.cut(ranges, float(lidar.range_m))  # beyond the range: inf
         if lidar.noise_std_m > 0:
             kernels.add_noise(ranges, rng.normal(0.0, lidar.noise_std_m, size=hits), float(lidar.range_m))
@@ -590,7 +576,7 @@ class Simulation:
         bound skips only obstacles no nearer than what it has found), so the two are those methods' values.
         The bounding gaps and each part's obstacles to query, nearest first, come from one compiled pass."""
         pose = self.pose()
-        gaps, movers_near, movers_bound, static_near, static_bound = _clearance_kernel()(
+        gaps, movers_near, movers_bound, static_near, static_bound = _kernels().clearance(
             self._centres, self._radii, pose.x, pose.y, self.robot.footprint_radius_m, self._mover_mask,
             CLEARANCE_QUERY_M)
         gaps_list: list[float] = gaps.tolist()
