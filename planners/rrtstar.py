@@ -101,8 +101,9 @@ def plan_rrtstar_sensed(task: Task, params: RrtStarParams, sensed: SensedMap) ->
     if result.stats["solution"] != "exact":
         start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
         path = grid_path(space, sensed.costmap, start, goal)
-        if len(path) < 2 or not all(space.segment_free(a, b) for a, b in zip(path[:-1], path[1:])):
-            _exact(result)  # (raises: no path of either kind)
+        if (len(path) < 2 or float(np.linalg.norm(path[-1] - goal)) > params.goal_tolerance_m
+                or not all(space.segment_free(a, b) for a, b in zip(path[:-1], path[1:]))):
+            _exact(result)  # (raises: no path of either kind to the goal)
         result = PlanResult(path, {**result.stats, "solution": "grid",
                                    "path_cost_m": float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))})
     return PlanResult(np.vstack([lead, result.path]), result.stats)
