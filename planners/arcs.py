@@ -103,8 +103,7 @@ class _Kernels:
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops above compiled by numba (cached on disk beside this module), on first use: not at import."""
-    return _Kernels(compiled(_rollout_arcs), compiled(_within),
-                    compiled(_depth))
+    return _Kernels(compiled(_rollout_arcs), compiled(_within), compiled(_depth))
 
 
 def load_kernels() -> None:

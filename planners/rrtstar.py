@@ -98,8 +98,7 @@ def plan_rrtstar_sensed(task: Task, params: RrtStarParams, sensed: SensedMap) ->
         result = _plan(task, params, space, footprint, math.nan, cap)
     finally:
         gc.collect()
-    if result.stats["solution"] != "exact":
-        start, goal = np.asarray(task.start_m, dtype=float), np.asarray(task.goal_m, dtype=float)
+    if result.stats["solution"] != "exact":  # (start: where RRT* started, past the lead)
         path = grid_path(space, sensed.costmap, start, goal)
         if (len(path) < 2 or float(np.linalg.norm(path[-1] - goal)) > params.goal_tolerance_m
                 or not all(space.segment_free(a, b) for a, b in zip(path[:-1], path[1:]))):
