@@ -49,7 +49,10 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    `safety_blind_backing=on` (off by default), a way out backing faster than `safety_reverse_m_s` meets a
    conflict in 6 from the first pose where the rear of the footprint leaves the space a scan of the last
    `safety_seen_free_s` saw free (`planners.seen`): a lidar that does not see behind had backed the robot at
-   speed into a mover come from behind.
+   speed into a mover come from behind. With `safety_evasion_proximity=on` (off by default), a way out of 6 is
+   held to 1's cap for the static surface's clearance where the robot stands, forward or backing, as the method's
+   command is: a way out at the top speed beside a wall, its static check passed along the model's arc, had slid
+   the real base into the margin, too fast to stop there.
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -96,6 +99,10 @@ class SafetyParams:
     # held-out generated worlds.
     safety_blind_backing: str = "off"
     safety_seen_free_s: float = 1.0
+    # "on": a way out of rule 6 is held to rule 1's proximity cap, forward or backing (its speed in proportion to the
+    # static surface's clearance where the robot stands), as the method's command is; "off", the default: the robot's
+    # own collisions all but go on the generated worlds, but movers' hits rise more and held out it loses goals.
+    safety_evasion_proximity: str = "off"
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation
     safety_reverse_m_s: float = 0.2  # backing-up speed when neither going on nor turning is possible
@@ -108,7 +115,7 @@ class SafetyParams:
     def __post_init__(self) -> None:
         if self.safety not in SAFETY_MODES:
             raise ValueError(f"safety must be one of {', '.join(SAFETY_MODES)}")
-        for name in ("safety_unconfirmed", "safety_blind_backing"):
+        for name in ("safety_unconfirmed", "safety_blind_backing", "safety_evasion_proximity"):
             if getattr(self, name) not in SAFETY_MODES:
                 raise ValueError(f"{name} must be one of {', '.join(SAFETY_MODES)}")
         if self.safety_margin_m < 0 or self.safety_slow_clearance_m <= self.safety_margin_m:
@@ -255,7 +262,19 @@ class SafetyLayer:
         self._note_evasion(obs.time_s, True)
         info = dict(safe.info)
         info.update(safety="evading", mover_gap_m=float(least[best]))
-        return Command(safe.direction, float(v[best]), float(w[best]), info)
+        linear, angular = float(v[best]), float(w[best])
+        if best != 0 and p.safety_evasion_proximity == "on":  # forward or backing: the clearance is all round
+            cap = self._proximity_cap(here)
+            if abs(linear) > cap:
+                linear, angular = math.copysign(cap, linear), angular * cap / abs(linear)
+        return Command(safe.direction, linear, angular, info)
+
+    def _proximity_cap(self, clearance: float) -> float:
+        """Rule 1: the speed allowed at this clearance to the static surface."""
+        p = self.params
+        # np.clip's on floats: the lower bound, then the upper
+        fraction = min(max((clearance - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m), 0.0), 1.0)
+        return max(self.limits.max_speed_m_s * fraction, p.safety_min_speed_m_s)
 
     def _first_unseen(self, poses: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(O,) per option, the first of its poses whose footprint's rear (its back and the two points 45 degrees
@@ -310,9 +329,7 @@ class SafetyLayer:
         v = rim_limited(max(command.linear_m_s, 0.0), command.angular_rad_s, limits)
         w = command.angular_rad_s
         state = "clear"
-        # np.clip's on floats: the lower bound, then the upper
-        fraction = min(max((clearance - p.safety_margin_m) / (p.safety_slow_clearance_m - p.safety_margin_m), 0.0), 1.0)
-        cap = max(limits.max_speed_m_s * fraction, p.safety_min_speed_m_s)
+        cap = self._proximity_cap(clearance)
         if v > cap:
             w *= cap / v  # same curvature: the same path, slower
             v = cap

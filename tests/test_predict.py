@@ -316,3 +316,19 @@ def test_with_blind_backing_on_the_layer_backs_at_speed_only_into_space_seen_fre
 
 def _drive(command: Command) -> tuple[float, float]:
     return command.linear_m_s, command.angular_rad_s
+
+
+def test_with_evasion_proximity_on_a_way_out_keeps_to_the_proximity_cap_of_the_static_surface():
+    # The outrun of the test above, beside a wall 0.35 m off the footprint's side (points every 5 cm along y =
+    # 0.215 + 0.35): off (the default), the layer goes straight on at the top speed, the wall's rule 1 notwithstanding;
+    # on, at rule 1's cap for that clearance, by hand 2 x (0.35 - 0.05) / (0.6 - 0.05) m/s, straight.
+    wall = np.column_stack([np.arange(-2.0, 6.0, 0.05), np.full(160, 0.215 + 0.35)])
+    behind = _obs(wall, (-1.2, 0.0), (1.6, 0.0))
+    drive = Command(np.array([1.0, 0.0]), 1.0, 0.0)
+    out = SafetyLayer(LIMITS, SafetyParams()).filter(behind, drive)
+    assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) == (LIMITS.max_speed_m_s, 0.0)
+    capped = SafetyLayer(LIMITS, SafetyParams(safety_evasion_proximity="on")).filter(behind, drive)
+    assert capped.info["safety"] == "evading"
+    assert capped.linear_m_s == pytest.approx(2.0 * 0.30 / 0.55) and capped.angular_rad_s == 0.0
+    with pytest.raises(ValueError, match="safety_evasion_proximity"):
+        SafetyParams(safety_evasion_proximity="yes")
