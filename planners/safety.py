@@ -49,10 +49,11 @@ when the way ahead is blocked, whether to turn in place) - never where the metho
    `safety_blind_backing=on` (off by default), a way out backing faster than `safety_reverse_m_s` meets a
    conflict in 6 from the first pose where the rear of the footprint leaves the space a scan of the last
    `safety_seen_free_s` saw free (`planners.seen`): a lidar that does not see behind had backed the robot at
-   speed into a mover come from behind. With `safety_evasion_proximity=on` (off by default), a way out of 6 is
-   held to 1's cap for the static surface's clearance where the robot stands, forward or backing, as the method's
-   command is: a way out at the top speed beside a wall, its static check passed along the model's arc, had slid
-   the real base into the margin, too fast to stop there.
+   speed into a mover come from behind. With `safety_evasion_proximity=on` (off by default), the way out 6 chose
+   is then held to 1's cap for the static surface's clearance where the robot stands, backing too (1 holds the
+   method's command forward only): a way out at the top speed beside a wall, its static check passed along the
+   model's arc, had slid the real base into the margin, too fast to stop there. (The choice is made at the way
+   out's own speed; its predicted gaps are the faster option's.)
 The measured speed comes from successive poses (the observation has no velocity).
 With `safety=off` (the parameter every reactive planner has) the method's command is used raw,
 as the paper reproduction does.
@@ -99,9 +100,9 @@ class SafetyParams:
     # held-out generated worlds.
     safety_blind_backing: str = "off"
     safety_seen_free_s: float = 1.0
-    # "on": a way out of rule 6 is held to rule 1's proximity cap, forward or backing (its speed in proportion to the
-    # static surface's clearance where the robot stands), as the method's command is; "off", the default: the robot's
-    # own collisions all but go on the generated worlds, but movers' hits rise more and held out it loses goals.
+    # "on": rule 6's way out is held to rule 1's proximity cap (its speed in proportion to the static surface's
+    # clearance where the robot stands), backing too; "off", the default: on, the robot's own collisions fall on the
+    # generated worlds (11 to 2 tuning, 11 to 1 held out), but movers' hits rise more and held out it loses goals.
     safety_evasion_proximity: str = "off"
     safety_samples: int = 20  # poses along the arc
     safety_turn_check_rad: float = 0.6  # a turn in place must stay clear over this much rotation

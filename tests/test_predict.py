@@ -319,9 +319,10 @@ def _drive(command: Command) -> tuple[float, float]:
 
 
 def test_with_evasion_proximity_on_a_way_out_keeps_to_the_proximity_cap_of_the_static_surface():
-    # The outrun of the test above, beside a wall 0.35 m off the footprint's side (points every 5 cm along y =
-    # 0.215 + 0.35): off (the default), the layer goes straight on at the top speed, the wall's rule 1 notwithstanding;
-    # on, at rule 1's cap for that clearance, by hand 2 x (0.35 - 0.05) / (0.6 - 0.05) m/s, straight.
+    # The outrun of test_a_mover_coming_from_behind_faster_than_half_speed_is_outrun, beside a wall 0.35 m off the
+    # footprint's side (points every 5 cm along y = 0.215 + 0.35): off (the default), the layer goes straight on at
+    # the top speed, the wall's rule 1 notwithstanding; on, at rule 1's cap for that clearance, by hand
+    # 2 x (0.35 - 0.05) / (0.6 - 0.05) m/s, straight (chosen at the top speed, then capped).
     wall = np.column_stack([np.arange(-2.0, 6.0, 0.05), np.full(160, 0.215 + 0.35)])
     behind = _obs(wall, (-1.2, 0.0), (1.6, 0.0))
     drive = Command(np.array([1.0, 0.0]), 1.0, 0.0)
@@ -329,6 +330,14 @@ def test_with_evasion_proximity_on_a_way_out_keeps_to_the_proximity_cap_of_the_s
     assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) == (LIMITS.max_speed_m_s, 0.0)
     capped = SafetyLayer(LIMITS, SafetyParams(safety_evasion_proximity="on")).filter(behind, drive)
     assert capped.info["safety"] == "evading"
-    assert capped.linear_m_s == pytest.approx(2.0 * 0.30 / 0.55) and capped.angular_rad_s == 0.0
+    assert capped.linear_m_s == pytest.approx(LIMITS.max_speed_m_s * 0.30 / 0.55) and capped.angular_rad_s == 0.0
+    # Backing too: a mover comes head on at the standing robot (1.4 m off, 1.2 m/s), a wall 0.25 m off its side;
+    # the layer backs away at half the top speed, and with the option at the cap, by hand 2 x 0.20 / 0.55 m/s.
+    side = np.column_stack([np.arange(-3.0, 3.0, 0.05), np.full(120, 0.215 + 0.25)])
+    coming, stand = _obs(side, (1.4, 0.0), (-1.2, 0.0)), Command(np.zeros(2), 0.0, 0.0)
+    out = SafetyLayer(LIMITS, SafetyParams()).filter(coming, stand)
+    assert out.info["safety"] == "evading" and (out.linear_m_s, out.angular_rad_s) == (-1.0, 0.0)
+    backed = SafetyLayer(LIMITS, SafetyParams(safety_evasion_proximity="on")).filter(coming, stand)
+    assert backed.linear_m_s == pytest.approx(-LIMITS.max_speed_m_s * 0.20 / 0.55) and backed.angular_rad_s == 0.0
     with pytest.raises(ValueError, match="safety_evasion_proximity"):
         SafetyParams(safety_evasion_proximity="yes")

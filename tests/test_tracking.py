@@ -122,27 +122,6 @@ def test_a_mover_gets_a_moving_track_with_its_velocity_and_leaves_no_smear():
     assert tracker.confirmations == [(track.ident, 0.0, confirmed_at)]
 
 
-def test_a_mover_coming_straight_at_the_sensor_slower_than_the_short_lag_can_show_is_classed_by_the_long_one():
-    # A cylinder comes head on at 0.5 m/s: in the 0.3 s of the short lag its near side moves 0.15 m, under the
-    # 0.2 m a ray must have gone beyond it, so that lag alone never sees it stand in free space (nor a line of
-    # centres count); in the 1 s of the long lag it moves 0.5 m.
-    velocity = np.array([-0.5, 0.0])
-
-    def confirmed(params: TrackerParams) -> tuple[float | None, MoverTracker]:
-        static, tracker = ObstacleMap(), MoverTracker(params)
-        for k in range(60):  # 3 s at 20 Hz
-            t = 0.05 * k
-            _step(static, tracker, _scan([Circle(tuple(np.array([5.0, 0.0]) + velocity * t), 0.3)]), t)
-            if tracker.movers:
-                return t, tracker
-        return None, tracker
-
-    assert confirmed(TrackerParams())[0] is None  # the default: the short lag alone
-    at, tracker = confirmed(TrackerParams(evidence_long_lag_s=1.0))
-    assert at is not None and at <= 1.5
-    (track,) = tracker.movers
-    assert np.linalg.norm(track.velocity - velocity) < 0.1
-
 def test_a_mover_that_stops_is_static_again():
     static, tracker = ObstacleMap(), MoverTracker()
     for k in range(80):

@@ -24,12 +24,11 @@ Per scan, after `ObstacleMap.segment`:
    `confirm_hits` measurements) may pass them: a track whose first centres were something else's (a mover
    seen first as one group with a neighbour) is classed once its recent centres keep to a line, not only
    when the window has forgotten the old ones. And its points must stand where a scan `evidence_lag_s`
-   earlier (or, where it is set, `evidence_long_lag_s` earlier) saw free space (at least `free_share` of them,
-   at least once in the window: that scan's ray towards a point went `clear_margin_m` beyond it; over the short
-   lag alone a mover coming straight at the sensor slower than `clear_margin_m / evidence_lag_s` never does).
-   No earlier ray passes through a static surface, so the static obstacles whose fitted centres drift with
-   the view (neighbours seen as one group, a box's corner) are not taken for movers. It stays moving until
-   that speed has been under half the threshold for `forget_s`.
+   earlier saw free space (at least `free_share` of them, at least once in the window: that scan's ray
+   towards a point went `clear_margin_m` beyond it). No earlier ray passes through a static surface, so the
+   static obstacles whose fitted centres drift with the view (neighbours seen as one group, a box's corner)
+   are not taken for movers. It stays moving until that speed has been under half the threshold for
+   `forget_s`.
 4. **The static map.** A group that joined a moving track is not added to the static map (it is the
    mover's surface now, given to planners apart), nor, once anything has been seen to move, a group
    most of which (`fresh_share`, `fresh_points` at least) stands where the earlier scan saw free space
@@ -67,11 +66,6 @@ class TrackerParams:
     moving_displacement_m: float = 0.4
     consistency_m: float = 0.06
     evidence_lag_s: float = 0.3
-    # ... and a scan this long before too (0, the default: none): a mover coming at the sensor slower than
-    # clear_margin_m / evidence_lag_s (0.67 m/s) never stands that far inside the space the scan 0.3 s before saw
-    # free, and so is never classed moving, however straight its line. 1.0 classes it, and the estimate is better on
-    # every set tried, but the goals and the robot's own collisions do not gain where held out (README).
-    evidence_long_lag_s: float = 0.0
     free_share: float = 0.3  # a track's points this much where free space was: evidence that it moves
     fresh_share: float = 0.6  # a cluster's points this much where free space was: withheld from the static map
     fresh_points: int = 5  # (a cluster of at least this many points; a static world's reach 0.36 at most)
@@ -258,10 +252,8 @@ class MoverTracker:
         classed: its points are given to planners apart, never smeared into the map). `runs`, where given: the
         groups laid end to end (`ObstacleMap.segment_runs`)."""
         p = self.params
-        self._scans = [(t, s) for t, s in self._scans
-                       if t >= time_s - max(p.evidence_lag_s, p.evidence_long_lag_s) - 1e-9]
-        earlier = self._scan_before(time_s, p.evidence_lag_s)
-        long_before = self._scan_before(time_s, p.evidence_long_lag_s)
+        self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
+        earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
         self._scans.append((time_s, scan))
         kernels = _kernels()
         if runs is None:
@@ -284,8 +276,6 @@ class MoverTracker:
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
         shares = self._free_shares(stacked, starts[chosen], stops[chosen], earlier)
-        # The longer lag's evidence, only for a track's classing (what is withheld from the map stays the short lag's).
-        long_shares = self._free_shares(stacked, starts[chosen], stops[chosen], long_before)
         r = p.measurement_std_m ** 2
         cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
@@ -304,7 +294,7 @@ class MoverTracker:
                     track.radius_m = radius
                     track.hits += 1
                     track.history.append((time_s, *centre))
-                    if shares[k] >= p.free_share or long_shares[k] >= p.free_share:
+                    if shares[k] >= p.free_share:
                         track.free_seen_s = time_s
                     self._classify(track, time_s)
                 track.last_time_s = time_s
@@ -329,15 +319,6 @@ class MoverTracker:
                     kept.append(t)
         self.tracks = kept
         return withheld
-
-    def _scan_before(self, time_s: float, lag_s: float) -> LidarScan | None:
-        """The kept scan made `lag_s` before `time_s` (the oldest not older; None if it is younger, or for no lag)."""
-        if lag_s <= 0:
-            return None
-        for t, scan in self._scans:
-            if t >= time_s - lag_s - 1e-9:
-                return scan if t <= time_s - lag_s + 1e-9 else None
-        return None
 
     def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
                      earlier: LidarScan | None) -> np.ndarray:
