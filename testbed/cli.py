@@ -115,10 +115,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if not target.resolve().parent.is_dir():
             raise UsageError(f"{option} {target}: the folder {target.resolve().parent} does not exist")
     if args.video is not None:
+        from testbed.episode.envs import in_pybullet
         from testbed.reporting.video import EpisodeVideo
 
-        if args.model != "pybullet":
-            raise UsageError(f"--video films the pybullet model only, not --model {args.model}")
+        if not in_pybullet(args.model):
+            raise UsageError(f"--video films the pybullet models only, not --model {args.model}")
         from testbed.reporting.video import VideoSpec
 
         observers.append(EpisodeVideo(args.video, world, VideoSpec(view=args.view),

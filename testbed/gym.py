@@ -17,15 +17,15 @@ Observation (a dict, float32):
 - `map` (with `map="known"` or `map="sensed"`, as the planners' option): an occupancy grid over the
   world's bounds, (nx, ny) uint8, cell (i, j) covering x0 + i `map_cell_m` (0.1 m) ... in the world
   frame; 1 where an obstacle is. `known`: the world's map (obstacles marked `in_map: false` left
-  out), the same at every step; `sensed` (`pybullet` only): the cells the lidar's hits have marked so
+  out), the same at every step; `sensed` (the `pybullet` models only): the cells the lidar's hits have marked so
   far, cleared again where later rays pass, without the hits on what the estimate has seen move
   (planners.costmap.Costmap, planners.sensed.static_hits). Without it (`map="none"`, the
   default) the observation is as above.
 - `tracks` (with `tracks=K`; by default 8 in a world where obstacles move, else none): the K nearest
   obstacles seen moving, (K, 5), each its centre and velocity in the robot's frame (x ahead, y to the
   left; m, m/s) and its radius, padded with zeros; `track_mask`: 1 where a row is a real one. In
-  `pybullet` these are the estimate's moving tracks (testbed.sensing.tracking), in `pointmass` the true
-  movers.
+  `pybullet` these are the estimate's moving tracks (testbed.sensing.tracking), in `pointmass` and
+  `pybullet-true-movers` the true movers.
 
 Action: `(v, w)`, linear m/s in [0, top speed] and angular rad/s within the robot's yaw-rate limit.
 In `pybullet` the wheel motors are driven as in every episode; in `pointmass` the particle moves
@@ -51,8 +51,8 @@ from planners.base import Command
 from planners.costmap import Costmap
 from planners.geometry import Circle, GrownSet, GrownShape, Shape
 from planners.sensed import static_hits
-from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv
-from testbed.episode.runner import MAX_SEED, check_model
+from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv, in_pybullet
+from testbed.episode.runner import MAX_SEED, check_model, make_env
 from testbed.errors import UsageError
 from testbed.scenario.library import resolve_world
 from testbed.scenario.motion import shape_extent
@@ -74,13 +74,13 @@ class NavigateEnv(gymnasium.Env):
         check_model(model)
         if map not in GYM_MAP_MODES:
             raise UsageError(f"map must be one of {', '.join(GYM_MAP_MODES)}, got {map!r}")
-        if map == "sensed" and model != "pybullet":
+        if map == "sensed" and not in_pybullet(model):
             raise UsageError("map='sensed' needs model='pybullet' (the particle has no sensor)")
         if not map_cell_m > 0:
             raise UsageError(f"map_cell_m must be positive, got {map_cell_m}")
         if render_mode not in (None, "rgb_array"):
             raise UsageError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        if lidar and model != "pybullet":
+        if lidar and not in_pybullet(model):
             raise UsageError("lidar=True needs model='pybullet' (the particle has no sensor)")
         if nearest_obstacles < 1:
             raise UsageError(f"nearest_obstacles must be at least 1, got {nearest_obstacles}")
@@ -96,7 +96,7 @@ class NavigateEnv(gymnasium.Env):
         self.goal_reward = goal_reward
         self.collision_penalty = collision_penalty
         self.render_mode = render_mode
-        self._inner: Env = (PhysicsEnv(self.world, self.robot_spec) if model == "pybullet"
+        self._inner: Env = (make_env(self.world, self.robot_spec, model) if in_pybullet(model)
                             else PointMassEnv(self.world, self.robot_spec, kinematics="unicycle"))
         s = self.robot_spec
         self._action_low = np.array([0.0, -s.max_yaw_rate_rad_s], np.float32)

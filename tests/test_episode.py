@@ -154,7 +154,7 @@ def test_run_films_and_plots_one_episode(tmp_path, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["--video", "x.mp4"], "--video x.mp4: the file must end in .webm"),
     (["--plot", "/no/such/folder/x.png"], "--plot /no/such/folder/x.png: the folder /no/such/folder does not exist"),
-    (["--video", "x.webm", "--model", "pointmass"], "--video films the pybullet model only"),
+    (["--video", "x.webm", "--model", "pointmass"], "--video films the pybullet models only"),
 ])
 def test_run_refuses_a_video_or_plot_it_cannot_write(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -180,21 +180,44 @@ class PhysicsEnv(_Recording):
         self.cost_s["estimate"] += t2 - t1
         self.cost_s["metrics"] += t3 - t2
         info = {"hits": self.last_hits, "estimate_ms": estimate_ms, "ranges_m": scan.ranges_m}
-        return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan),
-                           _tracks(self.tracker.tracks), movers_seen), info
+        return Observation(pose.xy, pose.yaw, self.time_s, points, surface, _rays(scan), self._given_tracks(),
+                           movers_seen), info
+
+    def _given_tracks(self) -> Tracks:
+        """The tracks the planner is told of: the estimate's."""
+        return _tracks(self.tracker.tracks)
 
     def _estimate(self, scan: LidarScan, position: np.ndarray) -> tuple[np.ndarray, np.ndarray, Movers | None,
                                                                         list[Track]]:
         """The scan into the estimate: the static map, the tracks, and what the planner is given of both."""
         groups, runs = self.map.segment_runs(scan)
-        withheld = self.tracker.update(groups, scan, self.time_s, runs)
+        withheld = self._withheld(groups, scan, runs)
         self.map.add_groups(runs, np.array(withheld, dtype=bool))  # a mover's points are its own, not the map's
         movers = self.tracker.movers
         clear_seen_free(self.map, self.tracker, scan)
         points = self.map.nearest_points(position)
         surface = near_points(self.map.surface_points(), position, LOCAL_RADIUS_M)
-        # Movers' points, apart: this scan's withheld groups, and the moving tracks it did not see, carried on;
-        # each with its track's velocity and disc (a group on no track yet: its own circle, standing still).
+        given = self._movers_given(groups, withheld, movers, position)
+        movers_seen = None
+        self._mover_surface = []
+        if given is not None:
+            stacked, nearest, local, movers_seen = given
+            points = np.concatenate([points, nearest])
+            surface = np.concatenate([surface, local])
+            self._mover_surface = [stacked]
+        return points, surface, movers_seen, movers
+
+    def _withheld(self, groups: list[np.ndarray], scan: LidarScan,
+                  runs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[bool]:
+        """Per group of the scan, whether it is kept out of the static map: the tracker's judgement."""
+        return self.tracker.update(groups, scan, self.time_s, runs)
+
+    def _movers_given(self, groups: list[np.ndarray], withheld: list[bool], movers: list[Track],
+                      position: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, Movers] | None:
+        """What the planner is given of the movers (None: nothing): all their points, each one's nearest point, the
+        points within LOCAL_RADIUS_M, and their `Movers`. The estimate's: this scan's withheld groups, and the
+        moving tracks it did not see, carried on; each with its track's velocity and disc (a group on no track
+        yet: its own circle, standing still)."""
         joined = self.tracker.joined
         parts: list[np.ndarray] = []  # each mover's points as held (a carried one's before it is carried on)
         discs: list[tuple[float, float, float, float, float]] = []  # vx, vy, centre x, centre y, radius per mover
@@ -217,18 +240,13 @@ class PhysicsEnv(_Recording):
                 parts.append(t.points)
                 carried.append(ahead)
                 discs.append((vx, vy, x + vx * ahead, y + vy * ahead, t.radius_m))
-        movers_seen = None
-        self._mover_surface = []
-        if parts:
-            velocities = np.array([d[:2] for d in discs], dtype=float)
-            stacked, nearest, local, owner = carried_runs(np.concatenate(parts), run_starts([len(m) for m in parts]),
-                                                          velocities, np.array(carried), position, LOCAL_RADIUS_M)
-            points = np.concatenate([points, nearest])
-            surface = np.concatenate([surface, local])
-            movers_seen = Movers(local, velocities[owner], np.array([d[2:4] for d in discs], dtype=float), velocities,
-                                 np.array([d[4] for d in discs], dtype=float))
-            self._mover_surface = [stacked]
-        return points, surface, movers_seen, movers
+        if not parts:
+            return None
+        velocities = np.array([d[:2] for d in discs], dtype=float)
+        stacked, nearest, local, owner = carried_runs(np.concatenate(parts), run_starts([len(m) for m in parts]),
+                                                      velocities, np.array(carried), position, LOCAL_RADIUS_M)
+        return stacked, nearest, local, Movers(local, velocities[owner], np.array([d[2:4] for d in discs], dtype=float),
+                                               velocities, np.array([d[4] for d in discs], dtype=float))
 
     def reset(self, seed: int | None = None) -> tuple[Observation, dict[str, Any]]:
         """A fresh physics world (the robot placed at the start) and the first scan.
@@ -329,6 +347,82 @@ def _rays(scan: LidarScan) -> Rays:
     origin = np.array([scan.origin.x, scan.origin.y])
     ends = origin + reach[:, None] * np.column_stack(scan.directions)
     return Rays(origin, ends, hit)
+
+
+TRUE_MOVER_SLACK_M = 0.1  # a scan point this near a mover's true surface is the mover's (the lidar's noise is 0.01)
+TRUE_MOVER_SPACING_M = 0.05  # a true mover's surface as points this far apart at most
+
+
+class TrueMoversEnv(PhysicsEnv):
+    """`pybullet` with a perfect tracker: every mover in the world, seen or not, given to the planner where it is,
+    with its true velocity, its true surface as points and its bounding circle as its disc; the scan's groups
+    that lie on a mover (most of their points within TRUE_MOVER_SLACK_M of its surface) kept out of the static
+    map, and nothing else. No sensor could give this: it bounds what better tracking would buy (set beside
+    `pybullet` on the same worlds). The static map, the tracker and its figures are the estimate's, as in
+    `pybullet`."""
+
+    model = "pybullet-true-movers"
+
+    def _clear(self, seed: int) -> None:
+        super()._clear(seed)
+        self._true_tracks = Tracks.empty()
+
+    def _withheld(self, groups: list[np.ndarray], scan: LidarScan,
+                  runs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[bool]:
+        judged = super()._withheld(groups, scan, runs)  # the tracker runs as in `pybullet`, for its figures
+        stacked, starts, stops = runs
+        if not groups or not self.world.movers:
+            return judged
+        shapes = self._true_movers()
+        gaps = np.min([np.abs(signed_distance(s, stacked)) for s in shapes], axis=0)
+        on = np.add.reduceat((gaps <= TRUE_MOVER_SLACK_M).astype(np.int64), starts)
+        return (2 * on > stops - starts).tolist()
+
+    def _movers_given(self, groups: list[np.ndarray], withheld: list[bool], movers: list[Track],
+                      position: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, Movers] | None:
+        if not self.world.movers:
+            return None
+        shapes = self._true_movers()
+        world, time_s = self.world, self.time_s
+        motions = [world.motions[i] for i in world.movers]
+        velocities = np.array([m.velocity(time_s) for m in motions if m is not None], dtype=float).reshape(-1, 2)
+        outlines = [_surface_points(s) for s in shapes]
+        stacked = np.concatenate(outlines)
+        owner = np.repeat(np.arange(len(shapes)), [len(o) for o in outlines])
+        near = np.linalg.norm(stacked - position, axis=1) <= LOCAL_RADIUS_M
+        nearest = np.array([nearest_point(s, position) for s in shapes], dtype=float)
+        centres = np.array([s.centre for s in shapes], dtype=float)
+        radii = np.array([_bounding_radius(s) for s in shapes], dtype=float)
+        self._true_tracks = Tracks(centres, velocities, radii, np.ones(len(radii), dtype=bool))
+        return stacked, nearest, stacked[near], Movers(stacked[near], velocities[owner[near]], centres, velocities,
+                                                       radii)
+
+    def _given_tracks(self) -> Tracks:
+        """The true movers, each a track classed moving (its disc), where the world has any."""
+        return self._true_tracks if self.world.movers else super()._given_tracks()
+
+    def _true_movers(self) -> list[Shape]:
+        placed = shapes_at(self.world, self.time_s, self._shapes)
+        return [placed[i] for i in self.world.movers]
+
+
+def _surface_points(shape: Shape) -> np.ndarray:
+    """The shape's boundary as points at most TRUE_MOVER_SPACING_M apart."""
+    if isinstance(shape, Circle):
+        return shape.outline(TRUE_MOVER_SPACING_M)
+    corners = shape.outline()
+    edges = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        count = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / TRUE_MOVER_SPACING_M)))
+        edges.append(a + (b - a) * (np.arange(count) / count)[:, None])
+    return np.concatenate(edges)
+
+
+def _bounding_radius(shape: Shape) -> float:
+    """The radius of the least circle about the shape's centre that holds it."""
+    if isinstance(shape, Circle):
+        return float(shape.radius)
+    return float(math.hypot(*shape.half_extents))
 
 
 class PointMassEnv(_Recording):
@@ -490,8 +584,14 @@ def model_registry() -> Registry[Callable[[World, RobotSpec], Env]]:
     """The models an episode can run in, by name."""
     models: Registry[Callable[[World, RobotSpec], Env]] = Registry("model")
     models.add(PhysicsEnv.model, PhysicsEnv)
+    models.add(TrueMoversEnv.model, TrueMoversEnv)
     models.add(PointMassEnv.model, PointMassEnv)
     return models
 
 
-MODELS = (PhysicsEnv.model, PointMassEnv.model)
+MODELS = (PhysicsEnv.model, TrueMoversEnv.model, PointMassEnv.model)
+
+
+def in_pybullet(model: str) -> bool:
+    """Whether the model is one of the PyBullet ones: a lidar to sense with, a camera to film with."""
+    return model in (PhysicsEnv.model, TrueMoversEnv.model)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from planners.registry import Registry, unknown_name_message
+from testbed.episode.envs import in_pybullet
 from testbed.episode.runner import check_model, resolve_planner
 from testbed.errors import UsageError
 from testbed.experiments.jobs import (
@@ -171,7 +172,7 @@ def film_again(jobs: Sequence[EpisodeJob], db: ResultsDB, workers: int, backend:
     rows = {r["key"]: r for r in db.rows()}
     again = [replace(j, video=video_name(j.world_name, j.planner, j.seed, j.key)) for j in jobs
              if j.key in rows and (successes or not rows[j.key]["success"]) and not rows[j.key]["video"]
-             and j.model == "pybullet" and rows[j.key]["outcome"] != "error"]
+             and in_pybullet(j.model) and rows[j.key]["outcome"] != "error"]
     if not again:
         return 0
     print(f"filming {len(again)} {'stored' if successes else 'failed'} episodes again", file=sys.stderr)

@@ -16,6 +16,7 @@ from typing import Any
 
 from planners.params import params_dict
 from testbed import __version__
+from testbed.episode.envs import in_pybullet
 from testbed.episode.runner import build_params, resolve_planner, run_episode
 from testbed.evaluation.result import EpisodeResult
 from testbed.results.store import VERSIONED
@@ -87,7 +88,7 @@ def make_jobs(worlds: Sequence[World], planners: Sequence[str], params: dict[str
                 if key in seen:  # the same world named twice: one episode, once
                     continue
                 seen.add(key)
-                filmed = model == "pybullet" and (video == "all" or (video == "failures" and seed == 0))
+                filmed = in_pybullet(model) and (video == "all" or (video == "failures" and seed == 0))
                 jobs.append(EpisodeJob(
                     key=key, world_file=str(world.source.resolve()), world_name=world.name,
                     world_sha256=world.content_sha256, planner=planner, params=assignments, robot=robot, seed=seed,
