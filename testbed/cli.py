@@ -380,7 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--trajectory", action="store_true", help="include the trajectory in the JSON")
     p.add_argument("--video", type=Path, default=None, metavar="FILE.webm",
-                   help="film the episode (top-down, VP8 WebM; pybullet model)")
+                   help="film the episode (top-down, VP8 WebM; the pybullet models)")
     p.add_argument("--view", default="topdown", choices=("topdown", "camera"),
                    help="with --video: the exact top-down drawing, or PyBullet's own 3D camera (TinyRenderer)")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",

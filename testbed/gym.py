@@ -75,13 +75,13 @@ class NavigateEnv(gymnasium.Env):
         if map not in GYM_MAP_MODES:
             raise UsageError(f"map must be one of {', '.join(GYM_MAP_MODES)}, got {map!r}")
         if map == "sensed" and not in_pybullet(model):
-            raise UsageError("map='sensed' needs model='pybullet' (the particle has no sensor)")
+            raise UsageError("map='sensed' needs a pybullet model (the particle has no sensor)")
         if not map_cell_m > 0:
             raise UsageError(f"map_cell_m must be positive, got {map_cell_m}")
         if render_mode not in (None, "rgb_array"):
             raise UsageError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         if lidar and not in_pybullet(model):
-            raise UsageError("lidar=True needs model='pybullet' (the particle has no sensor)")
+            raise UsageError("lidar=True needs a pybullet model (the particle has no sensor)")
         if nearest_obstacles < 1:
             raise UsageError(f"nearest_obstacles must be at least 1, got {nearest_obstacles}")
         self.world = world if isinstance(world, World) else load_world(resolve_world(world))

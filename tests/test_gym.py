@@ -103,7 +103,7 @@ def test_the_map_option_adds_the_known_map_or_what_the_lidar_has_marked():
     sensed.close()
     with pytest.raises(UsageError, match="map must be one of none, known, sensed"):
         NavigateEnv("trap", map="prior")
-    with pytest.raises(UsageError, match="needs model='pybullet'"):
+    with pytest.raises(UsageError, match="needs a pybullet model"):
         NavigateEnv("trap", model="pointmass", map="sensed")
 
 

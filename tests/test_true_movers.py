@@ -61,6 +61,9 @@ def test_the_movers_points_are_on_their_true_surfaces():
         assert len(local) and np.all(np.linalg.norm(local - obs.position_m, axis=1) <= LOCAL_RADIUS_M)
         assert np.min([np.abs(signed_distance(s, local)) for s in shapes], axis=0).max() < 1e-9
         assert np.array_equal(obs.surface_points_m[-len(local):], local)
+        # Each point moves with its own mover.
+        owner = np.argmin([np.abs(signed_distance(s, local)) for s in shapes], axis=0)
+        assert np.array_equal(movers.surface_velocity_m_s, movers.disc_velocities_m_s[owner])
         # Each mover's nearest point: the last rows of the obstacle points, in the movers' order.
         nearest = np.array([nearest_point(s, obs.position_m) for s in shapes])
         assert obs.obstacle_points_m[-len(shapes):] == pytest.approx(nearest, abs=1e-12)
@@ -100,6 +103,12 @@ def test_a_static_world_runs_as_in_pybullet(tmp_path):
             ("pybullet", "pybullet-true-movers")]
     assert rows[0].outcome == "goal"
     assert np.array_equal(rows[0].trajectory, rows[1].trajectory)
+    env = TrueMoversEnv(world, get_robot("compact"))
+    try:
+        obs = _stood(env, 3)
+        assert obs.movers is None and not len(obs.tracks.radii_m)
+    finally:
+        env.close()
 
 
 def test_the_gym_env_tells_of_the_true_movers():

@@ -1,8 +1,9 @@
-"""Two models of the same task behind one small step interface (after Gymnasium).
+"""Models of the same task behind one small step interface (after Gymnasium).
 
 `PhysicsEnv`: the wheeled robot in PyBullet, sensing with its lidar; the planner sees the
-online obstacle estimate only. `PointMassEnv`: the paper's particle, moved a fixed step
-along the commanded direction among the true obstacles grown by the robot's radius.
+online obstacle estimate only. `TrueMoversEnv`: the same with a perfect tracker (a bound, not a
+sensor). `PointMassEnv`: the paper's particle, moved a fixed step along the commanded direction
+among the true obstacles grown by the robot's radius.
 
 `reset(seed)` returns `(observation, info)`; `step(command)` returns a `Transition`
 `(observation, terminated, truncated, info)`. `terminated` (goal, collision, out of bounds)
@@ -357,9 +358,10 @@ class TrueMoversEnv(PhysicsEnv):
     """`pybullet` with a perfect tracker: every mover in the world, seen or not, given to the planner where it is,
     with its true velocity, its true surface as points and its bounding circle as its disc; the scan's groups
     that lie on a mover (most of their points within TRUE_MOVER_SLACK_M of its surface) kept out of the static
-    map, and nothing else. No sensor could give this: it bounds what better tracking would buy (set beside
-    `pybullet` on the same worlds). The static map, the tracker and its figures are the estimate's, as in
-    `pybullet`."""
+    map, and nothing else (nothing at all where nothing moves). No sensor could give this: it bounds what better
+    tracking would buy (set beside `pybullet` on the same worlds). The tracker runs as in `pybullet`, and its
+    latency and velocity figures are the estimate's; the static map is built as above, so its phantom fraction
+    is that map's."""
 
     model = "pybullet-true-movers"
 
@@ -369,10 +371,10 @@ class TrueMoversEnv(PhysicsEnv):
 
     def _withheld(self, groups: list[np.ndarray], scan: LidarScan,
                   runs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[bool]:
-        judged = super()._withheld(groups, scan, runs)  # the tracker runs as in `pybullet`, for its figures
+        super()._withheld(groups, scan, runs)  # the tracker runs as in `pybullet`, for its figures
         stacked, starts, stops = runs
         if not groups or not self.world.movers:
-            return judged
+            return [False] * len(groups)
         shapes = self._true_movers()
         gaps = np.min([np.abs(signed_distance(s, stacked)) for s in shapes], axis=0)
         on = np.add.reduceat((gaps <= TRUE_MOVER_SLACK_M).astype(np.int64), starts)
@@ -382,8 +384,9 @@ class TrueMoversEnv(PhysicsEnv):
                       position: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, Movers] | None:
         if not self.world.movers:
             return None
+        assert self.sim is not None
         shapes = self._true_movers()
-        world, time_s = self.world, self.time_s
+        world, time_s = self.world, self.sim.time_s
         motions = [world.motions[i] for i in world.movers]
         velocities = np.array([m.velocity(time_s) for m in motions if m is not None], dtype=float).reshape(-1, 2)
         outlines = [_surface_points(s) for s in shapes]
@@ -398,11 +401,13 @@ class TrueMoversEnv(PhysicsEnv):
                                                        radii)
 
     def _given_tracks(self) -> Tracks:
-        """The true movers, each a track classed moving (its disc), where the world has any."""
-        return self._true_tracks if self.world.movers else super()._given_tracks()
+        """The true movers, each a track classed moving (its disc); none where nothing moves."""
+        return self._true_tracks
 
     def _true_movers(self) -> list[Shape]:
-        placed = shapes_at(self.world, self.time_s, self._shapes)
+        """The movers' shapes where the physics has them now."""
+        assert self.sim is not None
+        placed = shapes_at(self.world, self.sim.time_s, self._shapes)
         return [placed[i] for i in self.world.movers]
 
 
