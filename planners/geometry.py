@@ -101,6 +101,11 @@ def _box_distance_by_hypot(qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
     return np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) + np.minimum(np.maximum(qx, qy), 0.0)
 
 
+def circumradius(shape: Shape) -> float:
+    """The radius of the least circle about the shape's centre that holds it."""
+    return float(shape.radius) if isinstance(shape, Circle) else float(math.hypot(*shape.half_extents))
+
+
 def nearest_point(shape: Shape, point: np.ndarray) -> np.ndarray:
     """The point of the shape's boundary nearest to `point` (the paper's P_i)."""
     point = np.asarray(point, dtype=float)

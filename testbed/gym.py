@@ -49,13 +49,12 @@ from gymnasium import spaces
 
 from planners.base import Command
 from planners.costmap import Costmap
-from planners.geometry import Circle, GrownSet, GrownShape, Shape
+from planners.geometry import GrownSet, GrownShape, Shape, circumradius
 from planners.sensed import static_hits
 from testbed.episode.envs import Env, PhysicsEnv, PointMassEnv, in_pybullet
 from testbed.episode.runner import MAX_SEED, check_model, make_env
 from testbed.errors import UsageError
 from testbed.scenario.library import resolve_world
-from testbed.scenario.motion import shape_extent
 from testbed.scenario.robots import RobotSpec, get_robot
 from testbed.scenario.shapes import check_placement, mapped_shapes
 from testbed.scenario.world import World, load_world
@@ -233,7 +232,7 @@ class NavigateEnv(gymnasium.Env):
             centres = np.array([inner.shapes[i].centre for i in self.world.movers], dtype=float)
             velocities = np.array([self.world.motions[i].velocity(inner.time_s)  # type: ignore[union-attr]
                                    for i in self.world.movers], dtype=float)
-            radii = np.array([_radius(inner.shapes[i]) for i in self.world.movers])
+            radii = np.array([circumradius(inner.shapes[i]) for i in self.world.movers])
         else:
             centres, velocities, radii = np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
         order = np.argsort(np.linalg.norm(centres - position, axis=1), kind="stable")[:self.tracks]
@@ -263,11 +262,6 @@ class NavigateEnv(gymnasium.Env):
         centres = grid.centre_of(cells.reshape(-1, 2))
         clearance = GrownSet([GrownShape(s, 0.0) for s in shapes]).point_clearance(centres)
         return (clearance <= grid.res * math.sqrt(0.5)).reshape(grid.shape).astype(np.uint8)
-
-
-def _radius(shape: Shape) -> float:
-    """A circle's radius; a box's bounding circle."""
-    return float(shape.radius) if isinstance(shape, Circle) else float(np.hypot(*shape_extent(shape)))
 
 
 def register() -> None:

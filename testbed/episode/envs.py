@@ -22,8 +22,9 @@ import numpy as np
 
 from planners.arcs import near_points
 from planners.base import LOCAL_RADIUS_M, Command, Movers, Observation, Rays, Tracks
-from planners.geometry import Circle, GrownSet, GrownShape, Shape, nearest_point, signed_distance
+from planners.geometry import Circle, GrownSet, GrownShape, Shape, circumradius, nearest_point, signed_distance
 from planners.registry import Registry
+from testbed.scenario.motion import moved
 from testbed.scenario.robots import RobotSpec
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import World
@@ -365,9 +366,19 @@ class TrueMoversEnv(PhysicsEnv):
 
     model = "pybullet-true-movers"
 
+    def __init__(self, world: World, robot: RobotSpec, *, stop_on_collision: bool = True) -> None:
+        super().__init__(world, robot, stop_on_collision=stop_on_collision)
+        shapes = [self._shapes[i] for i in world.movers]
+        outlines = [_surface_points(moved(s, -s.centre[0], -s.centre[1])) for s in shapes]  # about the centre
+        self._outline_sizes = np.array([len(o) for o in outlines], dtype=np.int64)
+        self._outlines0 = np.concatenate(outlines) if outlines else np.zeros((0, 2))
+        self._radii = np.array([circumradius(s) for s in shapes], dtype=float)
+
     def _clear(self, seed: int) -> None:
         super()._clear(seed)
         self._true_tracks = Tracks.empty()
+        self._true_time_s = math.nan
+        self._true_shapes: list[Shape] = []
 
     def _withheld(self, groups: list[np.ndarray], scan: LidarScan,
                   runs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[bool]:
@@ -387,28 +398,30 @@ class TrueMoversEnv(PhysicsEnv):
         assert self.sim is not None
         shapes = self._true_movers()
         world, time_s = self.world, self.sim.time_s
-        motions = [world.motions[i] for i in world.movers]
-        velocities = np.array([m.velocity(time_s) for m in motions if m is not None], dtype=float).reshape(-1, 2)
-        outlines = [_surface_points(s) for s in shapes]
-        stacked = np.concatenate(outlines)
-        owner = np.repeat(np.arange(len(shapes)), [len(o) for o in outlines])
+        velocities = np.array([world.motions[i].velocity(time_s) for i in world.movers],  # type: ignore[union-attr]
+                              dtype=np.float64).reshape(-1, 2)
+        centres = np.array([s.centre for s in shapes], dtype=float)
+        # Each mover's outline about its centre, worked out once, carried to where it is (a mover only translates).
+        stacked = self._outlines0 + np.repeat(centres, self._outline_sizes, axis=0)
+        owner = np.repeat(np.arange(len(shapes)), self._outline_sizes)
         near = np.linalg.norm(stacked - position, axis=1) <= LOCAL_RADIUS_M
         nearest = np.array([nearest_point(s, position) for s in shapes], dtype=float)
-        centres = np.array([s.centre for s in shapes], dtype=float)
-        radii = np.array([_bounding_radius(s) for s in shapes], dtype=float)
-        self._true_tracks = Tracks(centres, velocities, radii, np.ones(len(radii), dtype=bool))
+        self._true_tracks = Tracks(centres, velocities, self._radii, np.ones(len(shapes), dtype=bool))
         return stacked, nearest, stacked[near], Movers(stacked[near], velocities[owner[near]], centres, velocities,
-                                                       radii)
+                                                       self._radii)
 
     def _given_tracks(self) -> Tracks:
         """The true movers, each a track classed moving (its disc); none where nothing moves."""
         return self._true_tracks
 
     def _true_movers(self) -> list[Shape]:
-        """The movers' shapes where the physics has them now."""
+        """The movers' shapes where the physics has them now (worked out once a scan)."""
         assert self.sim is not None
-        placed = shapes_at(self.world, self.sim.time_s, self._shapes)
-        return [placed[i] for i in self.world.movers]
+        if self._true_time_s != self.sim.time_s:
+            placed = shapes_at(self.world, self.sim.time_s, self._shapes)
+            self._true_shapes = [placed[i] for i in self.world.movers]
+            self._true_time_s = self.sim.time_s
+        return self._true_shapes
 
 
 def _surface_points(shape: Shape) -> np.ndarray:
@@ -421,13 +434,6 @@ def _surface_points(shape: Shape) -> np.ndarray:
         count = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / TRUE_MOVER_SPACING_M)))
         edges.append(a + (b - a) * (np.arange(count) / count)[:, None])
     return np.concatenate(edges)
-
-
-def _bounding_radius(shape: Shape) -> float:
-    """The radius of the least circle about the shape's centre that holds it."""
-    if isinstance(shape, Circle):
-        return float(shape.radius)
-    return float(math.hypot(*shape.half_extents))
 
 
 class PointMassEnv(_Recording):
