@@ -44,7 +44,7 @@ def _cluster_fit(points: np.ndarray, max_radius_m: float) -> tuple[float, float,
 def test_the_cluster_fit_is_the_least_squares_circle():
     angles = np.linspace(-0.9, 1.4, 25)
     arc = np.column_stack([3.0 + 0.4 * np.cos(angles), -1.0 + 0.4 * np.sin(angles)])
-    extent, cx, cy, radius = _cluster_fit(arc, 1.4)
+    extent, cx, cy, radius, circle = _cluster_fit(arc, 1.4)
     (ex, ey), er = fit_circle(arc, 1.4)
     assert (cx, cy, radius) == pytest.approx((ex, ey, er), abs=1e-9) and radius == pytest.approx(0.4)
     assert extent == pytest.approx(np.linalg.norm(arc.max(axis=0) - arc.min(axis=0)))
@@ -148,7 +148,90 @@ def test_a_mover_that_starts_is_classed_from_its_recent_centres():
     recent = confirmed(TrackerParams())
     whole = confirmed(TrackerParams(recent_s=0.0))
     assert recent is not None and whole is not None
-    assert 1.0 + 0.4 <= recent <= 1.0 + 0.6 < whole  # recent_s's worth of motion (its 0.4 m displacement)
+    displaced_s = TrackerParams().moving_displacement_m / 1.0  # the displacement's worth of motion, at 1 m/s
+    assert 1.0 + displaced_s <= recent <= 1.0 + displaced_s + 0.2 < whole
+
+
+def test_a_circles_track_takes_no_centre_of_another_shape_until_refit_s():
+    """Seen as one with a neighbour or fitted by its box, a group's centre is off by up to the radius: a track
+    fitted as a circle keeps its prediction for refit_s, then takes what it is given."""
+    p = TrackerParams()
+    tracker = MoverTracker(p)
+    angles = np.linspace(-math.pi / 2 - 0.8, -math.pi / 2 + 0.8, 15)  # the side facing the sensor at the origin
+    arc = np.column_stack([2.0 + 0.3 * np.cos(angles), 3.0 + 0.3 * np.sin(angles)])
+    wider = np.column_stack([2.0 + 0.6 * np.cos(angles), 3.0 + 0.3 + 0.6 * np.sin(angles)])  # centre 0.3 m off
+    line = np.column_stack([np.linspace(1.8, 2.2, 9), np.full(9, 2.7)])  # no circle: its box's centre, 0.3 m off
+    scan, t = _scan([]), 0.0
+    for k in range(10):
+        t = 0.05 * k
+        tracker.update([arc], scan, t)
+    (track,) = tracker.tracks
+    assert track.circle and track.radius_m == pytest.approx(0.3) and track.position == pytest.approx((2.0, 3.0))
+    measured_s = t
+    for group in (wider, line):
+        while t < measured_s + p.refit_s - 0.06:
+            x, y, vx, vy = track.state
+            dt = round(t + 0.05, 9) - track.last_time_s
+            t = round(t + 0.05, 9)
+            tracker.update([group], scan, t)
+            assert track.state == [x + vx * dt, y + vy * dt, vx, vy] and track.last_time_s == t  # seen, predicted
+        t = round(t + 0.05, 9)
+        tracker.update([group], scan, t)  # refit_s without a centre: taken
+        assert np.linalg.norm(track.position - (2.0, 3.0)) > 0.1 and track.measured_s == t
+        for k in range(20):  # back on its own circle
+            t = round(t + 0.05, 9)
+            tracker.update([arc], scan, t)
+        assert track.circle and track.position == pytest.approx((2.0, 3.0), abs=0.01)
+        measured_s = t
+
+
+def test_a_mover_along_a_wall_is_measured_from_its_part_of_the_walls_group():
+    """Touching the wall it runs along, the mover is one group with it, too wide to be a mover: its track is
+    measured from the points on its predicted circle, where without them it is lost."""
+    wall = Rectangle((3.0, 5.0), (4.0, 0.2))  # x 1 to 5, its face at y = 4.9
+    for params, followed in ((TrackerParams(), True), (TrackerParams(ring_points=0), False)):
+        static, tracker = ObstacleMap(), MoverTracker(params)
+        merged = 0
+        for k in range(130):
+            t = 0.05 * k
+            centre = np.array([-2.0 + 1.0 * t, 4.58])  # 2 cm off the face, along it from t = 3 s
+            scan = _scan([wall, Circle(tuple(centre), 0.3)])
+            wide = [g for g in static.segment(scan) if np.linalg.norm(g.max(axis=0) - g.min(axis=0)) > 1.4
+                    and np.any(np.abs(np.linalg.norm(g - centre, axis=1) - 0.3) < 0.01)]
+            _step(static, tracker, scan, t)
+            if t >= 5.0:
+                merged += bool(wide)
+                assert bool(tracker.movers) == followed
+                if followed:
+                    (track,) = tracker.movers
+                    assert np.linalg.norm(track.position + track.velocity * (t - track.last_time_s) - centre) < 0.05
+                    assert np.linalg.norm(track.velocity - (1.0, 0.0)) < 0.2
+                    assert (track in [t for t, _ in tracker.parts]) == bool(wide) and (not wide or track.last_time_s == t)
+        assert merged >= 15  # most of the scans from 5 s on
+
+
+def test_a_mover_seen_as_one_group_with_a_tracked_mover_gets_its_own_track():
+    """Side by side, two movers are one group too wide to be either: the tracked one is measured from its circle,
+    and what is left of the group, the other, is followed as a group of its own (given to planners apart)."""
+    static, tracker = ObstacleMap(), MoverTracker()
+    merged, first = 0, None
+    for k in range(70):
+        t = 0.05 * k
+        a = np.array([-3.0 + 1.0 * t, 4.0])  # alone for 1.5 s, then the other beside it, 5 mm apart
+        b = a + (0.905, 0.0)
+        scan = _scan([Circle(tuple(a), 0.45)] + ([Circle(tuple(b), 0.45)] if t >= 1.5 else []))
+        merged += t >= 1.5 and len(static.segment(scan)) == 1
+        _step(static, tracker, scan, t)
+        on_b = [m for m in tracker.movers if np.linalg.norm(m.position - b) < 0.1]
+        if first is None and on_b:
+            first = t
+        if t >= 2.0:
+            (track,) = on_b  # one track on it, not one a scan
+            assert np.linalg.norm(track.velocity - (1.0, 0.0)) < 0.1
+            assert len([m for m in tracker.tracks if np.linalg.norm(m.position - b) < 0.5]) == 1
+            if len(static.segment(scan)) == 1:
+                assert (track, True) in tracker.parts and len(track.points) >= 10
+    assert merged >= 30 and first is not None and first <= 1.5 + 0.4
 
 
 FOV_ANGLES = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 541)  # 270 degrees, as the robots' lidars

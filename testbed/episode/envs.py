@@ -219,7 +219,8 @@ class PhysicsEnv(_Recording):
         """What the planner is given of the movers (None: nothing): all their points, each one's nearest point, the
         points within LOCAL_RADIUS_M, and their `Movers`. The estimate's: this scan's withheld groups, and the
         moving tracks it did not see, carried on; each with its track's velocity and disc (a group on no track
-        yet: its own circle, standing still)."""
+        yet: its own circle, standing still), and the parts of the groups too wide to be one mover that are a
+        mover's (`MoverTracker.parts`)."""
         joined = self.tracker.joined
         parts: list[np.ndarray] = []  # each mover's points as held (a carried one's before it is carried on)
         discs: list[tuple[float, float, float, float, float]] = []  # vx, vy, centre x, centre y, radius per mover
@@ -235,6 +236,12 @@ class PhysicsEnv(_Recording):
                 else:
                     (cx, cy), radius = cluster_centre(group, self.tracker.params.max_extent_m)
                     discs.append((0.0, 0.0, float(cx), float(cy), radius))
+        for t, given in self.tracker.parts:  # measured from part of a wider group: that part
+            if given:
+                x, y, vx, vy = t.state
+                parts.append(t.points)
+                carried.append(math.nan)
+                discs.append((vx, vy, x, y, t.radius_m))
         for t in movers:
             if t.last_time_s < self.time_s:
                 ahead = self.time_s - t.last_time_s

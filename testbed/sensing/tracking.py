@@ -14,7 +14,13 @@ Per scan, after `ObstacleMap.segment`:
    carried on by its velocity for up to `hidden_forget_s` (a mover that passed behind the robot, where a
    270-degree lidar is blind, comes on from there). A group cut by the edge of the field of view keeps
    its track going, but is no measurement of its centre (the fit of a sliver is off towards the part in
-   view, and would bend the velocity as the mover leaves the view): the prediction stands.
+   view, and would bend the velocity as the mover leaves the view): the prediction stands. So does a
+   group whose fit is no circle of about the radius of a track fitted as a circle (a mover seen as one
+   group with a neighbour, or a sliver fitted by its box, is off by up to its radius), for up to `refit_s`.
+   A mover that touches something (a wall, another mover) is one group with it: too wide to be followed,
+   or a fit that is no circle of its radius. Its track is then measured from that group's points near its
+   predicted circle (`ring_m`), and, once anything moves, what is left of the group outside those circles
+   is followed as groups are (the neighbour, seen first as part of one group, gets its own track).
 3. **Moving or static.** The centres measured over the last `window_s` are fitted by a straight line in
    time (least squares). A track is classed moving when that window holds at least `confirm_hits`
    measurements, the line's speed is above `moving_speed_m_s`, it carries the centre more than
@@ -60,10 +66,10 @@ class TrackerParams:
     max_extent_m: float = 1.4  # a group wider than this (its bounding box's diagonal) is static
     range_m: float = 15.0  # groups farther than this from the sensor are not followed
     gate_m: float = 0.6  # a measurement joins a track whose predicted centre is this near
-    confirm_hits: int = 8  # measurements in the window before it can be classed moving
+    confirm_hits: int = 5  # measurements in the window before it can be classed moving
     window_s: float = 1.0
     moving_speed_m_s: float = 0.4
-    moving_displacement_m: float = 0.4
+    moving_displacement_m: float = 0.25
     consistency_m: float = 0.06
     evidence_lag_s: float = 0.3
     free_share: float = 0.3  # a track's points this much where free space was: evidence that it moves
@@ -75,6 +81,10 @@ class TrackerParams:
     measurement_std_m: float = 0.05
     acceleration_std_m_s2: float = 2.0  # the constant-velocity model's white acceleration
     clear_margin_m: float = 0.2  # a ray clears a static sample it passed at least this far beyond
+    radius_change_m: float = 0.15  # a circle's track takes no centre whose fit is no circle of its radius, this near
+    refit_s: float = 0.3  # ... for this long: then it takes what it is given again (a box, a changed view)
+    ring_m: float = 0.05  # a circle's track is measured from the points this near its circle in a group too wide
+    ring_points: int = 5  # ... at least this many, fitted by a circle of its radius
 
 
 @dataclass
@@ -93,6 +103,8 @@ class Track:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # its latest group, world frame
     history: list[tuple[float, float, float]] = field(default_factory=list)  # (time, x, y) measured centres
     free_seen_s: float = -math.inf  # when its points last stood where an earlier scan saw free space
+    circle: bool = False  # its radius is a circle's fit (not a box's half diagonal)
+    measured_s: float = -math.inf  # when its centre was last measured
 
     @property
     def position(self) -> np.ndarray:
@@ -104,11 +116,11 @@ class Track:
 
 
 def _cluster_fits(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, max_radius_m: float) -> np.ndarray:
-    """Per cluster (rows starts[k]..stops[k] of `points`): extent, centre x, centre y, radius, as rows. The
+    """Per cluster (rows starts[k]..stops[k] of `points`): extent, centre x, centre y, radius, circle, as rows. The
     extent is its bounding box's diagonal; the centre and radius the Kasa circle's by its 3x3 normal equations
-    (about the mean: x, y sum to 0), or the box's centre and half diagonal where that is no circle of radius
-    0.03..max_radius_m."""
-    out = np.empty((len(starts), 4))
+    (about the mean: x, y sum to 0), circle 1, or the box's centre and half diagonal, circle 0, where that is no
+    circle of radius 0.03..max_radius_m."""
+    out = np.empty((len(starts), 5))
     for k in range(len(starts)):
         start, stop = starts[k], stops[k]
         n = stop - start
@@ -123,6 +135,7 @@ def _cluster_fits(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, max
         extent = np.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2)
         out[k, 0] = extent
         out[k, 1], out[k, 2], out[k, 3] = (lo_x + hi_x) / 2, (lo_y + hi_y) / 2, max(extent / 2, 0.03)
+        out[k, 4] = 0.0
         if n >= 3:
             sxx = sxy = syy = sxz = syz = sz = 0.0
             for i in range(start, stop):
@@ -144,6 +157,7 @@ def _cluster_fits(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, max
                 radius_sq = c + cx * cx + cy * cy
                 if 0.03**2 < radius_sq <= max_radius_m**2:
                     out[k, 1], out[k, 2], out[k, 3] = mx + cx, my + cy, np.sqrt(radius_sq)
+                    out[k, 4] = 1.0
     return out
 
 
@@ -197,19 +211,20 @@ class _Kernels(NamedTuple):
     ray_beyond: Callable[..., tuple[np.ndarray, np.ndarray]]
     line_tests: Callable[..., tuple[int, int]]
     chosen: Callable[..., np.ndarray]
+    ring_points: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
     return _Kernels(compiled(_cluster_fits), compiled(_associate), compiled(_ray_beyond_loop), compiled(_line_tests),
-                    compiled(_chosen))
+                    compiled(_chosen), compiled(_ring_points))
 
 
 def cluster_centre(points: np.ndarray, max_radius_m: float) -> tuple[np.ndarray, float]:
     """Centre and radius of a cluster (see `_cluster_fits`)."""
-    _, cx, cy, radius = _kernels().cluster_fits(points, np.zeros(1, dtype=np.int64),
-                                                np.full(1, len(points), dtype=np.int64), max_radius_m)[0]
+    _, cx, cy, radius, _ = _kernels().cluster_fits(points, np.zeros(1, dtype=np.int64),
+                                                   np.full(1, len(points), dtype=np.int64), max_radius_m)[0]
     return np.array([cx, cy]), float(radius)
 
 
@@ -221,6 +236,8 @@ def load_kernels() -> None:
                           np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
     _kernels().chosen(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 4)), 0.0, 0.0, 1.0, 1.0)
     _kernels().line_tests(np.zeros((1, 3)), 0.0, 8, 0.4, 0.4, 0.06, LINE_TEST_MARGIN)
+    _kernels().ring_points(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
+                           np.ones(1, dtype=np.bool_), np.ones((1, 3)), 0.1)
 
 
 class MoverTracker:
@@ -232,6 +249,9 @@ class MoverTracker:
         self._next_ident = 0
         self.confirmations: list[tuple[int, float, float]] = []  # (ident, first seen, classed moving) per mover
         self.joined: dict[int, Track] = {}  # group index -> the track it joined or started, at the last scan
+        # The tracks measured from part of a group too wide to be one mover, at the last scan, each with whether
+        # that part (its `points`) is a mover's (given to planners apart, as a withheld group is).
+        self.parts: list[tuple[Track, bool]] = []
         self._scans: list[tuple[float, LidarScan]] = []  # the recent scans, for the free-space evidence
 
     @property
@@ -264,7 +284,8 @@ class MoverTracker:
         stacked, starts, stops = runs
         fits = kernels.cluster_fits(stacked, starts, stops, p.max_extent_m)
         chosen = kernels.chosen(stacked, starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2, p.max_extent_m)
-        candidates = [(i, (cx, cy), radius) for i, (cx, cy, radius) in zip(chosen.tolist(), fits[chosen, 1:].tolist())]
+        candidates = [(i, (cx, cy), radius, circle > 0.5)
+                      for i, (cx, cy, radius, circle) in zip(chosen.tolist(), fits[chosen, 1:5].tolist())]
         # Each track's prediction to this scan: its centre for the association, all of it only for the tracks
         # a measurement joins (each at most one, so none has changed before its own is taken).
         ahead = [time_s - t.last_time_s for t in self.tracks]
@@ -275,40 +296,37 @@ class MoverTracker:
             assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
+        self.parts = []
         shares = self._free_shares(stacked, starts[chosen], stops[chosen], earlier)
-        r = p.measurement_std_m ** 2
         cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
-        for k, (i, centre, radius) in enumerate(candidates):
+        rejected: list[tuple[Track, int]] = []  # the tracks whose group's fit was not taken, with the group
+        for k, (i, centre, radius, circle) in enumerate(candidates):
             withheld[i] = seen_motion and len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
             if k in assigned:
                 track = self.tracks[assigned[k]]
-                if i in cut:  # seen, but its centre not measured: the prediction stands
-                    track.state, track.covariance = self._predict(track, ahead[assigned[k]])
+                dt = ahead[assigned[k]]
+                if i in cut:  # seen, its centre not measured: the prediction stands
+                    track.state, track.covariance = self._predict(track, dt)
+                elif not self._takes(track, radius, circle, time_s):  # ... unless its circle is found in the group
+                    track.state, track.covariance = self._predict(track, dt)
+                    rejected.append((track, i))
                 else:
-                    (x, y, vx, vy), (a, b, c) = self._predict(track, ahead[assigned[k]])
-                    gain_p, gain_v = a / (a + r), b / (a + r)
-                    ex, ey = centre[0] - x, centre[1] - y
-                    track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
-                    track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
-                    track.radius_m = radius
-                    track.hits += 1
-                    track.history.append((time_s, *centre))
-                    if shares[k] >= p.free_share:
-                        track.free_seen_s = time_s
-                    self._classify(track, time_s)
+                    self._measure(track, dt, centre, radius, circle, shares[k], time_s)
                 track.last_time_s = time_s
                 track.points = groups[i]
                 withheld[i] = withheld[i] or track.moving
                 self.joined[i] = track
             else:
-                covariance = (r, 0.0, 4.0)  # velocity unknown: 2 m/s either way
+                covariance = (p.measurement_std_m ** 2, 0.0, 4.0)  # velocity unknown: 2 m/s either way
                 self.tracks.append(Track(self._next_ident, [*centre, 0.0, 0.0],
                                          covariance, radius,
                                          time_s, time_s, points=groups[i],
-                                         history=[(time_s, *centre)]))
+                                         history=[(time_s, *centre)], circle=circle, measured_s=time_s))
                 self._next_ident += 1
                 self.joined[i] = self.tracks[-1]
+        if p.ring_points and (rejected or len(self.tracks) > len(self.joined)):
+            self._measure_rings(runs, fits, ahead, rejected, earlier, scan, time_s)
         kept, view = [], None
         for t in self.tracks:
             if time_s - t.last_time_s <= p.forget_s:
@@ -319,6 +337,144 @@ class MoverTracker:
                     kept.append(t)
         self.tracks = kept
         return withheld
+
+    def _takes(self, track: Track, radius: float, circle: bool, time_s: float) -> bool:
+        """Whether a measurement is taken for the track's centre: a circle's track (of `confirm_hits` at least:
+        the first fits, of a sliver, are off) takes a circle of about its radius, anything else only once it has
+        had no centre for `refit_s` (a group seen as one with a neighbour, or a sliver fitted by its box, is off
+        by up to the radius)."""
+        p = self.params
+        return (not track.circle or track.hits < p.confirm_hits
+                or (circle and abs(radius - track.radius_m) <= p.radius_change_m)
+                or time_s - track.measured_s >= p.refit_s - 1e-9)
+
+    def _measure(self, track: Track, dt: float, centre: tuple[float, float], radius: float, circle: bool,
+                 share: float, time_s: float) -> None:
+        """The Kalman update of the track predicted `dt` on by a measured centre, and its classing."""
+        p = self.params
+        r = p.measurement_std_m ** 2
+        (x, y, vx, vy), (a, b, c) = self._predict(track, dt)
+        gain_p, gain_v = a / (a + r), b / (a + r)
+        ex, ey = centre[0] - x, centre[1] - y
+        track.state = [x + gain_p * ex, y + gain_p * ey, vx + gain_v * ex, vy + gain_v * ey]
+        track.covariance = ((1 - gain_p) * a, (1 - gain_p) * b, c - gain_v * b)
+        track.radius_m, track.circle, track.measured_s = radius, circle, time_s
+        track.hits += 1
+        track.history.append((time_s, *centre))
+        if share >= p.free_share:
+            track.free_seen_s = time_s
+        self._classify(track, time_s)
+
+    def _measure_rings(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], fits: np.ndarray, ahead: list[float],
+                       rejected: list[tuple[Track, int]], earlier: LidarScan | None, scan: LidarScan,
+                       time_s: float) -> None:
+        """The circles' tracks measured where they touch something (a wall, a neighbour): those no group joined
+        from the points of the groups too wide to follow, and those whose group's fit was not taken (`rejected`:
+        each with its group, predicted to this scan already) from that group's; the points within `ring_m` of
+        the track's predicted circle, if at least `ring_points` and fitted by a circle of its radius within the
+        gate of the prediction. What is left of those groups once these tracks are taken out of them is
+        followed as the groups are."""
+        p = self.params
+        stacked, starts, stops = runs
+        joined = {id(t) for t in self.joined.values()}
+        wide = fits[:, 0] > p.max_extent_m
+        asks: list[tuple[Track, float, np.ndarray]] = []  # a track, how far to predict it, where to look
+        if wide.any():
+            asks += [(t, ahead[j], wide) for j, t in enumerate(self.tracks[:len(ahead)])
+                     if id(t) not in joined and t.circle and t.hits >= 3]
+        for track, i in rejected:
+            own = np.zeros(len(starts), dtype=np.bool_)
+            own[i] = True
+            asks.append((track, 0.0, own))
+        looked = np.zeros(len(starts), dtype=np.bool_)
+        kernels = _kernels()
+        for flags in {id(f): f for _, _, f in asks}.values():  # the asks that look in the same groups at once
+            tracks = [(t, dt) for t, dt, f in asks if f is flags]
+            predicted = np.array([[t.state[0] + t.state[2] * dt, t.state[1] + t.state[3] * dt, t.radius_m]
+                                  for t, dt in tracks])
+            points, ring_starts, ring_stops = kernels.ring_points(stacked, starts, stops, flags, predicted, p.ring_m)
+            enough = np.flatnonzero(ring_stops - ring_starts >= p.ring_points)
+            if not len(enough):
+                continue
+            ring_fits = kernels.cluster_fits(points, ring_starts[enough], ring_stops[enough], p.max_extent_m)
+            shares = self._free_shares(points, ring_starts[enough], ring_stops[enough], earlier)
+            for m, n in enumerate(enough.tolist()):
+                track, dt = tracks[n]
+                _, cx, cy, radius, circle = ring_fits[m].tolist()
+                if circle < 0.5 or abs(radius - track.radius_m) > p.radius_change_m or math.hypot(
+                        cx - predicted[n, 0], cy - predicted[n, 1]) > p.gate_m:
+                    continue
+                self._measure(track, dt, (cx, cy), radius, True, float(shares[m]), time_s)
+                track.last_time_s = time_s
+                track.points = points[ring_starts[n]:ring_stops[n]]
+                self.parts.append((track, track.moving or self._fresh(track.points, float(shares[m]))))
+                looked |= flags
+        if any(t.moving for t, _ in self.parts):  # (where nothing moves, no group is taken apart)
+            self._follow_leftovers(runs, np.flatnonzero(looked), [t for t, _ in self.parts], ahead, earlier, scan,
+                                   time_s)
+
+    def _fresh(self, points: np.ndarray, share: float) -> bool:
+        """Whether a group is withheld from the static map though on no moving track (`update`)."""
+        p = self.params
+        return bool(self.confirmations) and len(points) >= p.fresh_points and share >= p.fresh_share
+
+    def _follow_leftovers(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], wide: np.ndarray,
+                          measured: list[Track], ahead: list[float], earlier: LidarScan | None, scan: LidarScan,
+                          time_s: float) -> None:
+        """The runs of a wide group's points outside the circles of the tracks measured from it (`measured`: a
+        neighbour seen as one group with a mover), each at least `fresh_points` long and no wider than a mover:
+        measurements of the tracks no other joined, or new tracks, as `update`'s groups are."""
+        p = self.params
+        stacked, starts, stops = runs
+        circles = np.array([[t.state[0], t.state[1], t.radius_m + p.ring_m] for t in measured])
+        pieces = []
+        for g in wide.tolist():
+            points = stacked[starts[g]:stops[g]]
+            dx = points[:, 0, None] - circles[None, :, 0]
+            dy = points[:, 1, None] - circles[None, :, 1]
+            outside = ~(dx * dx + dy * dy <= circles[None, :, 2] ** 2).any(axis=1)
+            if outside.all():
+                continue
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], outside.astype(np.int8), [0]))))
+            pieces += [points[a:b] for a, b in zip(edges[0::2].tolist(), edges[1::2].tolist())
+                       if b - a >= p.fresh_points]
+        if not pieces:
+            return
+        sizes = np.array([len(piece) for piece in pieces], dtype=np.int64)
+        points, piece_starts = np.concatenate(pieces), run_starts(sizes)
+        piece_stops = piece_starts + sizes
+        kernels = _kernels()
+        fits = kernels.cluster_fits(points, piece_starts, piece_stops, p.max_extent_m)
+        chosen = kernels.chosen(points, piece_starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2,
+                                p.max_extent_m)
+        if not len(chosen):
+            return
+        taken = {id(t) for t in self.joined.values()} | {id(t) for t, _ in self.parts}
+        rows = [j for j in range(len(ahead)) if id(self.tracks[j]) not in taken]
+        assigned: dict[int, int] = {}
+        if rows:
+            states = np.array([self.tracks[j].state for j in rows])
+            joins = kernels.associate(fits[chosen, 1:3], states, p.gate_m, np.array([ahead[j] for j in rows]))
+            assigned = {k: rows[j] for k, j in enumerate(joins.tolist()) if j >= 0}
+        shares = self._free_shares(points, piece_starts[chosen], piece_stops[chosen], earlier)
+        for k, n in enumerate(chosen.tolist()):
+            _, cx, cy, radius, circle = fits[n].tolist()
+            piece = points[piece_starts[n]:piece_stops[n]]
+            if k in assigned:
+                track = self.tracks[assigned[k]]
+                if self._takes(track, radius, circle > 0.5, time_s):
+                    self._measure(track, ahead[assigned[k]], (cx, cy), radius, circle > 0.5, float(shares[k]), time_s)
+                else:
+                    track.state, track.covariance = self._predict(track, ahead[assigned[k]])
+                track.last_time_s = time_s
+                track.points = piece
+            else:
+                track = Track(self._next_ident, [cx, cy, 0.0, 0.0], (p.measurement_std_m ** 2, 0.0, 4.0), radius,
+                              time_s, time_s, points=piece, history=[(time_s, cx, cy)], circle=circle > 0.5,
+                              measured_s=time_s)
+                self._next_ident += 1
+                self.tracks.append(track)
+            self.parts.append((track, track.moving or self._fresh(piece, float(shares[k]))))
 
     def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
                      earlier: LidarScan | None) -> np.ndarray:
@@ -438,6 +594,33 @@ def _line_tests(history: np.ndarray, recent_since_s: float, confirm_hits: int, s
         else:
             verdicts[which] = UNDECIDED
     return verdicts[0], verdicts[1]
+
+
+def _ring_points(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, groups: np.ndarray,
+                 circles: np.ndarray, ring_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per circle (rows x, y, radius), the points of the flagged groups (rows starts[k]..stops[k] of `points`)
+    within ring_m of it, in order: laid end to end, with the row each circle's begin and end at."""
+    near = np.zeros((len(circles), len(points)), dtype=np.bool_)
+    count = np.zeros(len(circles), dtype=np.int64)
+    for c in range(len(circles)):
+        x, y, radius = circles[c, 0], circles[c, 1], circles[c, 2]
+        for k in range(len(starts)):
+            if groups[k]:
+                for i in range(starts[k], stops[k]):
+                    dx, dy = points[i, 0] - x, points[i, 1] - y
+                    if abs(math.sqrt(dx * dx + dy * dy) - radius) <= ring_m:
+                        near[c, i] = True
+                        count[c] += 1
+    ring_stops = np.cumsum(count)
+    ring_starts = ring_stops - count
+    out = np.empty((int(count.sum()), 2))
+    n = 0
+    for c in range(len(circles)):
+        for i in range(len(points)):
+            if near[c, i]:
+                out[n, 0], out[n, 1] = points[i, 0], points[i, 1]
+                n += 1
+    return out, ring_starts, ring_stops
 
 
 def _cut_by_the_view(groups: list[np.ndarray], scan: LidarScan) -> set[int]:
