@@ -19,8 +19,8 @@ Per scan, after `ObstacleMap.segment`:
    group with a neighbour, or a sliver fitted by its box, is off by up to its radius), for up to `refit_s`.
    A mover that touches something (a wall, another mover) is one group with it: too wide to be followed,
    or a fit that is no circle of its radius. Its track is then measured from that group's points near its
-   predicted circle (`ring_m`), and, once anything moves, what is left of the group outside those circles
-   is followed as groups are (the neighbour, seen first as part of one group, gets its own track).
+   predicted circle (`ring_m`), and, once anything moves, what is left of a group too wide to follow outside
+   those circles is followed as groups are (the neighbour, seen first as part of one group, gets its own track).
 3. **Moving or static.** The centres measured over the last `window_s` are fitted by a straight line in
    time (least squares). A track is classed moving when that window holds at least `confirm_hits`
    measurements, the line's speed is above `moving_speed_m_s`, it carries the centre more than
@@ -36,7 +36,8 @@ Per scan, after `ObstacleMap.segment`:
    are not taken for movers. It stays moving until that speed has been under half the threshold for
    `forget_s`.
 4. **The static map.** A group that joined a moving track is not added to the static map (it is the
-   mover's surface now, given to planners apart), nor, once anything has been seen to move, a group
+   mover's surface now, given to planners apart; a group too wide to be one mover is added whole, the parts
+   of it that are a mover's given apart too), nor, once anything has been seen to move, a group
    most of which (`fresh_share`, `fresh_points` at least) stands where the earlier scan saw free space
    (a mover not yet classed). Samples a mover left in the static map (before it was
    classed moving, or out of the tracker's range) are cleared by free space: a static sample that a ray
@@ -372,8 +373,8 @@ class MoverTracker:
         from the points of the groups too wide to follow, and those whose group's fit was not taken (`rejected`:
         each with its group, predicted to this scan already) from that group's; the points within `ring_m` of
         the track's predicted circle, if at least `ring_points` and fitted by a circle of its radius within the
-        gate of the prediction. What is left of those groups once these tracks are taken out of them is
-        followed as the groups are."""
+        gate of the prediction. What is left of the groups too wide to follow once these tracks are taken out
+        of them is followed as the groups are; a group not taken stays whole, its track's as it joined it."""
         p = self.params
         stacked, starts, stops = runs
         joined = {id(t) for t in self.joined.values()}
@@ -405,6 +406,8 @@ class MoverTracker:
                         cx - predicted[n, 0], cy - predicted[n, 1]) > p.gate_m:
                     continue
                 self._measure(track, dt, (cx, cy), radius, True, float(shares[m]), time_s)
+                if flags is not wide:  # its own group: given as it was joined (whole, at this track's velocity)
+                    continue
                 track.last_time_s = time_s
                 track.points = points[ring_starts[n]:ring_stops[n]]
                 self.parts.append((track, track.moving or self._fresh(track.points, float(shares[m]))))
