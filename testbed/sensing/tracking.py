@@ -303,29 +303,20 @@ class MoverTracker:
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         rejected: list[tuple[Track, int]] = []  # the tracks whose group's fit was not taken, with the group
         for k, (i, centre, radius, circle) in enumerate(candidates):
-            withheld[i] = seen_motion and len(groups[i]) >= p.fresh_points and shares[k] >= p.fresh_share
+            withheld[i] = self._fresh(groups[i], shares[k], seen_motion)
             if k in assigned:
                 track = self.tracks[assigned[k]]
                 dt = ahead[assigned[k]]
                 if i in cut:  # seen, its centre not measured: the prediction stands
                     track.state, track.covariance = self._predict(track, dt)
-                elif not self._takes(track, radius, circle, time_s):  # ... unless its circle is found in the group
-                    track.state, track.covariance = self._predict(track, dt)
-                    rejected.append((track, i))
-                else:
-                    self._measure(track, dt, centre, radius, circle, shares[k], time_s)
+                elif not self._observe(track, dt, centre, radius, circle, shares[k], time_s):
+                    rejected.append((track, i))  # ... unless its circle is found in the group
                 track.last_time_s = time_s
                 track.points = groups[i]
                 withheld[i] = withheld[i] or track.moving
                 self.joined[i] = track
             else:
-                covariance = (p.measurement_std_m ** 2, 0.0, 4.0)  # velocity unknown: 2 m/s either way
-                self.tracks.append(Track(self._next_ident, [*centre, 0.0, 0.0],
-                                         covariance, radius,
-                                         time_s, time_s, points=groups[i],
-                                         history=[(time_s, *centre)], circle=circle, measured_s=time_s))
-                self._next_ident += 1
-                self.joined[i] = self.tracks[-1]
+                self.joined[i] = self._start(centre, radius, circle, groups[i], time_s)
         if p.ring_points and (rejected or len(self.tracks) > len(self.joined)):
             self._measure_rings(runs, fits, ahead, rejected, earlier, scan, time_s)
         kept, view = [], None
@@ -348,6 +339,24 @@ class MoverTracker:
         return (not track.circle or track.hits < p.confirm_hits
                 or (circle and abs(radius - track.radius_m) <= p.radius_change_m)
                 or time_s - track.measured_s >= p.refit_s - 1e-9)
+
+    def _start(self, centre: tuple[float, float], radius: float, circle: bool, points: np.ndarray,
+               time_s: float) -> Track:
+        """A new track on a measurement, its velocity unknown (2 m/s either way)."""
+        track = Track(self._next_ident, [*centre, 0.0, 0.0], (self.params.measurement_std_m ** 2, 0.0, 4.0), radius,
+                      time_s, time_s, points=points, history=[(time_s, *centre)], circle=circle, measured_s=time_s)
+        self._next_ident += 1
+        self.tracks.append(track)
+        return track
+
+    def _observe(self, track: Track, dt: float, centre: tuple[float, float], radius: float, circle: bool,
+                 share: float, time_s: float) -> bool:
+        """The track predicted `dt` on and, where it `_takes` the measurement, updated by it; whether it did."""
+        if not self._takes(track, radius, circle, time_s):
+            track.state, track.covariance = self._predict(track, dt)
+            return False
+        self._measure(track, dt, centre, radius, circle, share, time_s)
+        return True
 
     def _measure(self, track: Track, dt: float, centre: tuple[float, float], radius: float, circle: bool,
                  share: float, time_s: float) -> None:
@@ -410,16 +419,18 @@ class MoverTracker:
                     continue
                 track.last_time_s = time_s
                 track.points = points[ring_starts[n]:ring_stops[n]]
-                self.parts.append((track, track.moving or self._fresh(track.points, float(shares[m]))))
+                self.parts.append((track, track.moving or self._fresh(track.points, float(shares[m]),
+                                                                      bool(self.confirmations))))
                 looked |= flags
         if any(t.moving for t, _ in self.parts):  # (where nothing moves, no group is taken apart)
             self._follow_leftovers(runs, np.flatnonzero(looked), [t for t, _ in self.parts], ahead, earlier, scan,
                                    time_s)
 
-    def _fresh(self, points: np.ndarray, share: float) -> bool:
-        """Whether a group is withheld from the static map though on no moving track (`update`)."""
+    def _fresh(self, points: np.ndarray, share: float, seen_motion: bool) -> bool:
+        """Whether a group is withheld from the static map though on no moving track (`update`): once anything
+        has been seen to move, most of it stands where free space was."""
         p = self.params
-        return bool(self.confirmations) and len(points) >= p.fresh_points and share >= p.fresh_share
+        return seen_motion and len(points) >= p.fresh_points and share >= p.fresh_share
 
     def _follow_leftovers(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], wide: np.ndarray,
                           measured: list[Track], ahead: list[float], earlier: LidarScan | None, scan: LidarScan,
@@ -465,19 +476,12 @@ class MoverTracker:
             piece = points[piece_starts[n]:piece_stops[n]]
             if k in assigned:
                 track = self.tracks[assigned[k]]
-                if self._takes(track, radius, circle > 0.5, time_s):
-                    self._measure(track, ahead[assigned[k]], (cx, cy), radius, circle > 0.5, float(shares[k]), time_s)
-                else:
-                    track.state, track.covariance = self._predict(track, ahead[assigned[k]])
+                self._observe(track, ahead[assigned[k]], (cx, cy), radius, circle > 0.5, float(shares[k]), time_s)
                 track.last_time_s = time_s
                 track.points = piece
             else:
-                track = Track(self._next_ident, [cx, cy, 0.0, 0.0], (p.measurement_std_m ** 2, 0.0, 4.0), radius,
-                              time_s, time_s, points=piece, history=[(time_s, cx, cy)], circle=circle > 0.5,
-                              measured_s=time_s)
-                self._next_ident += 1
-                self.tracks.append(track)
-            self.parts.append((track, track.moving or self._fresh(piece, float(shares[k]))))
+                track = self._start((cx, cy), radius, circle > 0.5, piece, time_s)
+            self.parts.append((track, track.moving or self._fresh(piece, float(shares[k]), bool(self.confirmations))))
 
     def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
                      earlier: LidarScan | None) -> np.ndarray:
