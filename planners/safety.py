@@ -64,11 +64,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from planners.arcs import depth_inside, near_points, rim_limited, rollout, turn_in_place_poses
 from planners.base import Command, Movers, Observation, RobotLimits, wrap_angle
+from planners.compiled import compiled
 from planners.geometry import first_pose_within, footprint_clearance, pose_clearance
 from planners.movers import predicted_gaps
 from planners.seen import RecentFreeSpace
@@ -163,7 +165,8 @@ class SafetyLayer:
                             (0.0, -turn), (half, turn / 2), (half, -turn / 2), (half, turn), (half, -turn), (top, 0.0),
                             (top, turn / 2), (top, -turn / 2), (0.0, 0.0), (0.0, 0.0)])
         self._options = options
-        self._option_rows = np.arange(len(options))
+        self._never_unseen = np.full(len(options), len(self._mover_times_s), dtype=np.int64)  # `_first_unseen`'s none
+        self._never_leaves = np.zeros(len(options), dtype=np.bool_)
         on = p.safety_blind_backing == "on"
         self._free = RecentFreeSpace(p.safety_seen_free_s, p.safety_margin_m) if on else None  # what was seen free
 
@@ -233,32 +236,24 @@ class SafetyLayer:
         # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
         # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
         # first conflict.
-        conflict = gaps < margins
-        if self._free is not None:  # backing at speed into space not seen free: a conflict from there on
-            conflict = conflict | (np.arange(len(times))[None, :] >= self._first_unseen(poses, v)[:, None])
-        least = gaps.min(axis=1)
-        first = conflict.argmax(axis=1)
-        conflicts = np.asarray(conflict.any(axis=1))
-        scores = np.where(conflicts, times[first], p.safety_mover_horizon_s + 1.0 + least)
-        # Of the ways out that keep clear: the least change first - the method's way, slower (yielding: a mover
-        # crosses ahead), at half then a quarter of its speed; then standing still - before the one that keeps
-        # farthest (scored above any gap to a mover the local view can hold).
-        for rank, k in enumerate((len(v) - 2, len(v) - 1, 1)):
-            if not conflicts[k]:
-                scores[k] = p.safety_mover_horizon_s + 100.0 - rank
-        ties = np.where(conflicts, gaps[self._option_rows, first], least)
+        # Backing at speed into space not seen free: a conflict from that pose on (`_first_unseen`).
+        unseen = self._first_unseen(poses, v) if self._free is not None else self._never_unseen
+        leaves = self._never_leaves
         if self.bounds is not None:  # no way out of the world: backing away from a mover had taken robots out of it
             # The footprint's depth inside the bounds, where the robot stands and along each option (over the static
             # check's horizon): an option may not take the footprint out, nor, where it is out already, further out.
             now = float(depth_inside(np.array([[pose]]), 1, self.bounds, limits.footprint_radius_m)[0])
             leaves = depth_inside(poses, near, self.bounds, limits.footprint_radius_m) < min(now, 0.0) - 1e-9
-            scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
+        scores, ties, least, order = _kernels().ways_out(np.ascontiguousarray(gaps), margins, times, unseen, leaves,
+                                                         p.safety_mover_horizon_s)
         best = 0  # the layer's own command already answers for the static surface
-        for k in np.lexsort((-ties, -scores)):  # the best first: the static check only as needed
-            if scores[k] < scores[0] - 1e-9 or (scores[k] <= scores[0] + 1e-9 and ties[k] <= ties[0] + 1e-9):
+        scores_list, ties_list = scores.tolist(), ties.tolist()
+        for k in order.tolist():  # the best first: the static check only as needed
+            if scores_list[k] < scores_list[0] - 1e-9 or (scores_list[k] <= scores_list[0] + 1e-9
+                                                          and ties_list[k] <= ties_list[0] + 1e-9):
                 break  # no better than the method's own command
             if first_pose_within(poses[k, :near], points, limits, min(p.safety_margin_m, here)) < 0:
-                best = int(k)
+                best = k
                 break
         self._note_evasion(obs.time_s, True)
         info = dict(safe.info)
@@ -437,3 +432,68 @@ def _with(command: Command, linear: float, angular: float, state: str, clearance
     info.update(safety=state, safety_clearance_m=clearance, measured_speed_m_s=speed,
                 raw_command=(command.linear_m_s, command.angular_rad_s))
     return Command(command.direction, float(linear), float(angular), info)
+
+
+def _ways_out(gaps: np.ndarray, margins: np.ndarray, times: np.ndarray, unseen: np.ndarray, leaves: np.ndarray,
+              horizon_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rule 6's ways out (gaps (O, T) to the movers along each, the margins and times (T,), the first pose not seen
+    free (O,), whether each leaves the bounds (O,)) scored (compiled): (scores, ties, least gaps, the order to try
+    them in: scores falling, then ties, then the options' order), the floats and the order of the numpy
+    expressions they replaced (`tests/test_safety.py` checks). An option's score is the time of its first conflict
+    (a gap under the margin, or a pose not seen free), or above any such time for one with none; its tie the gap
+    at that conflict, or its least gap. Of those that keep clear: the least change first - the method's way, slower
+    (yielding: a mover crosses ahead), at half then a quarter of its speed (the last two); then standing still
+    (the second) - before the one that keeps farthest (scored above any gap the local view can hold)."""
+    options, samples = gaps.shape
+    scores, ties, least = np.empty(options), np.empty(options), np.empty(options)
+    conflicts = np.zeros(options, dtype=np.bool_)
+    for k in range(options):
+        lowest = gaps[k, 0]
+        first = -1
+        for j in range(samples):
+            g = gaps[k, j]
+            if g < lowest or (np.isnan(g) and not np.isnan(lowest)):  # ndarray.min's: a NaN is the least
+                lowest = g
+            if first < 0 and (g < margins[j] or j >= unseen[k]):
+                first = j
+        least[k] = lowest
+        if first >= 0:
+            conflicts[k] = True
+            scores[k], ties[k] = times[first], gaps[k, first]
+        else:
+            scores[k], ties[k] = horizon_s + 1.0 + lowest, lowest
+    rank = 0
+    for k in (options - 2, options - 1, 1):
+        if not conflicts[k]:
+            scores[k] = horizon_s + 100.0 - rank
+        rank += 1
+    for k in range(1, options):
+        if leaves[k]:
+            scores[k] = -np.inf
+    order = np.arange(options)
+    for i in range(1, options):  # a stable insertion sort: np.lexsort((-ties, -scores))'s order
+        k = order[i]
+        j = i - 1
+        while j >= 0 and (-scores[order[j]] > -scores[k]
+                          or (-scores[order[j]] == -scores[k] and -ties[order[j]] > -ties[k])):
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = k
+    return scores, ties, least, order
+
+
+@dataclass(frozen=True)
+class _Kernels:
+    ways_out: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+@lru_cache(maxsize=1)
+def _kernels() -> _Kernels:
+    """The loop above compiled by numba (cached on disk beside this module), on first use: not at import."""
+    return _Kernels(compiled(_ways_out))
+
+
+def load_kernels() -> None:
+    """Compile the ways out's scoring, or load it compiled from the disk cache, now rather than at the first step."""
+    _kernels().ways_out(np.zeros((3, 2)), np.zeros(2), np.ones(2), np.full(3, 2, dtype=np.int64),
+                        np.zeros(3, dtype=np.bool_), 2.0)

@@ -261,3 +261,39 @@ def test_the_compiled_depth_inside_the_bounds_is_the_numpy_expressions():
         xmin, ymin, xmax, ymax = bounds
         expected = np.minimum(np.minimum(x - xmin - r, xmax - r - x), np.minimum(y - ymin - r, ymax - r - y)).min(axis=1)
         assert np.array_equal(depth_inside(poses, count, bounds, r), expected)
+
+
+def _ways_out_in_numpy(gaps, margins, times, unseen, leaves, horizon_s):
+    """Rule 6's scoring as the layer wrote it in numpy (0.3.0.dev16): the reference the compiled loop keeps to."""
+    conflict = (gaps < margins) | (np.arange(len(times))[None, :] >= unseen[:, None])
+    least = gaps.min(axis=1)
+    first = conflict.argmax(axis=1)
+    conflicts = conflict.any(axis=1)
+    scores = np.where(conflicts, times[first], horizon_s + 1.0 + least)
+    for rank, k in enumerate((len(gaps) - 2, len(gaps) - 1, 1)):
+        if not conflicts[k]:
+            scores[k] = horizon_s + 100.0 - rank
+    ties = np.where(conflicts, gaps[np.arange(len(gaps)), first], least)
+    scores = np.where(leaves & (np.arange(len(scores)) > 0), -np.inf, scores)
+    return scores, ties, least, np.lexsort((-ties, -scores))
+
+
+def test_the_compiled_ways_out_are_the_numpy_expressions_to_the_bit():
+    """The ways out's scores, ties, least gaps and the order they are tried in, as numpy gave them: gaps drawn
+    coarse (ties between options, gaps on the margin, a way out with no conflict, infinite gaps: no mover)."""
+    from planners.safety import _kernels
+
+    rng = np.random.default_rng(16)
+    times = np.linspace(0.0, 2.0, 41)[1:]
+    margins = 0.1 + 0.05 * times
+    for case in range(3000):
+        options = int(rng.integers(4, 16))
+        gaps = rng.choice([0.1, 0.15, 0.2, 0.5, 1.0, 2.0, np.inf], (options, len(times))) + rng.choice(
+            [0.0, 0.0, 0.001], (options, len(times)))
+        if case % 3 == 0:
+            gaps[rng.integers(0, options)] = np.inf
+        unseen = np.where(rng.uniform(size=options) < 0.3, rng.integers(0, len(times), options), len(times))
+        leaves = rng.uniform(size=options) < (0.2 if case % 2 else 0.0)
+        got = _kernels().ways_out(gaps, margins, times, unseen.astype(np.int64), leaves, 2.0)
+        for a, b in zip(got, _ways_out_in_numpy(gaps, margins, times, unseen, leaves, 2.0)):
+            assert a.shape == b.shape and a.tobytes() == np.asarray(b, dtype=a.dtype).tobytes()

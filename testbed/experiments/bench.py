@@ -167,6 +167,7 @@ def run_bench(world: World, planner: str, robot: str, seed: int, repeats: int = 
     from planners.field import load_kernels as load_field_kernels
     from planners.geometry import load_kernels as load_footprint_kernels
     from planners.movers import load_kernels as load_gaps_kernels
+    from planners.safety import load_kernels as load_safety_kernels
     from testbed.sensing.estimation import load_kernels as load_estimator_kernels
     from testbed.sensing.quality import load_kernels as load_quality_kernels
     from testbed.sensing.tracking import load_kernels as load_tracker_kernels
@@ -175,7 +176,8 @@ def run_bench(world: World, planner: str, robot: str, seed: int, repeats: int = 
     spec = get_robot(robot)
     started = time.perf_counter()
     for load in (load_field_kernels, load_estimator_kernels, load_tracker_kernels, load_caster_kernels,
-                 load_footprint_kernels, load_gaps_kernels, load_rollout_kernels, load_quality_kernels):
+                 load_footprint_kernels, load_gaps_kernels, load_rollout_kernels, load_quality_kernels,
+                 load_safety_kernels):
         load()  # a process's one-off cost, reported apart: never in a control step's figures
     kernels_load_s = time.perf_counter() - started
     started = time.perf_counter()
