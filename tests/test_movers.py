@@ -16,7 +16,7 @@ from testbed.episode.envs import PhysicsEnv, PointMassEnv
 from testbed.scenario.robots import get_robot
 from testbed.scenario.shapes import shapes_at, world_shapes
 from testbed.scenario.world import load_world
-from testbed.sim.simulation import Contact, Simulation
+from testbed.sim.simulation import Contact, ContactWatch, Simulation
 
 STAND = Command(np.zeros(2), 0.0, 0.0)
 
@@ -125,7 +125,7 @@ def test_the_contact_checks_count_each_movers_own_speed_over_the_period(tmp_path
         motion = world.motions[0]
         assert motion.max_speed_between(sim.time_s, sim.time_s + period_s) == pytest.approx(1.0)
         assert motion.max_speed_between(0.0, 100.0) == pytest.approx(40.0)
-        gap = sim._measured[3][0]
+        gap = sim._measured[3][world.movers[0]]
         robot_reach = sim.contact_free_m(period_s) - 2.0 * 40.0 * period_s
         assert robot_reach < gap < sim.contact_free_m(period_s)  # the one bound for all would check
         assert not sim.contacts_possible(period_s)
@@ -140,6 +140,33 @@ def test_the_contact_checks_count_each_movers_own_speed_over_the_period(tmp_path
     with Simulation(_world(tmp_path, walled), get_robot("compact")) as sim:
         sim.clearances_m()
         assert sim.contacts_possible(period_s)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_watched_contact_checks_find_the_contact_every_check_finds(tmp_path, seed):
+    """Twin simulations driven alike (queries do not change the physics): one checks every physics step against
+    every obstacle, the other only where `contact_watch` says a contact could be. The first contact is the same
+    to the bit, and the watch did narrow the checks (a later first step, one obstacle) on the way."""
+    world = _world(tmp_path, CROSSING)
+    rng = np.random.default_rng(seed)
+    substeps, period_s = 12, 0.05
+    narrowed = later = 0
+    with Simulation(world, get_robot("compact")) as every, Simulation(world, get_robot("compact")) as watched:
+        for _ in range(400):
+            command = (float(rng.uniform(-1.0, 2.0)), float(rng.uniform(-2.0, 2.0)))
+            for sim in (every, watched):
+                sim.drive(*command)
+                sim.clearances_m()
+            watch = watched.contact_watch(period_s, substeps)
+            narrowed += watch is not None and watch.body is not None
+            later += watch is not None and watch.first_step > 0
+            expected = every.step(substeps, check_contacts=True)
+            found = watched.step(substeps, check_contacts=watch is not None, watch=watch or ContactWatch())
+            assert found == expected
+            if expected is not None:
+                break
+    assert expected is not None, "the drill should end in a contact"
+    assert narrowed and later
 
 
 def test_a_keyframe_motions_top_speed_over_a_window_is_its_segments(tmp_path):

@@ -742,7 +742,7 @@ def test_the_compiled_movers_arrays_are_numpys_expressions():
 
 
 def test_the_compiled_circle_system_and_hit_points_are_numpys():
-    """fit_circle's mean and least-squares system, and a scan's hit points, as numpy's expressions gave them."""
+    """fit_circle's mean and least-squares system, and a scan's hit points and ray ends, as numpy's expressions gave them."""
     from testbed.sensing.estimation import _kernels
 
     rng = np.random.default_rng(6)
@@ -763,3 +763,6 @@ def test_the_compiled_circle_system_and_hit_points_are_numpys():
                                     scan.origin.y + ranges[hit] * sin_rays[hit]])
         assert np.array_equal(scan.hit_points(), expected)
         assert scan.spacing_rad == float(np.mean(np.diff(angles)))
+        reach = np.where(hit, ranges, 30.0)
+        ends = np.array([scan.origin.x, scan.origin.y]) + reach[:, None] * np.column_stack(scan.directions)
+        assert scan.ray_ends().tobytes() == ends.tobytes()

@@ -31,7 +31,7 @@ from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap, carried_runs, run_starts
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
-from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, WATCH_ALL, Contact, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
@@ -271,7 +271,8 @@ class PhysicsEnv(_Recording):
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
         # Far from everything (the clearances measured at this control step), no contact can happen before the next.
         duration_s = self.substeps * self.sim.physics_dt_s
-        contact = self.sim.step(self.substeps, check_contacts=self.sim.contacts_possible(duration_s))
+        watch = self.sim.contact_watch(duration_s, self.substeps)
+        contact = self.sim.step(self.substeps, check_contacts=watch is not None, watch=watch or WATCH_ALL)
         touched = contact is not None
         self.cost_s["physics"] += time.perf_counter() - started
         self.time_s = round(self.time_s + duration_s, 9)
@@ -351,11 +352,7 @@ def _tracks(tracks: list[Track]) -> Tracks:
 
 def _rays(scan: LidarScan) -> Rays:
     """The scan in the world frame: each ray's end at its hit, or at the sensor's range."""
-    hit = np.isfinite(scan.ranges_m)
-    reach = scan.reach_m  # (np.where(hit, ranges, max range), taken once a scan: the tracker's too)
-    origin = np.array([scan.origin.x, scan.origin.y])
-    ends = origin + reach[:, None] * np.column_stack(scan.directions)
-    return Rays(origin, ends, hit)
+    return Rays(np.array([scan.origin.x, scan.origin.y]), scan.ray_ends(), np.isfinite(scan.ranges_m))
 
 
 TRUE_MOVER_SLACK_M = 0.1  # a scan point this near a mover's true surface is the mover's (the lidar's noise is 0.01)

@@ -38,6 +38,18 @@ STANDING_STILL_M_S = 0.05  # a robot slower than this at a contact is standing s
 
 
 @dataclass(frozen=True)
+class ContactWatch:
+    """Where a control period's contact queries are made (`Simulation.contact_watch`): from its `first_step`
+    (0-based) on, between the robot and `body` only, or all obstacles (None)."""
+
+    first_step: int = 0
+    body: int | None = None
+
+
+WATCH_ALL = ContactWatch()
+
+
+@dataclass(frozen=True)
 class Contact:
     """The first touch of robot and obstacle in a step, with what each was doing (planar, world frame)."""
 
@@ -134,10 +146,29 @@ class LidarScan:
         """How far each ray went: its range, or the maximum range where it hit nothing (computed once a scan)."""
         return np.where(np.isfinite(self.ranges_m), self.ranges_m, self.max_range_m)
 
+    def ray_ends(self) -> np.ndarray:
+        """World-frame (x, y) of each ray's end (R, 2): its hit, or where it reaches the maximum range; computed
+        once a scan, never to be written."""
+        return self._ray_ends
+
+    @cached_property
+    def _ray_ends(self) -> np.ndarray:
+        cos_rays, sin_rays = self.directions
+        return _kernels().ray_ends(self.reach_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+
     @cached_property
     def _hit_points(self) -> np.ndarray:
         cos_rays, sin_rays = self.directions
         return _kernels().hit_points(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+
+
+def _ray_ends_loop(reach: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float, y: float) -> np.ndarray:
+    """(x + r cos, y + r sin) of each ray's reach r: what numpy's `origin + reach[:, None] * np.column_stack(
+    (cos, sin))` gave, without its arrays (`tests/test_sensing.py` holds it to that expression)."""
+    out = np.empty((len(reach), 2))
+    for i in range(len(reach)):
+        out[i, 0], out[i, 1] = x + reach[i] * cos_rays[i], y + reach[i] * sin_rays[i]
+    return out
 
 
 def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float,
@@ -210,6 +241,7 @@ def _clearance_plan(centres: np.ndarray, radii: np.ndarray, x: float, y: float, 
 
 class _Kernels(NamedTuple):
     hit_points: Callable[..., np.ndarray]
+    ray_ends: Callable[..., np.ndarray]
     cut: Callable[..., int]
     add_noise: Callable[..., None]
     clearance: Callable[..., tuple[np.ndarray, np.ndarray, float, np.ndarray, float]]
@@ -218,13 +250,15 @@ class _Kernels(NamedTuple):
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
-    return _Kernels(compiled(_hit_points_loop), compiled(_cut_ranges), compiled(_add_noise), compiled(_clearance_plan))
+    return _Kernels(compiled(_hit_points_loop), compiled(_ray_ends_loop), compiled(_cut_ranges), compiled(_add_noise),
+                    compiled(_clearance_plan))
 
 
 def load_kernels() -> None:
     """Compile the scan's loops, or load them compiled from the disk cache, now rather than at the first scan."""
     kernels = _kernels()
     kernels.hit_points(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
+    kernels.ray_ends(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
     ranges = np.array([1.0, np.inf, 3.0])
     kernels.cut(ranges, 2.0)
     kernels.add_noise(ranges, np.zeros(1), 2.0)
@@ -296,6 +330,7 @@ class Simulation:
         self._mover_placements = [(self._obstacle_ids[i], c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                                   for i in self._movers]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
+        self._obstacle_motion_rows = {i: k for k, i in enumerate(self._movers)}  # obstacle -> its mover row
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
@@ -305,7 +340,7 @@ class Simulation:
         self._base_pose, self._euler = c.getBasePositionAndOrientation, c.getEulerFromQuaternion
         self._mover_mask = np.isin(np.arange(len(self._obstacle_ids)), self._mover_rows)
         self._physics_steps = 0  # since the episode's clock started
-        # (physics step, static clearance, movers' clearance, each mover's bounding-circle gap), from clearances_m
+        # (physics step, static clearance, movers' clearance, each obstacle's bounding-circle gap), from clearances_m
         self._measured: tuple[int, float, float, np.ndarray] | None = None
         # The movers' xy (and AABB centres) at physics steps _chunk_first_step onwards: (steps, movers, 2).
         self._chunk_first_step = 0
@@ -410,27 +445,31 @@ class Simulation:
         self._placed_xy = self._chunk_xy[row]
         self._centres[self._mover_rows] = self._chunk_centres[row]
 
-    def step(self, n_steps: int, check_contacts: bool = True) -> Contact | None:
+    def step(self, n_steps: int, check_contacts: bool = True, watch: ContactWatch = WATCH_ALL) -> Contact | None:
         """Advance the physics (movers first, to where they are at each step's end); the first contact
         between robot and an obstacle in these steps, or None.
 
         `check_contacts=False` skips the contact queries: for a caller that knows the robot cannot reach
         an obstacle within these steps (see `contacts_possible`, which counts each mover's speed and a looping
-        mover's restart).
+        mover's restart). `watch` narrows them to where a contact could be (`contact_watch`): from its first
+        step on, and with the one obstacle that could be touched only, where there is one.
         """
         contact = None
         obstacles = self._obstacle_set if check_contacts else frozenset()
-        step_simulation = self._step_simulation
-        for _ in range(n_steps):
+        step_simulation, robot = self._step_simulation, self._robot_id
+        among = {} if watch.body is None else {"bodyB": watch.body}
+        for k in range(n_steps):
             self._physics_steps += 1
             if self._movers:
                 self._place_movers()
+            checking = contact is None and bool(obstacles) and k >= watch.first_step
             # Among movers, the robot's velocity before the solver's contact impulse: who moved into whom.
-            before = self._base_velocity(self._robot_id)[0] if self._movers and obstacles and contact is None else None
+            before = self._base_velocity(robot)[0] if self._movers and checking else None
             step_simulation()
-            if contact is None and obstacles:
-                # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts.
-                for p in self._contact_points(bodyA=self._robot_id):
+            if checking:
+                # Bullet also reports points up to ~2 cm apart (its contact margin): only touching counts. (The
+                # points of one pair come in the order they have among all the robot's.)
+                for p in self._contact_points(bodyA=robot, **among):
                     if p[2] in obstacles and p[8] <= 0.0:
                         contact = self._contact(self._obstacle_index[p[2]], p[7], before)
                         break
@@ -459,33 +498,53 @@ class Simulation:
         return 2.0 * (speed_m_s + yaw_rate_rad_s * self.robot.footprint_radius_m) * duration_s
 
     def contacts_possible(self, duration_s: float) -> bool:
-        """Whether the robot could touch an obstacle within `duration_s`, from the clearances measured at this
-        physics step (`clearances_m`; without them, True): a static obstacle only within twice the farthest any
-        point of the robot can travel (at its top speed and yaw rate, or at its speed now where that is the greater:
-        a mover's knock; plus 5 cm), a mover only within that plus twice the farthest it can go at
-        its own top speed over the window (its footprint's bounding-circle gap, a lower bound of its clearance),
-        and any mover where a looping path restarts. Tighter than `contact_free_m`'s one bound for all (DynaBARN's
-        splines reach 77 m/s for an instant, one segment of one loop), and as safe: the contact queries it skips
-        could find nothing."""
-        measured = self._measured
-        if measured is None or measured[0] != self._physics_steps or self.mover_jumps(duration_s):
-            return True
-        _, static_m, movers_m, mover_gaps = measured
-        # The robot's reach at its top speed and yaw rate, or faster where it goes faster now (a mover's knock).
+        """Whether the robot could touch an obstacle within `duration_s` (`contact_watch` says where)."""
+        return self.contact_watch(duration_s, max(1, math.ceil(duration_s / self.physics_dt_s - 1e-9))) is not None
+
+    def _robot_rates(self) -> tuple[float, float]:
+        """The robot's top speed and yaw rate, or its speed and yaw rate now where greater (a mover's knock)."""
         r = self.robot
         linear, angular = self._base_velocity(self._robot_id)
-        reach_m = self._robot_reach_m(duration_s, max(r.max_speed_m_s, math.hypot(linear[0], linear[1])),
-                                      max(r.max_yaw_rate_rad_s, abs(angular[2]))) + 0.05
-        any_mover_m = reach_m + 2.0 * self._mover_speed_m_s * duration_s  # the fastest mover's, anywhere
-        if min(static_m, movers_m) > any_mover_m:
-            return False  # (one bound for all: the movers' least exact clearance is the tighter where it holds)
-        if static_m <= reach_m:
-            return True
+        return max(r.max_speed_m_s, math.hypot(linear[0], linear[1])), max(r.max_yaw_rate_rad_s, abs(angular[2]))
+
+    def contact_watch(self, duration_s: float, n_steps: int) -> ContactWatch | None:
+        """Where the contact queries of the next `n_steps` physics steps (`duration_s`) could find a contact, from
+        the clearances measured at this physics step (`clearances_m`; without them, everywhere): None where
+        nowhere; else from the first step at whose end the robot could have reached an obstacle, with the one
+        obstacle it could reach where only one is in reach.
+
+        Each obstacle's clearance is bounded below by its bounding circle's gap and by the least clearance of its
+        kind (the static ones', the movers'). A static obstacle is in reach within twice the farthest any point of
+        the robot can travel (at its top speed and yaw rate, or at its speed now where that is the greater: a
+        mover's knock; plus 5 cm), a mover within that plus twice the farthest it can go at its own top speed over
+        the window, and any mover where a looping path restarts: everywhere then. Tighter than `contact_free_m`'s
+        one bound for all (DynaBARN's splines reach 77 m/s for an instant, one segment of one loop), and as safe:
+        the contact queries it skips could find nothing."""
+        measured = self._measured
+        if measured is None or measured[0] != self._physics_steps or self.mover_jumps(duration_s):
+            return WATCH_ALL
+        _, static_m, movers_m, gaps = measured
+        robot_rate = self._robot_reach_m(1.0, *self._robot_rates())  # its reach is this times the time, + 0.05 m
+        if min(static_m, movers_m) > (robot_rate + 2.0 * self._mover_speed_m_s) * duration_s + 0.05:
+            return None  # (one bound for all: the fastest mover's, anywhere)
+        mover = self._mover_mask
+        least_m = np.maximum(gaps, np.where(mover, movers_m, static_m))
+        # Those in reach of the fastest mover's bound first; then each mover at its own top speed over the window.
+        rates = np.where(mover, robot_rate + 2.0 * self._mover_speed_m_s, robot_rate)
         t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
-        for k in np.flatnonzero(mover_gaps <= any_mover_m).tolist():
-            if mover_gaps[k] <= reach_m + 2.0 * self._mover_motions[k].max_speed_between(t0, t1) * duration_s:
-                return True
-        return False
+        earliest_s, reachable = math.inf, []
+        for k in np.flatnonzero(least_m <= rates * duration_s + 0.05).tolist():
+            index = self._obstacle_motion_rows.get(k)
+            rate = robot_rate if index is None else robot_rate + 2.0 * self._mover_motions[index].max_speed_between(
+                t0, t1)
+            if least_m[k] <= rate * duration_s + 0.05:
+                reachable.append(k)
+                earliest_s = min(earliest_s, (float(least_m[k]) - 0.05) / rate if rate > 0 else 0.0)
+        if not reachable:
+            return None
+        # At the end of step k the robot has moved (k + 1) physics steps (a hair's slack for the rounding).
+        first = max(0, min(n_steps, math.floor(earliest_s / self.physics_dt_s - 1e-6)))
+        return ContactWatch(first, self._obstacle_ids[reachable[0]] if len(reachable) == 1 else None)
 
     def mover_jumps(self, duration_s: float) -> bool:
         """Whether a mover's position jumps in the next `duration_s` (a looping path restarting): no speed
@@ -582,7 +641,7 @@ class Simulation:
         gaps_list: list[float] = gaps.tolist()
         movers = self._exact_clearance(gaps_list, movers_near.tolist(), movers_bound)
         static = self._exact_clearance(gaps_list, static_near.tolist(), static_bound)
-        self._measured = (self._physics_steps, static, movers, gaps[self._mover_rows])  # for contacts_possible
+        self._measured = (self._physics_steps, static, movers, gaps)  # for the contact checks (`contact_watch`)
         return min(static, movers), movers
 
     def _bounding_gaps(self) -> list[float]:
