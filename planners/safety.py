@@ -438,7 +438,7 @@ def _ways_out(gaps: np.ndarray, margins: np.ndarray, times: np.ndarray, unseen: 
               horizon_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Rule 6's ways out (gaps (O, T) to the movers along each, the margins and times (T,), the first pose not seen
     free (O,), whether each leaves the bounds (O,)) scored (compiled): (scores, ties, least gaps, the order to try
-    them in: scores falling, then ties, then the options' order), the floats and the order of the numpy
+    them in: scores falling, then ties falling, then the options' order), the floats and the order of the numpy
     expressions they replaced (`tests/test_safety.py` checks). An option's score is the time of its first conflict
     (a gap under the margin, or a pose not seen free), or above any such time for one with none; its tie the gap
     at that conflict, or its least gap. Of those that keep clear: the least change first - the method's way, slower
@@ -471,11 +471,20 @@ def _ways_out(gaps: np.ndarray, margins: np.ndarray, times: np.ndarray, unseen: 
         if leaves[k]:
             scores[k] = -np.inf
     order = np.arange(options)
-    for i in range(1, options):  # a stable insertion sort: np.lexsort((-ties, -scores))'s order
+    for i in range(1, options):  # a stable insertion sort: np.lexsort((-ties, -scores))'s order (NaN last)
         k = order[i]
+        key, tie = -scores[k], -ties[k]
         j = i - 1
-        while j >= 0 and (-scores[order[j]] > -scores[k]
-                          or (-scores[order[j]] == -scores[k] and -ties[order[j]] > -ties[k])):
+        while j >= 0:
+            other_key, other_tie = -scores[order[j]], -ties[order[j]]
+            if key < other_key or (np.isnan(other_key) and not np.isnan(key)):
+                before = True
+            elif other_key < key or (np.isnan(key) and not np.isnan(other_key)):
+                before = False
+            else:  # the same key (or both NaN): by the tie
+                before = tie < other_tie or (np.isnan(other_tie) and not np.isnan(tie))
+            if not before:
+                break
             order[j + 1] = order[j]
             j -= 1
         order[j + 1] = k

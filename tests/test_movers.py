@@ -149,7 +149,7 @@ def test_watched_contact_checks_find_the_contact_every_check_finds(tmp_path, see
     to the bit, and the watch did narrow the checks (a later first step, one obstacle) on the way."""
     world = _world(tmp_path, CROSSING)
     rng = np.random.default_rng(seed)
-    substeps, period_s = 12, 0.05
+    substeps = 12
     narrowed = later = 0
     with Simulation(world, get_robot("compact")) as every, Simulation(world, get_robot("compact")) as watched:
         for _ in range(400):
@@ -157,16 +157,18 @@ def test_watched_contact_checks_find_the_contact_every_check_finds(tmp_path, see
             for sim in (every, watched):
                 sim.drive(*command)
                 sim.clearances_m()
-            watch = watched.contact_watch(period_s, substeps)
+            watch = watched.contact_watch(substeps)
             narrowed += watch is not None and watch.body is not None
             later += watch is not None and watch.first_step > 0
             expected = every.step(substeps, check_contacts=True)
-            found = watched.step(substeps, check_contacts=watch is not None, watch=watch or ContactWatch())
+            found = watched.step(substeps, check_contacts=False if watch is None else watch)
             assert found == expected
             if expected is not None:
                 break
     assert expected is not None, "the drill should end in a contact"
     assert narrowed and later
+    with pytest.raises(ValueError, match="a contact watch for 12 physics steps used for 6"):
+        watched.step(6, check_contacts=ContactWatch(12))
 
 
 def test_a_keyframe_motions_top_speed_over_a_window_is_its_segments(tmp_path):

@@ -292,6 +292,8 @@ def test_the_compiled_ways_out_are_the_numpy_expressions_to_the_bit():
             [0.0, 0.0, 0.001], (options, len(times)))
         if case % 3 == 0:
             gaps[rng.integers(0, options)] = np.inf
+        if case % 7 == 0:  # a NaN gap (none comes from the movers' gaps): numpy's least and order, NaN last
+            gaps[rng.integers(0, options), rng.integers(0, len(times))] = np.nan
         unseen = np.where(rng.uniform(size=options) < 0.3, rng.integers(0, len(times), options), len(times))
         leaves = rng.uniform(size=options) < (0.2 if case % 2 else 0.0)
         got = _kernels().ways_out(gaps, margins, times, unseen.astype(np.int64), leaves, 2.0)

@@ -31,7 +31,7 @@ from testbed.scenario.world import World
 from testbed.sensing.estimation import ObstacleMap, carried_runs, run_starts
 from testbed.sensing.quality import TrackingQuality, estimate_quality
 from testbed.sensing.tracking import MoverTracker, Track, clear_seen_free, cluster_centre
-from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, WATCH_ALL, Contact, LidarScan, Simulation
+from testbed.sim.simulation import CONTROL_DT_S, PHYSICS_DT_S, Contact, LidarScan, Simulation
 
 SEEN_TOLERANCE_M = 0.1  # a hit this close to a true cylinder's surface counts as seeing it
 COST_PARTS = ("physics", "scan", "estimate", "metrics")  # physics: stepping with the contact checks
@@ -271,8 +271,8 @@ class PhysicsEnv(_Recording):
         self.sim.drive(command.linear_m_s, command.angular_rad_s)
         # Far from everything (the clearances measured at this control step), no contact can happen before the next.
         duration_s = self.substeps * self.sim.physics_dt_s
-        watch = self.sim.contact_watch(duration_s, self.substeps)
-        contact = self.sim.step(self.substeps, check_contacts=watch is not None, watch=watch or WATCH_ALL)
+        watch = self.sim.contact_watch(self.substeps)
+        contact = self.sim.step(self.substeps, check_contacts=False if watch is None else watch)
         touched = contact is not None
         self.cost_s["physics"] += time.perf_counter() - started
         self.time_s = round(self.time_s + duration_s, 9)

@@ -35,18 +35,18 @@ GRAVITY_M_S2 = 9.81
 CLEARANCE_QUERY_M = 2.0  # closest-point queries are exact up to this distance
 MOVER_CHUNK_STEPS = 240  # physics steps of movers' positions worked out at once (a second at 240 Hz)
 STANDING_STILL_M_S = 0.05  # a robot slower than this at a contact is standing still: never at fault
+CONTACT_SLACK_M = 0.05  # the contact checks' bounds of reach count this much more than the speeds give
 
 
 @dataclass(frozen=True)
 class ContactWatch:
-    """Where a control period's contact queries are made (`Simulation.contact_watch`): from its `first_step`
-    (0-based) on, between the robot and `body` only, or all obstacles (None)."""
+    """Where the contact queries of the next `steps` physics steps are made (`Simulation.contact_watch`): from
+    its `first_step` (0-based) on, between the robot and `body` only, or all obstacles (None). Valid for those
+    steps only: `Simulation.step` refuses it for any other count."""
 
+    steps: int
     first_step: int = 0
     body: int | None = None
-
-
-WATCH_ALL = ContactWatch()
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,9 @@ class LidarScan:
     @cached_property
     def _ray_ends(self) -> np.ndarray:
         cos_rays, sin_rays = self.directions
-        return _kernels().ray_ends(self.reach_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+        ends = _kernels().ray_ends(self.reach_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+        ends.flags.writeable = False  # one array for every caller
+        return ends
 
     @cached_property
     def _hit_points(self) -> np.ndarray:
@@ -445,17 +447,20 @@ class Simulation:
         self._placed_xy = self._chunk_xy[row]
         self._centres[self._mover_rows] = self._chunk_centres[row]
 
-    def step(self, n_steps: int, check_contacts: bool = True, watch: ContactWatch = WATCH_ALL) -> Contact | None:
+    def step(self, n_steps: int, check_contacts: bool | ContactWatch = True) -> Contact | None:
         """Advance the physics (movers first, to where they are at each step's end); the first contact
         between robot and an obstacle in these steps, or None.
 
         `check_contacts=False` skips the contact queries: for a caller that knows the robot cannot reach
-        an obstacle within these steps (see `contacts_possible`, which counts each mover's speed and a looping
-        mover's restart). `watch` narrows them to where a contact could be (`contact_watch`): from its first
+        an obstacle within these steps. A `ContactWatch` for these steps (`contact_watch`, which counts each
+        mover's speed and a looping mover's restart) makes them only where a contact could be: from its first
         step on, and with the one obstacle that could be touched only, where there is one.
         """
+        watch = check_contacts if isinstance(check_contacts, ContactWatch) else ContactWatch(n_steps)
+        if watch.steps != n_steps:
+            raise ValueError(f"a contact watch for {watch.steps} physics steps used for {n_steps}")
         contact = None
-        obstacles = self._obstacle_set if check_contacts else frozenset()
+        obstacles = self._obstacle_set if check_contacts is not False else frozenset()
         step_simulation, robot = self._step_simulation, self._robot_id
         among = {} if watch.body is None else {"bodyB": watch.body}
         for k in range(n_steps):
@@ -488,18 +493,18 @@ class Simulation:
     def contact_free_m(self, duration_s: float) -> float:
         """A clearance beyond which the robot cannot touch anything within `duration_s`: twice the farthest
         any point of it can travel at top speed and yaw rate, plus the farthest the fastest mover can, plus
-        5 cm (a bound on the relative speed: a fast mover meets a robot that stands still)."""
+        CONTACT_SLACK_M (a bound on the relative speed: a fast mover meets a robot that stands still)."""
         r = self.robot
-        robot_reach = self._robot_reach_m(duration_s, r.max_speed_m_s, r.max_yaw_rate_rad_s)
-        return robot_reach + 2.0 * self._mover_speed_m_s * duration_s + 0.05
+        robot_reach = self._robot_reach_m_s(r.max_speed_m_s, r.max_yaw_rate_rad_s) * duration_s
+        return robot_reach + 2.0 * self._mover_speed_m_s * duration_s + CONTACT_SLACK_M
 
-    def _robot_reach_m(self, duration_s: float, speed_m_s: float, yaw_rate_rad_s: float) -> float:
-        """Twice the farthest any point of the robot can travel in `duration_s` at these rates."""
-        return 2.0 * (speed_m_s + yaw_rate_rad_s * self.robot.footprint_radius_m) * duration_s
+    def _robot_reach_m_s(self, speed_m_s: float, yaw_rate_rad_s: float) -> float:
+        """Twice the farthest any point of the robot can travel in a second at these rates."""
+        return 2.0 * (speed_m_s + yaw_rate_rad_s * self.robot.footprint_radius_m)
 
     def contacts_possible(self, duration_s: float) -> bool:
         """Whether the robot could touch an obstacle within `duration_s` (`contact_watch` says where)."""
-        return self.contact_watch(duration_s, max(1, math.ceil(duration_s / self.physics_dt_s - 1e-9))) is not None
+        return self.contact_watch(max(1, math.ceil(duration_s / self.physics_dt_s - 1e-9))) is not None
 
     def _robot_rates(self) -> tuple[float, float]:
         """The robot's top speed and yaw rate, or its speed and yaw rate now where greater (a mover's knock)."""
@@ -507,44 +512,48 @@ class Simulation:
         linear, angular = self._base_velocity(self._robot_id)
         return max(r.max_speed_m_s, math.hypot(linear[0], linear[1])), max(r.max_yaw_rate_rad_s, abs(angular[2]))
 
-    def contact_watch(self, duration_s: float, n_steps: int) -> ContactWatch | None:
-        """Where the contact queries of the next `n_steps` physics steps (`duration_s`) could find a contact, from
-        the clearances measured at this physics step (`clearances_m`; without them, everywhere): None where
-        nowhere; else from the first step at whose end the robot could have reached an obstacle, with the one
-        obstacle it could reach where only one is in reach.
+    def contact_watch(self, n_steps: int) -> ContactWatch | None:
+        """Where the contact queries of the next `n_steps` physics steps could find a contact, from the clearances
+        measured at this physics step (`clearances_m`; without them, everywhere): None where nowhere; else from
+        the first step at whose end the robot could have reached an obstacle, with the one obstacle it could reach
+        where only one is in reach.
 
         Each obstacle's clearance is bounded below by its bounding circle's gap and by the least clearance of its
         kind (the static ones', the movers'). A static obstacle is in reach within twice the farthest any point of
         the robot can travel (at its top speed and yaw rate, or at its speed now where that is the greater: a
-        mover's knock; plus 5 cm), a mover within that plus twice the farthest it can go at its own top speed over
-        the window, and any mover where a looping path restarts: everywhere then. Tighter than `contact_free_m`'s
-        one bound for all (DynaBARN's splines reach 77 m/s for an instant, one segment of one loop), and as safe:
-        the contact queries it skips could find nothing."""
+        mover's knock) plus CONTACT_SLACK_M, a mover within that plus twice the farthest it can go at its own top
+        speed over the window, and any mover where a looping path restarts: everywhere then. Tighter than
+        `contact_free_m`'s one bound for all (DynaBARN's splines reach 77 m/s for an instant, one segment of one
+        loop), and as safe: the contact queries it skips could find nothing."""
+        duration_s = n_steps * self.physics_dt_s
         measured = self._measured
         if measured is None or measured[0] != self._physics_steps or self.mover_jumps(duration_s):
-            return WATCH_ALL
+            return ContactWatch(n_steps)
         _, static_m, movers_m, gaps = measured
-        robot_rate = self._robot_reach_m(1.0, *self._robot_rates())  # its reach is this times the time, + 0.05 m
-        if min(static_m, movers_m) > (robot_rate + 2.0 * self._mover_speed_m_s) * duration_s + 0.05:
+        robot_rate = self._robot_reach_m_s(*self._robot_rates())
+        fastest_rate = robot_rate + 2.0 * self._mover_speed_m_s
+        if min(static_m, movers_m) > fastest_rate * duration_s + CONTACT_SLACK_M:
             return None  # (one bound for all: the fastest mover's, anywhere)
         mover = self._mover_mask
         least_m = np.maximum(gaps, np.where(mover, movers_m, static_m))
-        # Those in reach of the fastest mover's bound first; then each mover at its own top speed over the window.
-        rates = np.where(mover, robot_rate + 2.0 * self._mover_speed_m_s, robot_rate)
+        # Those in reach at the fastest mover's speed (a static obstacle's own bound); each mover then at its own
+        # top speed over the window.
+        in_reach = least_m <= np.where(mover, fastest_rate, robot_rate) * duration_s + CONTACT_SLACK_M
         t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
         earliest_s, reachable = math.inf, []
-        for k in np.flatnonzero(least_m <= rates * duration_s + 0.05).tolist():
-            index = self._obstacle_motion_rows.get(k)
-            rate = robot_rate if index is None else robot_rate + 2.0 * self._mover_motions[index].max_speed_between(
-                t0, t1)
-            if least_m[k] <= rate * duration_s + 0.05:
-                reachable.append(k)
-                earliest_s = min(earliest_s, (float(least_m[k]) - 0.05) / rate if rate > 0 else 0.0)
+        for k in np.flatnonzero(in_reach).tolist():
+            rate = robot_rate
+            if (row := self._obstacle_motion_rows.get(k)) is not None:
+                rate += 2.0 * self._mover_motions[row].max_speed_between(t0, t1)
+                if least_m[k] > rate * duration_s + CONTACT_SLACK_M:
+                    continue
+            reachable.append(k)
+            earliest_s = min(earliest_s, (float(least_m[k]) - CONTACT_SLACK_M) / rate if rate > 0 else 0.0)
         if not reachable:
             return None
         # At the end of step k the robot has moved (k + 1) physics steps (a hair's slack for the rounding).
         first = max(0, min(n_steps, math.floor(earliest_s / self.physics_dt_s - 1e-6)))
-        return ContactWatch(first, self._obstacle_ids[reachable[0]] if len(reachable) == 1 else None)
+        return ContactWatch(n_steps, first, self._obstacle_ids[reachable[0]] if len(reachable) == 1 else None)
 
     def mover_jumps(self, duration_s: float) -> bool:
         """Whether a mover's position jumps in the next `duration_s` (a looping path restarting): no speed
