@@ -233,9 +233,6 @@ class SafetyLayer:
         if (gaps[0, :checked] >= margins[:checked]).all():
             self._note_evasion(obs.time_s, False)
             return safe
-        # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
-        # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
-        # first conflict.
         # Backing at speed into space not seen free: a conflict from that pose on (`_first_unseen`).
         unseen = self._first_unseen(poses, v) if self._free is not None else self._never_unseen
         leaves = self._never_leaves
@@ -244,6 +241,9 @@ class SafetyLayer:
             # check's horizon): an option may not take the footprint out, nor, where it is out already, further out.
             now = float(depth_inside(np.array([[pose]]), 1, self.bounds, limits.footprint_radius_m)[0])
             leaves = depth_inside(poses, near, self.bounds, limits.footprint_radius_m) < min(now, 0.0) - 1e-9
+        # The option whose first conflict (a gap under the margin) comes latest; of those with none, the one
+        # with the largest least gap (scored above any conflict's time). Among equals, the larger gap at the
+        # first conflict.
         scores, ties, least, order = _kernels().ways_out(np.ascontiguousarray(gaps), margins, times, unseen, leaves,
                                                          p.safety_mover_horizon_s)
         best = 0  # the layer's own command already answers for the static surface

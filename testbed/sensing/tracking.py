@@ -276,29 +276,21 @@ class MoverTracker:
         self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
         earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
         self._scans.append((time_s, scan))
-        kernels = _kernels()
         if runs is None:
             sizes = np.array([len(g) for g in groups], dtype=np.int64)
             stacked = np.concatenate(groups) if groups else np.zeros((0, 2))
             starts = run_starts(sizes) if groups else np.zeros(0, dtype=np.int64)
             runs = stacked, starts, starts + sizes
         stacked, starts, stops = runs
-        fits = kernels.cluster_fits(stacked, starts, stops, p.max_extent_m)
-        chosen = kernels.chosen(stacked, starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2, p.max_extent_m)
-        candidates = [(i, (cx, cy), radius, circle > 0.5)
-                      for i, (cx, cy, radius, circle) in zip(chosen.tolist(), fits[chosen, 1:5].tolist())]
         # Each track's prediction to this scan: its centre for the association, all of it only for the tracks
         # a measurement joins (each at most one, so none has changed before its own is taken).
         ahead = [time_s - t.last_time_s for t in self.tracks]
-        assigned: dict[int, int] = {}
-        if candidates and self.tracks:
-            states = np.array([t.state for t in self.tracks])  # each predicted: x + vx * dt, y + vy * dt
-            joins = kernels.associate(fits[chosen, 1:3], states, p.gate_m, np.array(ahead))
-            assigned = {k: j for k, j in enumerate(joins.tolist()) if j >= 0}
+        fits, chosen, assigned, shares = self._associated(runs, scan, list(range(len(self.tracks))), ahead, earlier)
+        candidates = [(i, (cx, cy), radius, circle > 0.5)
+                      for i, (cx, cy, radius, circle) in zip(chosen.tolist(), fits[chosen, 1:5].tolist())]
         withheld = [False] * len(groups)
         self.joined = {}  # group index -> the track it joined or started, this scan
         self.parts = []
-        shares = self._free_shares(stacked, starts[chosen], stops[chosen], earlier)
         cut = _cut_by_the_view(groups, scan)
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         rejected: list[tuple[Track, int]] = []  # the tracks whose group's fit was not taken, with the group
@@ -457,20 +449,10 @@ class MoverTracker:
         sizes = np.array([len(piece) for piece in pieces], dtype=np.int64)
         points, piece_starts = np.concatenate(pieces), run_starts(sizes)
         piece_stops = piece_starts + sizes
-        kernels = _kernels()
-        fits = kernels.cluster_fits(points, piece_starts, piece_stops, p.max_extent_m)
-        chosen = kernels.chosen(points, piece_starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2,
-                                p.max_extent_m)
-        if not len(chosen):
-            return
         taken = {id(t) for t in self.joined.values()} | {id(t) for t, _ in self.parts}
         rows = [j for j in range(len(ahead)) if id(self.tracks[j]) not in taken]
-        assigned: dict[int, int] = {}
-        if rows:
-            states = np.array([self.tracks[j].state for j in rows])
-            joins = kernels.associate(fits[chosen, 1:3], states, p.gate_m, np.array([ahead[j] for j in rows]))
-            assigned = {k: rows[j] for k, j in enumerate(joins.tolist()) if j >= 0}
-        shares = self._free_shares(points, piece_starts[chosen], piece_stops[chosen], earlier)
+        fits, chosen, assigned, shares = self._associated((points, piece_starts, piece_stops), scan, rows, ahead,
+                                                          earlier)
         for k, n in enumerate(chosen.tolist()):
             _, cx, cy, radius, circle = fits[n].tolist()
             piece = points[piece_starts[n]:piece_stops[n]]
@@ -482,6 +464,23 @@ class MoverTracker:
             else:
                 track = self._start((cx, cy), radius, circle > 0.5, piece, time_s)
             self.parts.append((track, track.moving or self._fresh(piece, float(shares[k]), bool(self.confirmations))))
+
+    def _associated(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], scan: LidarScan, rows: list[int],
+                    ahead: list[float], earlier: LidarScan | None) -> tuple[np.ndarray, np.ndarray, dict[int, int],
+                                                                         np.ndarray]:
+        """The groups (rows starts[k]..stops[k] of the points) fitted (`_cluster_fits`), those to follow chosen,
+        each joined to the nearest of the tracks `rows` predicted `ahead` (per track) within the gate: (fits,
+        chosen, {chosen's index: track index}, the chosen's free shares)."""
+        p, kernels = self.params, _kernels()
+        points, starts, stops = runs
+        fits = kernels.cluster_fits(points, starts, stops, p.max_extent_m)
+        chosen = kernels.chosen(points, starts, fits, scan.origin.x, scan.origin.y, p.range_m ** 2, p.max_extent_m)
+        assigned: dict[int, int] = {}
+        if len(chosen) and rows:
+            states = np.array([self.tracks[j].state for j in rows])  # each predicted: x + vx * dt, y + vy * dt
+            joins = kernels.associate(fits[chosen, 1:3], states, p.gate_m, np.array([ahead[j] for j in rows]))
+            assigned = {k: rows[j] for k, j in enumerate(joins.tolist()) if j >= 0}
+        return fits, chosen, assigned, self._free_shares(points, starts[chosen], stops[chosen], earlier)
 
     def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
                      earlier: LidarScan | None) -> np.ndarray:

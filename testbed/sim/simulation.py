@@ -332,7 +332,6 @@ class Simulation:
         self._mover_placements = [(self._obstacle_ids[i], c.getQuaternionFromEuler([0, 0, self.world.obstacles[i].yaw]))
                                   for i in self._movers]
         self._mover_rows = np.array(self._movers, dtype=np.int64)
-        self._obstacle_motion_rows = {i: k for k, i in enumerate(self._movers)}  # obstacle -> its mover row
         self._mover_offset_rows = (self._centres[self._mover_rows]  # AABB centre less xy, per mover
                                    - np.array([self.world.obstacles[i].xy for i in self._movers]).reshape(-1, 2))
         self._reset_base = c.resetBasePositionAndOrientation  # movers only: the robot is placed once, by loadURDF
@@ -456,18 +455,20 @@ class Simulation:
         mover's speed and a looping mover's restart) makes them only where a contact could be: from its first
         step on, and with the one obstacle that could be touched only, where there is one.
         """
-        watch = check_contacts if isinstance(check_contacts, ContactWatch) else ContactWatch(n_steps)
-        if watch.steps != n_steps:
-            raise ValueError(f"a contact watch for {watch.steps} physics steps used for {n_steps}")
+        first_step, among = 0, {}  # from which step, and for which pair (all: none given), the queries are made
+        if isinstance(check_contacts, ContactWatch):
+            if check_contacts.steps != n_steps:
+                raise ValueError(f"a contact watch for {check_contacts.steps} physics steps used for {n_steps}")
+            first_step = check_contacts.first_step
+            among = {} if check_contacts.body is None else {"bodyB": check_contacts.body}
         contact = None
         obstacles = self._obstacle_set if check_contacts is not False else frozenset()
         step_simulation, robot = self._step_simulation, self._robot_id
-        among = {} if watch.body is None else {"bodyB": watch.body}
         for k in range(n_steps):
             self._physics_steps += 1
             if self._movers:
                 self._place_movers()
-            checking = contact is None and bool(obstacles) and k >= watch.first_step
+            checking = contact is None and bool(obstacles) and k >= first_step
             # Among movers, the robot's velocity before the solver's contact impulse: who moved into whom.
             before = self._base_velocity(robot)[0] if self._movers and checking else None
             step_simulation()
@@ -541,10 +542,11 @@ class Simulation:
         in_reach = least_m <= np.where(mover, fastest_rate, robot_rate) * duration_s + CONTACT_SLACK_M
         t0, t1 = self.time_s, self.time_s + duration_s + 1e-9  # (the last step's time, however it rounds)
         earliest_s, reachable = math.inf, []
+        motions = self.world.motions
         for k in np.flatnonzero(in_reach).tolist():
             rate = robot_rate
-            if (row := self._obstacle_motion_rows.get(k)) is not None:
-                rate += 2.0 * self._mover_motions[row].max_speed_between(t0, t1)
+            if motions and (motion := motions[k]) is not None:
+                rate += 2.0 * motion.max_speed_between(t0, t1)
                 if least_m[k] > rate * duration_s + CONTACT_SLACK_M:
                     continue
             reachable.append(k)
