@@ -152,6 +152,26 @@ def test_a_mover_that_starts_is_classed_from_its_recent_centres():
     assert 1.0 + displaced_s <= recent <= 1.0 + displaced_s + 0.2 < whole
 
 
+def test_a_mover_coming_slowly_at_the_sensor_is_classed_from_the_long_lag():
+    """At 0.5 m/s straight at the sensor its near side comes 0.15 m into what the scan 0.3 s before saw free, short
+    of clear_margin_m (0.2 m): without the long lag it is followed, its line straight, and never classed moving. With
+    it, its near side stands 0.5 m inside what the scan 1 s before saw free: classed once that scan is a second old."""
+    def confirmed(params: TrackerParams) -> float | None:
+        static, tracker = ObstacleMap(), MoverTracker(params)
+        for k in range(80):
+            t = 0.05 * k
+            _step(static, tracker, _scan([Circle((0.0, 6.0 - 0.5 * t), 0.3)]), t)
+            if tracker.movers:
+                return t
+        return None
+
+    p = TrackerParams()
+    assert p.clear_margin_m / p.evidence_lag_s > 0.5 > p.clear_margin_m / p.evidence_long_lag_s
+    assert confirmed(replace(p, evidence_long_lag_s=0.0)) is None
+    classed = confirmed(p)
+    assert classed is not None and p.evidence_long_lag_s <= classed <= p.evidence_long_lag_s + 0.15
+
+
 def test_a_circles_track_takes_no_centre_of_another_shape_until_refit_s():
     """Seen as one with a neighbour or fitted by its box, a group's centre is off by up to the radius: a track
     fitted as a circle keeps its prediction for refit_s, then takes what it is given."""
@@ -331,7 +351,7 @@ def test_the_compiled_free_space_test_is_the_numpy_expression():
     near and far, on rays and between them, behind the sensor's seam, with some rays that hit nothing."""
     from testbed.sensing.tracking import RAY_LATERAL_M, _ray_beyond
 
-    def reference(points, scan, margin_m):
+    def reference(points, scan, margin_m, half_width_m=0.0):
         origin = np.array([scan.origin.x, scan.origin.y])
         angles = scan.angles_rad
         count = len(angles)
@@ -340,10 +360,12 @@ def test_the_compiled_free_space_test_is_the_numpy_expression():
         distance = np.linalg.norm(offset, axis=1)
         bearing = np.arctan2(offset[:, 1], offset[:, 0]) - scan.origin.yaw
         ray = np.rint(np.mod(bearing - angles[0], 2 * math.pi) / spacing).astype(np.int64)
-        inside = (ray >= 1) & (ray < count - 1)
-        ray = np.clip(ray, 1, count - 2)
+        # The rays either side that must pass beyond it too: the two neighbours, or all within half_width_m of it.
+        width = np.maximum(1, np.ceil(half_width_m / (distance * spacing)).astype(np.int64)) if half_width_m else 1
+        inside = (ray >= width) & (ray < count - width)
+        ray = np.where(inside, ray, count // 2)
         reach = np.where(np.isfinite(scan.ranges_m), scan.ranges_m, scan.max_range_m)
-        least = np.minimum(np.minimum(reach[ray - 1], reach[ray]), reach[ray + 1])
+        least = np.array([reach[r - w:r + w + 1].min() for r, w in np.broadcast(ray, width)])
         lateral = distance * np.abs(np.sin(bearing - angles[ray]))
         return inside & (lateral <= RAY_LATERAL_M) & (least >= distance + margin_m)
 
@@ -357,10 +379,13 @@ def test_the_compiled_free_space_test_is_the_numpy_expression():
     along = rng.uniform(0.1, 12.0, (3000, 1)) * np.column_stack([np.cos(angles[on] + 0.7), np.sin(angles[on] + 0.7)])
     points = np.vstack([np.array([1.0, -2.0]) + along + rng.normal(0, 0.01, (3000, 2)) * (rng.random((3000, 1)) < 0.5),
                         rng.uniform(-12, 12, (3000, 2))])
-    for margin_m in (0.0, 0.2):
-        ours, theirs = _ray_beyond(points, scan, margin_m), reference(points, scan, margin_m)
+    for margin_m, half_width_m in ((0.0, 0.0), (0.2, 0.0), (0.2, 0.1)):
+        ours, theirs = _ray_beyond(points, scan, margin_m, half_width_m), reference(points, scan, margin_m, half_width_m)
         assert ours.dtype == bool and np.array_equal(ours, theirs)
         assert 100 < ours.sum() < len(points) - 100  # both answers are well represented
+    # A wider neighbourhood asks more of a point: never free where the three rays alone say it is not.
+    wide, narrow = _ray_beyond(points, scan, 0.2, 0.1), _ray_beyond(points, scan, 0.2)
+    assert not (wide & ~narrow).any() and (narrow & ~wide).sum() > 100
 
 
 def test_tracking_quality_by_hand_a_disc_and_a_box_mover():

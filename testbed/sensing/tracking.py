@@ -30,15 +30,17 @@ Per scan, after `ObstacleMap.segment`:
    `confirm_hits` measurements) may pass them: a track whose first centres were something else's (a mover
    seen first as one group with a neighbour) is classed once its recent centres keep to a line, not only
    when the window has forgotten the old ones. And its points must stand where a scan `evidence_lag_s`
-   earlier saw free space (at least `free_share` of them, at least once in the window: that scan's ray
-   towards a point went `clear_margin_m` beyond it). No earlier ray passes through a static surface, so the
-   static obstacles whose fitted centres drift with the view (neighbours seen as one group, a box's corner)
-   are not taken for movers. It stays moving until that speed has been under half the threshold for
-   `forget_s`.
+   or `evidence_long_lag_s` earlier saw free space (at least `free_share` of them, at least once in the window:
+   that scan's ray towards a point went `clear_margin_m` beyond it; over the short lag alone a mover coming
+   straight at the sensor slower than `clear_margin_m / evidence_lag_s` never does). No earlier ray passes
+   through a static surface, so the static obstacles whose fitted centres drift with the view (neighbours seen
+   as one group, a box's corner) are not taken for movers. It stays moving until that speed has been under half
+   the threshold for `forget_s`.
 4. **The static map.** A group that joined a moving track is not added to the static map (it is the
    mover's surface now, given to planners apart; a group too wide to be one mover is added whole, the parts
    of it that are a mover's given apart too), nor, once anything has been seen to move, a group
-   most of which (`fresh_share`, `fresh_points` at least) stands where the earlier scan saw free space
+   most of which (`fresh_share`, `fresh_points` at least) stands where the scan `evidence_lag_s` earlier saw
+   free space
    (a mover not yet classed). Samples a mover left in the static map (before it was
    classed moving, or out of the tracker's range) are cleared by free space: a static sample that a ray
    of this scan passed well beyond (the ray's hit is `clear_margin_m` farther than the sample, along the
@@ -73,6 +75,13 @@ class TrackerParams:
     moving_displacement_m: float = 0.25
     consistency_m: float = 0.06
     evidence_lag_s: float = 0.3
+    # ... and this long before, for the classing only (0: none): over 0.3 s a mover coming at the sensor slower than
+    # clear_margin_m / evidence_lag_s (0.67 m/s) never stands far enough inside the space seen free (README).
+    evidence_long_lag_s: float = 1.0
+    # ... where every ray passing this near a point at its distance went beyond it too: a point seen a second later
+    # from another side is off across that scan's rays by its range noise, and a pole's edge seen then is a ray or
+    # two beside it (barn:294).
+    evidence_long_width_m: float = 0.1
     free_share: float = 0.3  # a track's points this much where free space was: evidence that it moves
     fresh_share: float = 0.6  # a cluster's points this much where free space was: withheld from the static map
     fresh_points: int = 5  # (a cluster of at least this many points; a static world's reach 0.36 at most)
@@ -206,6 +215,18 @@ def _associate(measured: np.ndarray, expected: np.ndarray, gate_m: float,
     return assigned
 
 
+class _Shares(NamedTuple):
+    """Per cluster, the share of its points where an earlier scan saw free space: `fresh` the scan `evidence_lag_s`
+    before's (what is withheld from the static map), `evidence` the greater of that and the scan `evidence_long_lag_s`
+    before's (a track's classing)."""
+
+    fresh: np.ndarray
+    evidence: np.ndarray
+
+
+Earlier = tuple[LidarScan | None, LidarScan | None]  # the scans evidence_lag_s and evidence_long_lag_s before
+
+
 class _Kernels(NamedTuple):
     cluster_fits: Callable[..., np.ndarray]
     associate: Callable[..., np.ndarray]
@@ -234,7 +255,7 @@ def load_kernels() -> None:
     cluster_centre(np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]]), 1.0)
     _kernels().associate(np.zeros((1, 2)), np.zeros((1, 4)), 0.5, np.zeros(1))
     _kernels().ray_beyond(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), 0.0, 0.0, 0.0,
-                          np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2)
+                          np.linspace(0.0, 6.0, 4), 2.0, np.ones(4), 0.02, 0.2, 0.0)
     _kernels().chosen(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros((1, 4)), 0.0, 0.0, 1.0, 1.0)
     _kernels().line_tests(np.zeros((1, 3)), 0.0, 8, 0.4, 0.4, 0.06, LINE_TEST_MARGIN)
     _kernels().ring_points(np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
@@ -273,8 +294,9 @@ class MoverTracker:
         classed: its points are given to planners apart, never smeared into the map). `runs`, where given: the
         groups laid end to end (`ObstacleMap.segment_runs`)."""
         p = self.params
-        self._scans = [(t, s) for t, s in self._scans if t >= time_s - p.evidence_lag_s - 1e-9]
-        earlier = self._scans[0][1] if self._scans and self._scans[0][0] <= time_s - p.evidence_lag_s + 1e-9 else None
+        self._scans = [(t, s) for t, s in self._scans
+                       if t >= time_s - max(p.evidence_lag_s, p.evidence_long_lag_s) - 1e-9]
+        earlier = (self._scan_before(time_s, p.evidence_lag_s), self._scan_before(time_s, p.evidence_long_lag_s))
         self._scans.append((time_s, scan))
         if runs is None:
             sizes = np.array([len(g) for g in groups], dtype=np.int64)
@@ -295,13 +317,13 @@ class MoverTracker:
         seen_motion = bool(self.confirmations)  # before anything has been seen to move, nothing is withheld
         rejected: list[tuple[Track, int]] = []  # the tracks whose group's fit was not taken, with the group
         for k, (i, centre, radius, circle) in enumerate(candidates):
-            withheld[i] = self._fresh(groups[i], shares[k], seen_motion)
+            withheld[i] = self._fresh(groups[i], shares.fresh[k], seen_motion)
             if k in assigned:
                 track = self.tracks[assigned[k]]
                 dt = ahead[assigned[k]]
                 if i in cut:  # seen, its centre not measured: the prediction stands
                     track.state, track.covariance = self._predict(track, dt)
-                elif not self._observe(track, dt, centre, radius, circle, shares[k], time_s):
+                elif not self._observe(track, dt, centre, radius, circle, shares.evidence[k], time_s):
                     rejected.append((track, i))  # ... unless its circle is found in the group
                 track.last_time_s = time_s
                 track.points = groups[i]
@@ -368,7 +390,7 @@ class MoverTracker:
         self._classify(track, time_s)
 
     def _measure_rings(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], fits: np.ndarray, ahead: list[float],
-                       rejected: list[tuple[Track, int]], earlier: LidarScan | None, scan: LidarScan,
+                       rejected: list[tuple[Track, int]], earlier: Earlier, scan: LidarScan,
                        time_s: float) -> None:
         """The circles' tracks measured where they touch something (a wall, a neighbour): those no group joined
         from the points of the groups too wide to follow, and those whose group's fit was not taken (`rejected`:
@@ -406,12 +428,12 @@ class MoverTracker:
                 if circle < 0.5 or abs(radius - track.radius_m) > p.radius_change_m or math.hypot(
                         cx - predicted[n, 0], cy - predicted[n, 1]) > p.gate_m:
                     continue
-                self._measure(track, dt, (cx, cy), radius, True, float(shares[m]), time_s)
+                self._measure(track, dt, (cx, cy), radius, True, float(shares.evidence[m]), time_s)
                 if flags is not wide:  # its own group: given as it was joined (whole, at this track's velocity)
                     continue
                 track.last_time_s = time_s
                 track.points = points[ring_starts[n]:ring_stops[n]]
-                self.parts.append((track, track.moving or self._fresh(track.points, float(shares[m]),
+                self.parts.append((track, track.moving or self._fresh(track.points, float(shares.fresh[m]),
                                                                       bool(self.confirmations))))
                 looked |= flags
         if any(t.moving for t, _ in self.parts):  # (where nothing moves, no group is taken apart)
@@ -425,7 +447,7 @@ class MoverTracker:
         return seen_motion and len(points) >= p.fresh_points and share >= p.fresh_share
 
     def _follow_leftovers(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], wide: np.ndarray,
-                          measured: list[Track], ahead: list[float], earlier: LidarScan | None, scan: LidarScan,
+                          measured: list[Track], ahead: list[float], earlier: Earlier, scan: LidarScan,
                           time_s: float) -> None:
         """The runs of a wide group's points outside the circles of the tracks measured from it (`measured`: a
         neighbour seen as one group with a mover), each at least `fresh_points` long and no wider than a mover:
@@ -458,16 +480,17 @@ class MoverTracker:
             piece = points[piece_starts[n]:piece_stops[n]]
             if k in assigned:
                 track = self.tracks[assigned[k]]
-                self._observe(track, ahead[assigned[k]], (cx, cy), radius, circle > 0.5, float(shares[k]), time_s)
+                self._observe(track, ahead[assigned[k]], (cx, cy), radius, circle > 0.5, float(shares.evidence[k]),
+                              time_s)
                 track.last_time_s = time_s
                 track.points = piece
             else:
                 track = self._start((cx, cy), radius, circle > 0.5, piece, time_s)
-            self.parts.append((track, track.moving or self._fresh(piece, float(shares[k]), bool(self.confirmations))))
+            self.parts.append((track, track.moving or self._fresh(piece, float(shares.fresh[k]),
+                                                                  bool(self.confirmations))))
 
     def _associated(self, runs: tuple[np.ndarray, np.ndarray, np.ndarray], scan: LidarScan, rows: list[int],
-                    ahead: list[float], earlier: LidarScan | None) -> tuple[np.ndarray, np.ndarray, dict[int, int],
-                                                                         np.ndarray]:
+                    ahead: list[float], earlier: Earlier) -> tuple[np.ndarray, np.ndarray, dict[int, int], _Shares]:
         """The groups (rows starts[k]..stops[k] of the points) fitted (`_cluster_fits`), those to follow chosen,
         each joined to the nearest of the tracks `rows` predicted `ahead` (per track) within the gate: (fits,
         chosen, {chosen's index: track index}, the chosen's free shares)."""
@@ -482,14 +505,26 @@ class MoverTracker:
             assigned = {k: rows[j] for k, j in enumerate(joins.tolist()) if j >= 0}
         return fits, chosen, assigned, self._free_shares(points, starts[chosen], stops[chosen], earlier)
 
-    def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray,
-                     earlier: LidarScan | None) -> np.ndarray:
-        """Per cluster (rows starts[k]..stops[k] of `points`), the share of its points where the `earlier` scan saw
-        free space (0 without one)."""
-        if earlier is None or not len(starts):
-            return np.zeros(len(starts))
-        _, counts = _ray_beyond_runs(points, starts, stops, earlier, self.params.clear_margin_m)
-        return counts / (stops - starts)
+    def _free_shares(self, points: np.ndarray, starts: np.ndarray, stops: np.ndarray, earlier: Earlier) -> _Shares:
+        """Per cluster (rows starts[k]..stops[k] of `points`), the shares of its points where the `earlier` scans saw
+        free space (0 where there is no such scan)."""
+        shares = []
+        for before, half_width_m in zip(earlier, (0.0, self.params.evidence_long_width_m)):
+            if before is None or not len(starts):
+                shares.append(np.zeros(len(starts)))
+            else:
+                _, counts = _ray_beyond_runs(points, starts, stops, before, self.params.clear_margin_m, half_width_m)
+                shares.append(counts / (stops - starts))
+        return _Shares(shares[0], np.maximum(shares[0], shares[1]))
+
+    def _scan_before(self, time_s: float, lag_s: float) -> LidarScan | None:
+        """The kept scan made `lag_s` before `time_s` (None where there is none, or for no lag)."""
+        if lag_s <= 0:
+            return None
+        for t, scan in self._scans:
+            if t >= time_s - lag_s - 1e-9:
+                return scan if t <= time_s - lag_s + 1e-9 else None
+        return None
 
     @staticmethod
     def _window_speed(history: list[tuple[float, float, float]]) -> tuple[float, float, float]:
@@ -679,27 +714,29 @@ def _hidden(track: Track, time_s: float, view: _View) -> bool:
 RAY_LATERAL_M = 0.02  # a ray passing farther from a sample than this tells nothing of it (a thin pole between rays)
 
 
-def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float) -> np.ndarray:
+def _ray_beyond(points: np.ndarray, scan: LidarScan, margin_m: float, half_width_m: float = 0.0) -> np.ndarray:
     """For each point, whether `scan` saw free space there: the ray nearest its bearing passed within
     RAY_LATERAL_M of it, and that ray and its two neighbours all went on at least margin_m beyond it
-    (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes)."""
+    (one ray is not enough: in clutter a ray slips past the edge of an obstacle next to the one it grazes);
+    with `half_width_m`, every ray passing within that of it at its distance (at least the two neighbours)."""
     beyond, _ = _ray_beyond_runs(points, np.zeros(1, dtype=np.int64), np.full(1, len(points), dtype=np.int64),
-                                 scan, margin_m)
+                                 scan, margin_m, half_width_m)
     return beyond
 
 
 def _ray_beyond_runs(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, scan: LidarScan,
-                     margin_m: float) -> tuple[np.ndarray, np.ndarray]:
+                     margin_m: float, half_width_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """`_ray_beyond` of the rows starts[k]..stops[k] of `points` (the others: false), and how many are, per run."""
     angles = scan.angles_rad
     spacing = float(angles[1] - angles[0]) if len(angles) > 1 else 1.0
     return _kernels().ray_beyond(np.ascontiguousarray(points, dtype=float), starts, stops, scan.origin.x,
-                                 scan.origin.y, scan.origin.yaw, angles, spacing, scan.reach_m, RAY_LATERAL_M, margin_m)
+                                 scan.origin.y, scan.origin.yaw, angles, spacing, scan.reach_m, RAY_LATERAL_M, margin_m,
+                                 half_width_m)
 
 
 def _ray_beyond_loop(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, ox: float, oy: float, yaw: float,
                      angles: np.ndarray, spacing: float, reach: np.ndarray, lateral_m: float,
-                     margin_m: float) -> tuple[np.ndarray, np.ndarray]:
+                     margin_m: float, half_width_m: float) -> tuple[np.ndarray, np.ndarray]:
     """`_ray_beyond_runs`, point by point (compiled); `tests/test_tracking.py` holds it to the numpy expression."""
     count = len(angles)
     out = np.zeros(len(points), dtype=np.bool_)
@@ -712,9 +749,15 @@ def _ray_beyond_loop(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, 
             bearing = math.atan2(dy, dx) - yaw
             around = (bearing - angles[0]) % turn  # as np.mod: the sign of the divisor
             ray = int(np.rint(around / spacing))
-            if ray < 1 or ray >= count - 1:
+            width = 1  # the rays either side that must pass beyond it too
+            if half_width_m > 0.0 and distance > 0.0:
+                width = max(1, int(math.ceil(half_width_m / (distance * spacing))))
+            if ray < width or ray >= count - width:
                 continue
             least = min(min(reach[ray - 1], reach[ray]), reach[ray + 1])
+            if width > 1:
+                for j in range(ray - width, ray + width + 1):
+                    least = min(least, reach[j])
             if least >= distance + margin_m:  # (the lateral offset, a sine, only where it decides)
                 out[i] = distance * abs(math.sin(bearing - angles[ray])) <= lateral_m
                 counts[k] += out[i]
