@@ -754,10 +754,9 @@ def _ray_beyond_loop(points: np.ndarray, starts: np.ndarray, stops: np.ndarray, 
                 width = max(1, int(math.ceil(half_width_m / (distance * spacing))))
             if ray < width or ray >= count - width:
                 continue
-            least = min(min(reach[ray - 1], reach[ray]), reach[ray + 1])
-            if width > 1:
-                for j in range(ray - width, ray + width + 1):
-                    least = min(least, reach[j])
+            least = reach[ray]
+            for j in range(ray - width, ray + width + 1):
+                least = min(least, reach[j])
             if least >= distance + margin_m:  # (the lateral offset, a sine, only where it decides)
                 out[i] = distance * abs(math.sin(bearing - angles[ray])) <= lateral_m
                 counts[k] += out[i]
