@@ -160,8 +160,8 @@ class LidarScan:
 
     @cached_property
     def _hit_points(self) -> np.ndarray:
-        cos_rays, sin_rays = self.directions
-        return _kernels().hit_points(self.ranges_m, cos_rays, sin_rays, self.origin.x, self.origin.y)
+        # The ends of the rays that hit: a hit's end is its range along its ray, the same floats.
+        return self._ray_ends[np.isfinite(self.ranges_m)]
 
 
 def _ray_ends_loop(reach: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float, y: float) -> np.ndarray:
@@ -170,22 +170,6 @@ def _ray_ends_loop(reach: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray
     out = np.empty((len(reach), 2))
     for i in range(len(reach)):
         out[i, 0], out[i, 1] = x + reach[i] * cos_rays[i], y + reach[i] * sin_rays[i]
-    return out
-
-
-def _hit_points_loop(ranges: np.ndarray, cos_rays: np.ndarray, sin_rays: np.ndarray, x: float,
-                     y: float) -> np.ndarray:
-    """(x + r cos, y + r sin) of each finite range r, in order: what numpy's masked expression gave, in one pass
-    (`tests/test_sensing.py` holds it to that expression)."""
-    n = 0
-    for i in range(len(ranges)):
-        n += 1 if np.isfinite(ranges[i]) else 0
-    out = np.empty((n, 2))
-    j = 0
-    for i in range(len(ranges)):
-        if np.isfinite(ranges[i]):
-            out[j, 0], out[j, 1] = x + ranges[i] * cos_rays[i], y + ranges[i] * sin_rays[i]
-            j += 1
     return out
 
 
@@ -242,7 +226,6 @@ def _clearance_plan(centres: np.ndarray, radii: np.ndarray, x: float, y: float, 
 
 
 class _Kernels(NamedTuple):
-    hit_points: Callable[..., np.ndarray]
     ray_ends: Callable[..., np.ndarray]
     cut: Callable[..., int]
     add_noise: Callable[..., None]
@@ -252,14 +235,13 @@ class _Kernels(NamedTuple):
 @lru_cache(maxsize=1)
 def _kernels() -> _Kernels:
     """The loops of this module compiled by numba (cached on disk beside it), on first use: not at import."""
-    return _Kernels(compiled(_hit_points_loop), compiled(_ray_ends_loop), compiled(_cut_ranges), compiled(_add_noise),
+    return _Kernels(compiled(_ray_ends_loop), compiled(_cut_ranges), compiled(_add_noise),
                     compiled(_clearance_plan))
 
 
 def load_kernels() -> None:
     """Compile the scan's loops, or load them compiled from the disk cache, now rather than at the first scan."""
     kernels = _kernels()
-    kernels.hit_points(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
     kernels.ray_ends(np.ones(2), np.ones(2), np.zeros(2), 0.0, 0.0)
     ranges = np.array([1.0, np.inf, 3.0])
     kernels.cut(ranges, 2.0)
