@@ -172,6 +172,31 @@ def test_a_mover_coming_slowly_at_the_sensor_is_classed_from_the_long_lag():
     assert classed is not None and p.evidence_long_lag_s <= classed <= p.evidence_long_lag_s + 0.15
 
 
+def test_a_mover_that_turns_is_followed_the_sooner_the_more_acceleration_the_filter_allows():
+    """At 1 m/s along x for 2 s, then along y: before the corner every setting has its velocity; 0.2 and 0.3 s after
+    it the estimate is the nearer the new velocity the larger the filter's white acceleration (measured by hand:
+    0.98, 0.72, 0.39 and 0.08 m/s off at 0.2 s for 1, 2, 4 and 8 m/s^2): the lag a larger one saves, and what
+    it costs on a straight leg, are the README's (4 m/s^2 tried at 0.3.0.dev18, not kept)."""
+    def errors(acceleration_std_m_s2: float) -> list[float]:
+        static = ObstacleMap()
+        tracker = MoverTracker(replace(TrackerParams(), acceleration_std_m_s2=acceleration_std_m_s2))
+        out = []
+        for k in range(51):
+            t = 0.05 * k
+            centre = (-2.0 + min(t, 2.0), 4.0 + max(t - 2.0, 0.0))
+            _step(static, tracker, _scan([Circle(centre, 0.3)]), t)
+            if k in (39, 44, 46):  # 1.95 s, then 0.2 and 0.3 s after the corner
+                (track,) = tracker.movers
+                out.append(float(np.linalg.norm(track.velocity - ((1.0, 0.0) if t < 2.0 else (0.0, 1.0)))))
+        return out
+
+    settings = [errors(a) for a in (1.0, 2.0, 4.0, 8.0)]
+    assert all(before < 1e-3 for before, _, _ in settings)
+    for later in (1, 2):
+        assert [e[later] for e in settings] == sorted([e[later] for e in settings], reverse=True)
+    assert settings[0][1] > 0.9 and settings[3][1] < 0.1
+
+
 def test_a_circles_track_takes_no_centre_of_another_shape_until_refit_s():
     """Seen as one with a neighbour or fitted by its box, a group's centre is off by up to the radius: a track
     fitted as a circle keeps its prediction for refit_s, then takes what it is given."""
