@@ -176,7 +176,7 @@ def test_a_mover_that_turns_is_followed_the_sooner_the_more_acceleration_the_fil
     """At 1 m/s along x for 2 s, then along y: before the corner every setting has its velocity; 0.2 and 0.3 s after
     it the estimate is the nearer the new velocity the larger the filter's white acceleration (measured by hand:
     0.98, 0.72, 0.39 and 0.08 m/s off at 0.2 s for 1, 2, 4 and 8 m/s^2): the lag a larger one saves, and what
-    it costs on a straight leg, are the README's (4 m/s^2 tried at 0.3.0.dev18, not kept)."""
+    it costs on a straight leg, are the README's (1 and 4 m/s^2 tried at 0.3.0.dev18, not kept)."""
     def errors(acceleration_std_m_s2: float) -> list[float]:
         static = ObstacleMap()
         tracker = MoverTracker(replace(TrackerParams(), acceleration_std_m_s2=acceleration_std_m_s2))
